@@ -1,0 +1,36 @@
+# Set-up and everyday commands. Everything goes through a local virtual environment.
+PY      ?= python3
+VENV    ?= .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+SYSLIBS := libusb-1.0-0 libgomp1 libgl1 libegl1 libvulkan1 mesa-vulkan-drivers
+
+.PHONY: demo test bench syslibs clean
+
+# System libraries Open3D needs (CPU offscreen rendering goes through Mesa's lavapipe).
+syslibs:
+	@missing=""; for p in $(SYSLIBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing system libraries:$$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(MAKE) syslibs
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/pcseg label --color data_samples/nyu_0001/rgb.png \
+	  --depth data_samples/nyu_0001/depth_filled.png --depth-scale 10000 \
+	  --intrinsics data_samples/nyu_0001/intrinsics.json \
+	  --solver expansion --per-region --out out/demo
+	@echo "outputs in out/demo: labels.png overlay.png cloud.ply regions/ render.png summary.json"
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

@@ -1,0 +1,28 @@
+"""The one error type pcseg raises for bad input.
+
+Every public function that takes user data validates it once and raises
+:class:`InputError` with a message that names the input, what was observed and what was
+expected. The command-line applications turn it into a one-line message and exit code 2.
+"""
+
+
+class InputError(ValueError):
+    """Bad user input: a missing or unreadable file, a wrong shape, an unknown option."""
+
+
+def check_choice(name, value, choices):
+    """Raise :class:`InputError` unless ``value`` is one of ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        What the value is, as the user knows it (``"solver"``).
+    value : object
+        The value given.
+    choices : iterable of str
+        The valid values, listed in the message.
+    """
+    choices = list(choices)
+    if value not in choices:
+        raise InputError(f"unknown {name} {value!r}; valid choices: {', '.join(map(str, choices))}")
+    return value

@@ -1,0 +1,284 @@
+"""Class models: one diagonal Gaussian per label over colour and one over normals.
+
+The unary of label k at pixel s (eq. 9 of the paper) is
+
+    D(s, k) = sum_c [ log(sqrt(2 pi) sigma_kc) + (f_sc - mu_kc)^2 / (2 sigma_kc^2) ]
+            + sum_c [ log(sqrt(2 pi) tau_kc)   + (n_sc - nu_kc)^2 / (2 tau_kc^2) ]
+
+with f_s the Lab colour and n_s the unit normal (camera frame).
+
+Models are unsupervised (k-means on standardised features, re-estimated from each
+labeling) or loaded from a JSON model file:
+
+.. code-block:: json
+
+    {"format": "pcseg-class-model", "version": 1,
+     "features": {"color": "lab", "normal": "camera-unit"},
+     "classes": [{"id": 5, "name": "floor",
+                  "color_mean": [L, a, b], "color_std": [.., .., ..],
+                  "normal_mean": [x, y, z], "normal_std": [.., .., ..]}, ...]}
+
+``id`` is the class id written to outputs (for example the NYU class number), the
+position in ``classes`` the label index used by the solver.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.cluster.vq import kmeans2
+
+from pcseg.atomic import write_text
+from pcseg.errors import InputError
+
+MODEL_FORMAT = "pcseg-class-model"
+MODEL_VERSION = 1
+FEATURES = {"color": "lab", "normal": "camera-unit"}
+# Lower bounds of the standard deviations: a perfectly uniform segment (saturated
+# white, an exactly planar wall) must not get a zero-width Gaussian.
+MIN_COLOR_STD = 2.0
+MIN_NORMAL_STD = 0.03
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+@dataclass
+class ClassModel:
+    """Per-label Gaussians.
+
+    Attributes
+    ----------
+    color_mean, color_std : (K, 3) float
+        Lab mean and standard deviation per label.
+    normal_mean, normal_std : (K, 3) float
+        Normal mean and standard deviation per label.
+    names : list of str
+    ids : list of int
+        Class id of each label in outputs.
+    supervised : bool
+        True for a trained model (kept fixed while labeling), False for unsupervised
+        segments (re-estimated from each labeling).
+    """
+
+    color_mean: np.ndarray
+    color_std: np.ndarray
+    normal_mean: np.ndarray
+    normal_std: np.ndarray
+    names: list = field(default_factory=list)
+    ids: list = field(default_factory=list)
+    supervised: bool = False
+
+    def __post_init__(self):
+        k = len(self.color_mean)
+        for name in ("color_mean", "color_std", "normal_mean", "normal_std"):
+            arr = np.asarray(getattr(self, name), dtype=np.float64)
+            if arr.shape != (k, 3):
+                raise InputError(f"class model {name} has shape {arr.shape}; expected ({k}, 3)")
+            if not np.isfinite(arr).all():
+                raise InputError(f"class model {name} has non-finite values")
+            setattr(self, name, arr)
+        if k < 1:
+            raise InputError("class model has no classes; expected at least 1")
+        if (self.color_std <= 0).any() or (self.normal_std <= 0).any():
+            raise InputError("class model standard deviations must be positive")
+        self.names = list(self.names) or [f"segment {i}" for i in range(k)]
+        self.ids = [int(i) for i in self.ids] if len(self.ids) else list(range(k))
+        if len(self.names) != k or len(self.ids) != k:
+            raise InputError(f"class model has {k} classes but {len(self.names)} names and "
+                             f"{len(self.ids)} ids")
+
+    @property
+    def n_labels(self):
+        return len(self.color_mean)
+
+    def to_json(self):
+        """The model file contents (see the module docstring)."""
+        classes = [{"id": int(self.ids[k]), "name": self.names[k],
+                    "color_mean": self.color_mean[k].tolist(),
+                    "color_std": self.color_std[k].tolist(),
+                    "normal_mean": self.normal_mean[k].tolist(),
+                    "normal_std": self.normal_std[k].tolist()} for k in range(self.n_labels)]
+        return {"format": MODEL_FORMAT, "version": MODEL_VERSION, "features": dict(FEATURES),
+                "classes": classes}
+
+
+def gaussian_cost(x, mean, std):
+    """Sum over channels of the negative Gaussian log-likelihood, per label.
+
+    ``sum_c log(sqrt(2 pi) std_kc) + (x_sc - mean_kc)^2 / (2 std_kc^2)``
+
+    Parameters
+    ----------
+    x : (H, W, C) float32
+    mean, std : (K, C) float
+
+    Returns
+    -------
+    (H, W, K) float32
+    """
+    h, w, c = x.shape
+    k = mean.shape[0]
+    inv = (1.0 / (2.0 * std ** 2)).astype(np.float32)
+    const = (np.log(std).sum(axis=1) + c * _LOG_SQRT_2PI).astype(np.float32)
+    out = np.empty((h, w, k), dtype=np.float32)
+    for j in range(k):
+        d = x - mean[j].astype(np.float32)
+        out[:, :, j] = (d * d) @ inv[j] + const[j]
+    return out
+
+
+def unaries(model, lab, normals, valid):
+    """D_color + D_normal for every pixel and label (formula in the module docstring).
+
+    Parameters
+    ----------
+    model : ClassModel
+    lab : (H, W, 3) float32
+    normals : (H, W, 3) float32
+    valid : (H, W) bool
+
+    Returns
+    -------
+    (H, W, K) float32
+        0 on invalid pixels.
+    """
+    u = gaussian_cost(lab, model.color_mean, model.color_std)
+    u += gaussian_cost(normals, model.normal_mean, model.normal_std)
+    u[~valid] = 0.0
+    return u
+
+
+def _stack(lab, normals, valid):
+    return np.concatenate([lab[valid], normals[valid]], axis=1).astype(np.float64)
+
+
+def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
+    """Maximum-likelihood Gaussians of each label's pixels.
+
+    Parameters
+    ----------
+    lab, normals : (H, W, 3) float32
+    labels : (H, W) int
+        -1 on pixels to leave out.
+    n_labels : int
+    previous : ClassModel, optional
+        Labels with fewer than 10 pixels keep their previous parameters (otherwise they
+        get the global statistics).
+
+    Returns
+    -------
+    ClassModel
+    """
+    valid = labels >= 0
+    x = _stack(lab, normals, valid)
+    y = labels[valid]
+    counts = np.bincount(y, minlength=n_labels)[:n_labels]
+    sums = np.zeros((n_labels, 6))
+    sq = np.zeros((n_labels, 6))
+    np.add.at(sums, y, x)
+    np.add.at(sq, y, x * x)
+    n = np.maximum(counts, 1)[:, None]
+    mean = sums / n
+    std = np.sqrt(np.maximum(sq / n - mean ** 2, 0.0))
+    small = counts < 10
+    if small.any():
+        if previous is not None:
+            mean[small, :3], std[small, :3] = previous.color_mean[small], previous.color_std[small]
+            mean[small, 3:], std[small, 3:] = previous.normal_mean[small], previous.normal_std[small]
+        else:
+            mean[small], std[small] = x.mean(axis=0), x.std(axis=0)
+    std[:, :3] = np.maximum(std[:, :3], MIN_COLOR_STD)
+    std[:, 3:] = np.maximum(std[:, 3:], MIN_NORMAL_STD)
+    if previous is not None:
+        names = names or previous.names
+        ids = ids or previous.ids
+    return ClassModel(mean[:, :3], std[:, :3], mean[:, 3:], std[:, 3:], names or [], ids or [],
+                      supervised=previous is not None and previous.supervised)
+
+
+def kmeans_init(lab, normals, valid, n_labels, seed=0, max_samples=20000):
+    """Unsupervised start: k-means on standardised (Lab, normal) features.
+
+    Parameters
+    ----------
+    lab, normals : (H, W, 3) float32
+    valid : (H, W) bool
+    n_labels : int
+    seed : int
+    max_samples : int
+        Pixels sampled for k-means (the Gaussians are then fitted on all pixels).
+
+    Returns
+    -------
+    model : ClassModel
+    labels : (H, W) int32
+        Nearest-centre labels of every valid pixel, -1 elsewhere.
+    """
+    x = _stack(lab, normals, valid)
+    if x.shape[0] < n_labels:
+        raise InputError(f"{x.shape[0]} valid pixels cannot make {n_labels} segments")
+    mu, sd = x.mean(axis=0), np.maximum(x.std(axis=0), 1e-6)
+    z = (x - mu) / sd
+    rng = np.random.default_rng(seed)
+    sample = z[rng.choice(len(z), size=min(max_samples, len(z)), replace=False)]
+    centres, _ = kmeans2(sample, n_labels, minit="++", seed=rng, iter=20)
+    d = ((z[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    labels = np.full(valid.shape, -1, dtype=np.int32)
+    labels[valid] = d.argmin(axis=1)
+    return fit(lab, normals, labels, n_labels), labels
+
+
+def save_model(path, model):
+    """Write a model file atomically."""
+    write_text(path, json.dumps(model.to_json(), indent=1) + "\n")
+
+
+def load_model(path, n_labels=None):
+    """Read and validate a model file.
+
+    Parameters
+    ----------
+    path : str or Path
+    n_labels : int, optional
+        When given, the model must have exactly this many classes.
+
+    Returns
+    -------
+    ClassModel
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"model file {str(path)!r} does not exist")
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InputError(f"model file {str(path)!r} is not JSON: {exc}") from None
+    where = f"model file {str(path)!r}"
+    if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
+        raise InputError(f"{where} is not a pcseg class model (expected \"format\": "
+                         f"\"{MODEL_FORMAT}\")")
+    if data.get("version") != MODEL_VERSION:
+        raise InputError(f"{where} has version {data.get('version')!r}; this pcseg reads "
+                         f"version {MODEL_VERSION}")
+    if data.get("features") != FEATURES:
+        raise InputError(f"{where} uses features {data.get('features')!r}; expected {FEATURES}")
+    classes = data.get("classes")
+    if not isinstance(classes, list) or not classes:
+        raise InputError(f"{where} has no classes; expected a non-empty list")
+    arrays = {}
+    for key in ("color_mean", "color_std", "normal_mean", "normal_std"):
+        try:
+            arrays[key] = np.array([c[key] for c in classes], dtype=np.float64)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{where}: every class needs a 3-element {key} ({exc})") from None
+        if arrays[key].shape != (len(classes), 3):
+            raise InputError(f"{where}: {key} has shape {arrays[key].shape}; "
+                             f"expected ({len(classes)}, 3), one 3-vector per class")
+    if n_labels is not None and len(classes) != n_labels:
+        raise InputError(f"{where} has {len(classes)} classes but {n_labels} were asked for")
+    names = [str(c.get("name", f"class {i}")) for i, c in enumerate(classes)]
+    ids = [int(c.get("id", i)) for i, c in enumerate(classes)]
+    return ClassModel(names=names, ids=ids, supervised=True, **arrays)

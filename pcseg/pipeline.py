@@ -1,0 +1,231 @@
+"""One frame end to end: depth -> organized cloud -> features -> energy -> multi-scale solve.
+
+:func:`label_frame` is what the ``pcseg label`` application and the sequence runner call.
+It returns arrays only; writing files is :mod:`pcseg.export`'s and :mod:`pcseg.render`'s.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from pcseg import models
+from pcseg.energy import EnergyTerms, LabelTie, potts_weights
+from pcseg.errors import InputError, check_choice
+from pcseg.features import EDGE_MODES, compute_features, lbp_distance
+from pcseg.geometry import organized_cloud
+from pcseg.solvers import SOLVERS, solve
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class LabelConfig:
+    """Parameters of the labeling (paper defaults).
+
+    Attributes
+    ----------
+    beta : float
+        Region Potts weight (C2, eq. 8).
+    beta2 : float
+        Inter-scale weight (C3, eq. 6).
+    beta3 : float
+        Inter-frame weight (C4, eq. 10).
+    eps : float
+        Relative Potts weight across an edge-region boundary.
+    segments : int
+        K, the number of unsupervised segments.
+    levels : int
+        Pyramid levels (1 = single scale).
+    solver : {"icm", "expansion"}
+    rounds : int
+        Unsupervised rounds: solve, re-estimate the Gaussians, solve again.
+    edges : {"both", "color", "normal", "none"}
+        Which edge maps bound the regions.
+    use_regions, use_lbp : bool
+        Switch the two factors of eq. 8 (both off: the plain Potts CRF of eq. 5).
+    bilateral_kernel_px : int
+        Depth bilateral filter window (0 = off).
+    normal_smooth_px : int
+        Normal averaging window (0 = off).
+    seed : int
+        Seed of the k-means initialisation.
+    """
+
+    beta: float = 0.5
+    beta2: float = 1.0
+    beta3: float = 3.0
+    eps: float = 0.05
+    segments: int = 5
+    levels: int = 3
+    solver: str = "icm"
+    rounds: int = 3
+    edges: str = "both"
+    use_regions: bool = True
+    use_lbp: bool = True
+    bilateral_kernel_px: int = 5
+    normal_smooth_px: int = 9
+    seed: int = 0
+
+    def __post_init__(self):
+        check_choice("solver", self.solver, SOLVERS)
+        check_choice("edge mode", self.edges, EDGE_MODES)
+        for name in ("beta", "beta2", "beta3", "eps"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise InputError(f"{name} is {v}; expected a finite number >= 0")
+        if not 1 <= self.segments <= 64:
+            raise InputError(f"segments is {self.segments}; expected 1..64")
+        if not 1 <= self.levels <= 8:
+            raise InputError(f"levels is {self.levels}; expected 1..8")
+        if self.rounds < 1:
+            raise InputError(f"rounds is {self.rounds}; expected at least 1")
+
+    def to_dict(self):
+        return asdict(self)
+
+
+@dataclass
+class FrameResult:
+    """Everything computed for one frame.
+
+    Attributes
+    ----------
+    labels : (H, W) int32
+        Label index 0..K-1, -1 where depth is invalid.
+    cloud : pcseg.geometry.OrganizedCloud
+    features : pcseg.features.Features
+    model : pcseg.models.ClassModel
+        The class model after the last round.
+    energy : float
+    parts : dict
+        Energy split into unary, pairwise and ties.
+    trace : list of (round, level, energy)
+    timings_ms : dict
+        Milliseconds per stage.
+    level_ms : dict
+        Milliseconds per pyramid level of the last solve.
+    """
+
+    labels: np.ndarray
+    cloud: object
+    features: object
+    model: object
+    energy: float
+    parts: dict
+    trace: list
+    timings_ms: dict = field(default_factory=dict)
+    level_ms: dict = field(default_factory=dict)
+
+    @property
+    def names(self):
+        return self.model.names
+
+    def label_counts(self):
+        """Pixels per label, as {name: count}."""
+        counts = np.bincount(self.labels[self.labels >= 0], minlength=self.model.n_labels)
+        return {self.model.names[k]: int(c) for k, c in enumerate(counts)}
+
+
+def build_terms(features, model, config, prev_labels=None):
+    """The finest-level energy terms of one frame.
+
+    Parameters
+    ----------
+    features : pcseg.features.Features
+    model : pcseg.models.ClassModel
+    config : LabelConfig
+    prev_labels : (H, W) int32, optional
+        Previous frame's labels (warped or not), -1 where there is no clique.
+
+    Returns
+    -------
+    EnergyTerms
+    """
+    f = features
+    unary = models.unaries(model, f.lab, f.normals, f.valid)
+    d_right, d_down = lbp_distance(f.lbp)
+    w_right, w_down = potts_weights(f.regions, d_right, d_down, f.valid, config.beta,
+                                    config.eps, config.use_regions, config.use_lbp)
+    ties = []
+    if prev_labels is not None and config.beta3 > 0:
+        if prev_labels.shape != f.valid.shape:
+            raise InputError(f"previous labels have shape {prev_labels.shape}; expected "
+                             f"{f.valid.shape}")
+        ties.append(LabelTie(np.where(prev_labels < model.n_labels, prev_labels, -1)
+                             .astype(np.int32), config.beta3, "inter-frame"))
+    return EnergyTerms(unary, w_right, w_down, f.valid, ties)
+
+
+class _Timer:
+    def __init__(self):
+        self.ms = {}
+
+    def __call__(self, name):
+        timer = self
+
+        class _Stage:
+            def __enter__(self):
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                timer.ms[name] = timer.ms.get(name, 0.0) + (time.perf_counter() - self.t0) * 1e3
+
+        return _Stage()
+
+
+def label_frame(frame, config=None, model=None, prev_labels=None, init=None):
+    """Label one RGB-D frame.
+
+    Parameters
+    ----------
+    frame : pcseg.io.Frame
+    config : LabelConfig, optional
+    model : pcseg.models.ClassModel, optional
+        A supervised model (kept fixed), or the previous frame's unsupervised model to
+        carry label identities along a sequence (re-estimated). Default: k-means.
+    prev_labels : (H, W) int32, optional
+        Previous frame's labels for the inter-frame term.
+    init : (H, W) int32, optional
+        Warm start for the solver.
+
+    Returns
+    -------
+    FrameResult
+    """
+    config = config or LabelConfig()
+    timer = _Timer()
+    with timer("organize+normals"):
+        cloud = organized_cloud(frame.depth_m, frame.intrinsics, config.bilateral_kernel_px,
+                               normal_smooth_px=config.normal_smooth_px)
+    if not cloud.valid.any():
+        raise InputError(f"{frame.name}: no pixel has both a depth and a normal")
+    with timer("features+regions"):
+        feats = compute_features(frame.color, cloud, config.edges)
+    supervised = model is not None and model.supervised
+    with timer("class models"):
+        if model is None:
+            model, labels0 = models.kmeans_init(feats.lab, feats.normals, feats.valid,
+                                                config.segments, config.seed)
+            init = labels0 if init is None else init
+    rounds = 1 if supervised else config.rounds
+    trace = []
+    result = None
+    for r in range(rounds):
+        with timer("energy terms"):
+            terms = build_terms(feats, model, config, prev_labels)
+        with timer("solve"):
+            result = solve(terms, config.solver, config.levels, config.beta2, init)
+        trace.extend((r, lvl, e) for lvl, e in result.trace)
+        init = result.labels
+        if not supervised and r < rounds - 1:
+            with timer("class models"):
+                model = models.fit(feats.lab, feats.normals, result.labels, model.n_labels,
+                                   previous=model)
+    log.info("%s: energy %.1f (%s), %s", frame.name, result.energy, config.solver,
+             ", ".join(f"{k} {v:.0f} ms" for k, v in timer.ms.items()))
+    return FrameResult(result.labels, cloud, feats, model, result.energy, result.parts, trace,
+                       timer.ms, result.level_ms)

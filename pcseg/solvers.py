@@ -1,0 +1,285 @@
+"""Minimisers of the energy in :mod:`pcseg.energy`, single- and multi-scale.
+
+- :func:`icm`: iterated conditional modes with checkerboard updates, vectorised (all
+  pixels of one colour of the checkerboard change at once; they do not neighbour each
+  other, so each update is the exact conditional minimum given the other colour).
+- :func:`alpha_expansion`: Boykov-Veksler-Zabih expansion moves, each solved exactly by
+  a graph cut (PyMaxflow).
+- :func:`solve`: the top-down multi-scale scheme: solve the coarsest level of the Haar
+  pyramid, project the labels to the next finer level, tie each pixel to its parent's
+  label (beta2, the inter-scale clique C3) and solve that level, down to the finest.
+
+Every solver returns its labels with the energy computed by :func:`pcseg.energy.energy`
+on the finest level, so different solvers compare.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pcseg.energy import EnergyTerms, LabelTie, energy, energy_parts
+from pcseg.errors import InputError, check_choice
+from pcseg.pyramid import build_pyramid, downsample_labels, upsample_labels
+
+log = logging.getLogger(__name__)
+
+SOLVERS = ("icm", "expansion")
+
+
+@dataclass
+class SolveResult:
+    """Output of a solver.
+
+    Attributes
+    ----------
+    labels : (H, W) int32
+        0..K-1 on valid pixels, -1 elsewhere.
+    energy : float
+        Energy of ``labels`` under the finest-level terms.
+    parts : dict
+        The energy split into unary, pairwise and ties.
+    trace : list of (int, float)
+        (level, energy at that level) after every sweep / move, coarsest level first.
+    level_ms : dict
+        Milliseconds spent solving each level.
+    """
+
+    labels: np.ndarray
+    energy: float
+    parts: dict = field(default_factory=dict)
+    trace: list = field(default_factory=list)
+    level_ms: dict = field(default_factory=dict)
+
+
+def _start(terms, init):
+    if init is None:
+        lab = terms.folded().unary.argmin(axis=2).astype(np.int32)
+    else:
+        if init.shape != terms.shape:
+            raise InputError(f"initial labels have shape {init.shape}; expected {terms.shape}")
+        lab = np.asarray(init, dtype=np.int32).copy()
+        bad = (lab < 0) | (lab >= terms.n_labels)
+        if bad.any():
+            lab[bad] = terms.folded().unary.argmin(axis=2)[bad]
+    lab[~terms.valid] = 0
+    return lab
+
+
+def _finish(labels, terms):
+    out = labels.astype(np.int32, copy=True)
+    out[~terms.valid] = -1
+    return out
+
+
+def neighbour_costs(labels, w_right, w_down, n_labels):
+    """Pairwise cost of each label at each pixel given its neighbours' labels.
+
+    ``C[s, k] = sum_{n in N(s)} w_sn [k != L_n]``.
+
+    Parameters
+    ----------
+    labels : (H, W) int32
+    w_right : (H, W-1) float32
+    w_down : (H-1, W) float32
+    n_labels : int
+
+    Returns
+    -------
+    (H, W, K) float32
+    """
+    h, w = labels.shape
+    onehot = np.zeros((h, w, n_labels), dtype=np.float32)
+    np.put_along_axis(onehot, labels[:, :, None], 1.0, axis=2)
+    agree = np.zeros_like(onehot)
+    total = np.zeros((h, w), dtype=np.float32)
+    agree[:, :-1] += w_right[:, :, None] * onehot[:, 1:]
+    agree[:, 1:] += w_right[:, :, None] * onehot[:, :-1]
+    agree[:-1, :] += w_down[:, :, None] * onehot[1:, :]
+    agree[1:, :] += w_down[:, :, None] * onehot[:-1, :]
+    total[:, :-1] += w_right
+    total[:, 1:] += w_right
+    total[:-1, :] += w_down
+    total[1:, :] += w_down
+    return total[:, :, None] - agree
+
+
+def icm(terms, init=None, max_sweeps=30):
+    """Iterated conditional modes with checkerboard updates.
+
+    Parameters
+    ----------
+    terms : EnergyTerms
+    init : (H, W) int32, optional
+        Starting labels (default: the unary minimum).
+    max_sweeps : int
+        A sweep updates both checkerboard colours; stops earlier when nothing changes.
+
+    Returns
+    -------
+    SolveResult
+        ``trace`` holds the energy after every sweep (level 0).
+    """
+    t = terms.folded()
+    lab = _start(t, init)
+    h, w = lab.shape
+    parity = (np.add.outer(np.arange(h), np.arange(w)) % 2).astype(bool)
+    masks = (t.valid & ~parity, t.valid & parity)
+    trace = [(0, energy(lab, t))]
+    for _ in range(max_sweeps):
+        changed = 0
+        for mask in masks:
+            cost = t.unary + neighbour_costs(lab, t.w_right, t.w_down, t.n_labels)
+            best = cost.argmin(axis=2).astype(np.int32)
+            upd = mask & (best != lab)
+            changed += int(upd.sum())
+            lab[upd] = best[upd]
+        trace.append((0, energy(lab, t)))
+        if not changed:
+            break
+    return SolveResult(_finish(lab, t), trace[-1][1], trace=trace)
+
+
+def _expansion_move(t, lab, alpha, maxflow):
+    """Best labeling within one alpha-expansion of ``lab`` (one graph cut).
+
+    Node x_s = 1 switches s to alpha, x_s = 0 keeps its label. For a Potts edge of weight w
+    between p and q, with E_ab the cost at (x_p, x_q) = (a, b):
+    E_00 = w [l_p != l_q], E_01 = w [l_p != alpha], E_10 = w [l_q != alpha], E_11 = 0, and
+    E = E_00 + (E_10 - E_00) x_p - E_10 x_q + D (1 - x_p) x_q with
+    D = E_01 + E_10 - E_00 >= 0 (Potts is a metric), so the move is a graph cut.
+    """
+    cost0 = np.take_along_axis(t.unary, lab[:, :, None], axis=2)[:, :, 0].astype(np.float64)
+    cost1 = t.unary[:, :, alpha].astype(np.float64)
+    g = maxflow.Graph[float]()
+    nodes = g.add_grid_nodes(lab.shape)
+    h, w = lab.shape
+    for axis, wgt in ((1, t.w_right), (0, t.w_down)):
+        if axis == 1:
+            lp, lq = lab[:, :-1], lab[:, 1:]
+        else:
+            lp, lq = lab[:-1, :], lab[1:, :]
+        e00 = wgt * (lp != lq)
+        e01 = wgt * (lp != alpha)
+        e10 = wgt * (lq != alpha)
+        d = np.zeros((h, w))
+        if axis == 1:
+            cost1[:, :-1] += e10 - e00
+            cost1[:, 1:] -= e10
+            d[:, :-1] = e01 + e10 - e00
+            structure = np.array([[0, 0, 0], [0, 0, 1], [0, 0, 0]])
+        else:
+            cost1[:-1, :] += e10 - e00
+            cost1[1:, :] -= e10
+            d[:-1, :] = e01 + e10 - e00
+            structure = np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0]])
+        g.add_grid_edges(nodes, weights=d, structure=structure, symmetric=False)
+    # x = 1 (sink side) pays the source capacity, x = 0 the sink capacity.
+    m = np.minimum(cost0, cost1)
+    g.add_grid_tedges(nodes, cost1 - m, cost0 - m)
+    g.maxflow()
+    switch = g.get_grid_segments(nodes) & t.valid
+    new = lab.copy()
+    new[switch] = alpha
+    return new
+
+
+def alpha_expansion(terms, init=None, max_cycles=5):
+    """Alpha-expansion graph cuts (PyMaxflow).
+
+    Parameters
+    ----------
+    terms : EnergyTerms
+    init : (H, W) int32, optional
+        Starting labels (default: the unary minimum).
+    max_cycles : int
+        A cycle tries an expansion move for every label; stops after a cycle that
+        lowers the energy by less than 1e-6 relative.
+
+    Returns
+    -------
+    SolveResult
+        ``trace`` holds the energy after every accepted move (level 0).
+    """
+    import maxflow
+
+    t = terms.folded()
+    lab = _start(t, init)
+    e = energy(lab, t)
+    trace = [(0, e)]
+    for _ in range(max_cycles):
+        e_cycle = e
+        for alpha in range(t.n_labels):
+            new = _expansion_move(t, lab, alpha, maxflow)
+            e_new = energy(new, t)
+            # The cut is optimal within the move; guard only against float round-off.
+            if e_new < e - 1e-9 * max(1.0, abs(e)):
+                lab, e = new, e_new
+                trace.append((0, e))
+        if e_cycle - e <= 1e-6 * max(1.0, abs(e_cycle)):
+            break
+    return SolveResult(_finish(lab, t), e, trace=trace)
+
+
+_SOLVER_FUNCS = {"icm": icm, "expansion": alpha_expansion}
+
+
+def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, **options):
+    """Top-down multi-scale minimisation.
+
+    Level n-1 (coarsest) is solved from the unary minimum (or from ``init`` reduced by
+    block majority); each finer level starts from its parent's labels and is solved with
+    the inter-scale tie ``beta2 [L_s != L_parent(s)]`` added (eq. 6). ``levels=1`` is the
+    single-scale solver.
+
+    Parameters
+    ----------
+    terms : EnergyTerms
+        Finest-level terms (ties such as the inter-frame one included).
+    solver : {"icm", "expansion"}
+    levels : int
+        Pyramid levels, >= 1.
+    beta2 : float
+        Inter-scale weight.
+    init : (H, W) int32, optional
+        Warm start (e.g. the previous frame's labels).
+    **options
+        Passed to the solver (``max_sweeps`` for ICM, ``max_cycles`` for expansion).
+
+    Returns
+    -------
+    SolveResult
+        With ``energy`` and ``parts`` of the finest-level energy (without the
+        inter-scale ties, which only exist between levels).
+    """
+    check_choice("solver", solver, SOLVERS)
+    if levels < 1:
+        raise InputError(f"levels is {levels}; expected at least 1")
+    func = _SOLVER_FUNCS[solver]
+    pyramid = build_pyramid(terms, levels)
+    start = None
+    if init is not None:
+        inits = [np.asarray(init, dtype=np.int32)]
+        for lvl in pyramid[:-1]:
+            inits.append(downsample_labels(inits[-1], lvl.valid, lvl.n_labels))
+        start = inits[-1]
+    trace, level_ms = [], {}
+    labels = None
+    for i in range(len(pyramid) - 1, -1, -1):
+        t0 = time.perf_counter()
+        t = pyramid[i]
+        if labels is not None:
+            parent = upsample_labels(labels, t.shape)
+            t = t.with_ties([LabelTie(parent, beta2, "inter-scale")])
+            start = parent
+        res = func(t, start, **options)
+        labels = res.labels
+        trace.extend((i, e) for _, e in res.trace)
+        level_ms[i] = (time.perf_counter() - t0) * 1e3
+        log.debug("level %d (%dx%d): energy %.1f in %.1f ms", i, t.shape[1], t.shape[0],
+                  res.energy, level_ms[i])
+    parts = energy_parts(labels, terms)
+    return SolveResult(labels, parts["total"], parts, trace, level_ms)

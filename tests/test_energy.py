@@ -1,0 +1,134 @@
+import itertools
+
+import numpy as np
+import pytest
+
+from pcseg.energy import EnergyTerms, LabelTie, energy, energy_parts, potts_weights
+from pcseg.errors import InputError
+from pcseg.pyramid import build_pyramid, coarsen, upsample_labels
+from pcseg.solvers import alpha_expansion, icm, solve
+
+
+def tiny_terms():
+    """A 3x3, 2-label CRF whose optimum is worked out by hand.
+
+    Unaries prefer label 1 on the middle column only, by 1.0 per pixel; the Potts weight
+    1.5 on every edge makes an island of one column too costly on its own sides
+    (6 cut edges x 1.5 = 9 > 3 gained), so the optimum is all zeros with energy 3.0.
+    """
+    u = np.zeros((3, 3, 2), np.float32)
+    u[:, :, 1] = 1.0
+    u[:, 1, 0] = 1.0
+    u[:, 1, 1] = 0.0
+    wr = np.full((3, 2), 1.5, np.float32)
+    wd = np.full((2, 3), 1.5, np.float32)
+    return EnergyTerms(u, wr, wd, np.ones((3, 3), bool))
+
+
+def brute_force(terms):
+    h, w = terms.shape
+    best = None
+    for combo in itertools.product(range(terms.n_labels), repeat=h * w):
+        lab = np.array(combo, np.int32).reshape(h, w)
+        e = energy(lab, terms)
+        if best is None or e < best[0]:
+            best = (e, lab)
+    return best
+
+
+def test_tiny_crf_known_optimum():
+    t = tiny_terms()
+    e_opt, lab_opt = brute_force(t)
+    assert e_opt == pytest.approx(3.0)
+    assert (lab_opt == 0).all()
+    res = alpha_expansion(t)
+    assert res.energy == pytest.approx(3.0)
+    assert (res.labels == 0).all()
+
+
+def test_tiny_crf_weak_potts_optimum_follows_unaries():
+    t = tiny_terms()
+    t = EnergyTerms(t.unary, t.w_right * 0.2, t.w_down * 0.2, t.valid)
+    e_opt, lab_opt = brute_force(t)
+    # 6 cut edges x 0.3 = 1.8 < 3 gained: the middle column takes label 1.
+    assert e_opt == pytest.approx(1.8)
+    assert (lab_opt[:, 1] == 1).all() and (lab_opt[:, [0, 2]] == 0).all()
+    assert alpha_expansion(t).energy == pytest.approx(e_opt)
+    assert icm(t).energy == pytest.approx(e_opt)
+
+
+def test_energy_parts_by_hand():
+    t = tiny_terms()
+    lab = np.zeros((3, 3), np.int32)
+    lab[1, 1] = 1
+    tie_ref = np.full((3, 3), -1, np.int32)
+    tie_ref[0, 0] = 1
+    t = t.with_ties([LabelTie(tie_ref, 3.0, "inter-frame")])
+    parts = energy_parts(lab, t)
+    assert parts["unary"] == pytest.approx(2.0)      # (0,1),(2,1) cost 1; (1,1)=1 costs 0
+    assert parts["pairwise"] == pytest.approx(6.0)   # four cut edges of 1.5
+    assert parts["inter-frame"] == pytest.approx(3.0)
+    assert parts["total"] == pytest.approx(11.0)
+    # Folding the tie into the unaries keeps every energy.
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        lab = rng.integers(0, 2, (3, 3)).astype(np.int32)
+        assert energy(lab, t.folded()) == pytest.approx(energy(lab, t))
+
+
+def random_terms(h, w, k, seed=0, invalid_frac=0.1):
+    rng = np.random.default_rng(seed)
+    valid = rng.random((h, w)) > invalid_frac
+    unary = rng.random((h, w, k)).astype(np.float32) * 4
+    wr = (rng.random((h, w - 1)) * (valid[:, :-1] & valid[:, 1:])).astype(np.float32)
+    wd = (rng.random((h - 1, w)) * (valid[:-1] & valid[1:])).astype(np.float32)
+    return EnergyTerms(unary, wr, wd, valid)
+
+
+@pytest.mark.parametrize("shape", [(16, 12), (15, 11), (9, 14)])
+def test_coarse_energy_equals_fine_energy_of_block_constant_labeling(shape):
+    fine = random_terms(*shape, k=4, seed=shape[0])
+    prev = np.random.default_rng(1).integers(-1, 4, shape).astype(np.int32)
+    fine = fine.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    coarse = coarsen(fine)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        lab_c = rng.integers(0, 4, coarse.shape).astype(np.int32)
+        lab_f = upsample_labels(lab_c, fine.shape)
+        assert energy(lab_c, coarse) == pytest.approx(energy(lab_f, fine), rel=1e-5)
+    # Two levels up as well.
+    pyr = build_pyramid(fine, 3)
+    lab_c = rng.integers(0, 4, pyr[2].shape).astype(np.int32)
+    lab_f = upsample_labels(upsample_labels(lab_c, pyr[1].shape), fine.shape)
+    assert energy(lab_c, pyr[2]) == pytest.approx(energy(lab_f, fine), rel=1e-5)
+
+
+def test_potts_weights_eq8():
+    regions = np.array([[0, 0, 1], [0, 0, 1]], np.int32)
+    valid = np.ones((2, 3), bool)
+    d_right = np.array([[0.25, 0.5], [0.0, 0.0]], np.float32)
+    d_down = np.array([[0.125, 1.0, 0.0]], np.float32)
+    wr, wd = potts_weights(regions, d_right, d_down, valid, beta=0.5, eps=0.1)
+    assert wr == pytest.approx(np.array([[0.5 * 0.75, 0.5 * 0.1], [0.5, 0.05]]))
+    assert wd == pytest.approx(np.array([[0.5 * 0.875, 0.0, 0.5]]))
+    wr, wd = potts_weights(regions, d_right, d_down, valid, 0.5, 0.1, use_regions=False,
+                           use_lbp=False)
+    assert (wr == 0.5).all() and (wd == 0.5).all()
+
+
+def test_energy_rejects_bad_labels():
+    t = tiny_terms()
+    with pytest.raises(InputError, match="expected"):
+        energy(np.zeros((2, 2), np.int32), t)
+    with pytest.raises(InputError, match="0..1"):
+        energy(np.full((3, 3), 5, np.int32), t)
+    with pytest.raises(InputError, match="w_right"):
+        EnergyTerms(t.unary, t.w_down, t.w_down, t.valid)
+
+
+def test_multiscale_levels_one_is_single_scale():
+    t = random_terms(12, 12, 3, seed=5)
+    a = solve(t, "icm", levels=1)
+    b = icm(t)
+    assert a.energy == pytest.approx(b.energy)
+    assert (a.labels == b.labels).all()

@@ -1,0 +1,44 @@
+import numpy as np
+import pytest
+
+from pcseg.geometry import organized_cloud
+from pcseg.io import Intrinsics
+
+
+def plane_depth(normal, offset_m, intr):
+    """Depth of the plane n . p = d seen by a pinhole camera (z along the optical axis)."""
+    v, u = np.mgrid[0:intr.height, 0:intr.width].astype(np.float64)
+    rays = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=2)
+    z = offset_m / (rays @ normal)
+    return z.astype(np.float32)
+
+
+@pytest.mark.parametrize("tilt_deg,axis", [(0, "x"), (25, "x"), (40, "y"), (60, "x")])
+@pytest.mark.parametrize("smooth", [0, 9])
+def test_tilted_planes_give_true_normals(tilt_deg, axis, smooth):
+    intr = Intrinsics(160, 120, 140.0, 140.0, 79.5, 59.5)
+    t = np.radians(tilt_deg)
+    n = np.array([0, np.sin(t), -np.cos(t)]) if axis == "x" else np.array([np.sin(t), 0, -np.cos(t)])
+    depth = plane_depth(n, -2.0, intr)  # n . p = -2: the plane faces the camera
+    cloud = organized_cloud(depth, intr, bilateral_kernel_px=5, normal_smooth_px=smooth)
+    inner = np.zeros_like(cloud.valid)
+    inner[5:-5, 5:-5] = True
+    m = cloud.valid & inner
+    assert m.sum() > 0.9 * inner.sum()
+    ang = np.degrees(np.arccos(np.clip(cloud.normals[m] @ n, -1, 1)))
+    assert ang.max() < 2.0
+    # Points lie on the plane.
+    assert np.abs(cloud.points[m] @ n + 2.0).max() < 1e-3
+
+
+def test_normals_face_camera_and_invalid_pixels_stay_on_grid():
+    intr = Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)
+    depth = np.full((48, 64), 1.5, np.float32)
+    depth[10:20, 10:20] = 0.0
+    cloud = organized_cloud(depth, intr)
+    assert cloud.points.shape == (48, 64, 3) and cloud.normals.shape == (48, 64, 3)
+    assert not cloud.valid[12:18, 12:18].any()
+    assert (cloud.points[~cloud.valid] == 0).all()
+    v = cloud.valid
+    assert (np.einsum("nc,nc->n", cloud.normals[v], cloud.points[v]) < 0).all()
+    assert np.allclose(np.linalg.norm(cloud.normals[v], axis=1), 1.0, atol=1e-5)

@@ -1,0 +1,76 @@
+import json
+
+import numpy as np
+import pytest
+
+from pcseg import models
+from pcseg.errors import InputError
+
+
+def two_class_image():
+    lab = np.zeros((10, 10, 3), np.float32)
+    normals = np.zeros((10, 10, 3), np.float32)
+    lab[:, :5] = (30, 5, 5)
+    lab[:, 5:] = (80, -5, 20)
+    normals[:, :5] = (0, -1, 0)
+    normals[:, 5:] = (0, 0, -1)
+    rng = np.random.default_rng(0)
+    lab += rng.normal(0, 1.0, lab.shape).astype(np.float32)
+    return lab, normals, np.ones((10, 10), bool)
+
+
+def test_kmeans_finds_the_two_halves_and_unary_prefers_them():
+    lab, normals, valid = two_class_image()
+    model, labels = models.kmeans_init(lab, normals, valid, 2, seed=1)
+    left, right = labels[:, :5], labels[:, 5:]
+    assert len(np.unique(left)) == 1 and len(np.unique(right)) == 1
+    assert left[0, 0] != right[0, 0]
+    u = models.unaries(model, lab, normals, valid)
+    assert (u.argmin(axis=2) == labels).all()
+
+
+def test_gaussian_cost_formula():
+    x = np.array([[[1.0, 2.0]]], np.float32)
+    mean = np.array([[0.0, 0.0]])
+    std = np.array([[1.0, 2.0]])
+    expect = (np.log(np.sqrt(2 * np.pi) * 1.0) + 0.5) + (np.log(np.sqrt(2 * np.pi) * 2.0) + 4 / 8)
+    assert models.gaussian_cost(x, mean, std)[0, 0, 0] == pytest.approx(expect, rel=1e-6)
+
+
+def test_model_file_round_trip(tmp_path):
+    lab, normals, valid = two_class_image()
+    model, labels = models.kmeans_init(lab, normals, valid, 2)
+    path = tmp_path / "m.json"
+    models.save_model(path, model)
+    back = models.load_model(path)
+    assert back.supervised
+    np.testing.assert_allclose(back.color_mean, model.color_mean)
+    np.testing.assert_allclose(back.normal_std, model.normal_std)
+    assert back.names == model.names
+
+
+@pytest.mark.parametrize("edit,message", [
+    (lambda d: d.update(version=99), "version 99"),
+    (lambda d: d.update(format="other"), "not a pcseg class model"),
+    (lambda d: d["classes"][0].update(color_mean=[1, 2]), "color_mean"),
+    (lambda d: d.update(classes=[]), "no classes"),
+    (lambda d: d.update(features={"color": "rgb"}), "features"),
+    (lambda d: d["classes"][1].update(normal_std=[0, 1, 1]), "positive"),
+])
+def test_bad_model_files(tmp_path, edit, message):
+    lab, normals, valid = two_class_image()
+    model, _ = models.kmeans_init(lab, normals, valid, 2)
+    data = model.to_json()
+    edit(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(InputError, match=message):
+        models.load_model(path)
+
+
+def test_model_with_wrong_number_of_classes(tmp_path):
+    lab, normals, valid = two_class_image()
+    model, _ = models.kmeans_init(lab, normals, valid, 2)
+    models.save_model(tmp_path / "m.json", model)
+    with pytest.raises(InputError, match="2 classes but 5"):
+        models.load_model(tmp_path / "m.json", n_labels=5)
