@@ -1,0 +1,231 @@
+"""``pcseg label``: label one RGB-D frame and write the labeled cloud and pictures."""
+
+from __future__ import annotations
+
+import json
+import logging
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from apps import common
+from pcseg import export, models
+from pcseg.atomic import write_text
+from pcseg.errors import InputError
+from pcseg.io import Intrinsics, load_frame, read_intrinsics
+from pcseg.pipeline import LabelConfig, label_frame
+
+log = logging.getLogger("pcseg.label")
+
+EXAMPLES = """\
+  # the NYU frame shipped with pcseg (depth in 0.1 mm), alpha-expansion, per-region PLYs
+  pcseg label --color data_samples/nyu_0001/rgb.png \\
+      --depth data_samples/nyu_0001/depth_filled.png --depth-scale 10000 \\
+      --intrinsics data_samples/nyu_0001/intrinsics.json --solver expansion \\
+      --per-region --out out/nyu_0001
+
+  # a TUM frame (depth / 5000) with intrinsics on the command line, 8 segments
+  pcseg label --color rgb.png --depth depth.png --depth-scale 5000 \\
+      --fx 525 --fy 525 --cx 319.5 --cy 239.5 --segments 8 --out out/tum
+
+  # with a trained class model instead of unsupervised segments
+  pcseg label --color c.png --depth d.png --intrinsics cam.json --model nyu13.json --out out/m
+"""
+
+
+def build_parser():
+    p = common.parser("pcseg label", "Label one RGB-D frame with the multi-scale CRF of "
+                      "Hamedani & Harati (2014) and write labels.png, overlay.png, cloud.ply, "
+                      "render.png and summary.json into --out.", EXAMPLES)
+    io = p.add_argument_group("input")
+    io.add_argument("--color", required=True, help="colour image (PNG, JPEG, PPM)")
+    io.add_argument("--depth", required=True, help="depth image (16-bit PNG/PGM or float .npy)")
+    io.add_argument("--depth-scale", type=float, default=1000.0,
+                    help="stored depth units per metre (1000 mm, 5000 TUM, 10000 NYU labeled)")
+    io.add_argument("--depth-max", type=float, default=10.0, dest="depth_max_m",
+                    help="depths beyond this many metres are invalid")
+    io.add_argument("--byteswap", action="store_true",
+                    help="swap the bytes of 16-bit depth (NYU raw little-endian PGM)")
+    io.add_argument("--intrinsics", help="Open3D PinholeCameraIntrinsic JSON")
+    for name in ("fx", "fy", "cx", "cy"):
+        io.add_argument(f"--{name}", type=float, help=f"{name} in pixels (instead of --intrinsics)")
+    io.add_argument("--prev-labels",
+                    help="labels.png of the previous frame, for the inter-frame term (beta3)")
+    m = p.add_argument_group("model")
+    d = LabelConfig()
+    m.add_argument("--solver", default=d.solver, help="icm or expansion")
+    m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
+    m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
+    m.add_argument("--levels", type=int, default=d.levels, help="pyramid levels (1 = single scale)")
+    m.add_argument("--beta", type=float, default=d.beta, help="region Potts weight")
+    m.add_argument("--beta2", type=float, default=d.beta2, help="inter-scale weight")
+    m.add_argument("--beta3", type=float, default=d.beta3, help="inter-frame weight")
+    m.add_argument("--eps", type=float, default=d.eps,
+                   help="relative Potts weight across an edge-region boundary")
+    m.add_argument("--edges", default=d.edges, help="region edges: both, color, normal, none")
+    m.add_argument("--rounds", type=int, default=d.rounds,
+                   help="unsupervised solve / re-estimate rounds")
+    m.add_argument("--seed", type=int, default=d.seed, help="k-means seed")
+    o = p.add_argument_group("output")
+    o.add_argument("--out", required=True, help="output folder")
+    o.add_argument("--per-region", action="store_true",
+                   help="also write one PLY per connected labeled region into OUT/regions/")
+    o.add_argument("--min-region-points", type=int, default=500,
+                   help="smallest region written by --per-region")
+    o.add_argument("--no-render", action="store_true", help="skip the offscreen render.png")
+    common.add_logging_args(p)
+    return p
+
+
+def intrinsics_from_args(args):
+    """--intrinsics JSON, or all four of --fx --fy --cx --cy (size taken from the depth)."""
+    given = [n for n in ("fx", "fy", "cx", "cy") if getattr(args, n) is not None]
+    if args.intrinsics and given:
+        raise InputError("give either --intrinsics or --fx/--fy/--cx/--cy, not both")
+    if args.intrinsics:
+        return read_intrinsics(args.intrinsics)
+    if len(given) != 4:
+        missing = [n for n in ("fx", "fy", "cx", "cy") if n not in given]
+        raise InputError("intrinsics are needed: give --intrinsics JSON or all of --fx --fy "
+                         f"--cx --cy (missing: {', '.join('--' + n for n in missing)})")
+    return None
+
+
+def read_prev_labels(path, shape, n_labels):
+    """labels.png (label + 1, 0 = none) -> (H, W) int32 with -1 for none."""
+    from pcseg.io import read_depth_raw
+    raw = read_depth_raw(path) if str(path).lower().endswith(".png") else None
+    if raw is None or raw.dtype != np.uint16:
+        raise InputError(f"previous labels {str(path)!r} must be a 16-bit labels.png written "
+                         "by pcseg")
+    if raw.shape != tuple(shape):
+        raise InputError(f"previous labels {str(path)!r} are {raw.shape[1]}x{raw.shape[0]} but "
+                         f"the frame is {shape[1]}x{shape[0]}")
+    labels = raw.astype(np.int32) - 1
+    if labels.max() >= n_labels:
+        raise InputError(f"previous labels {str(path)!r} use label {labels.max()} but the model "
+                         f"has {n_labels} labels")
+    return labels
+
+
+def run(args):
+    t_start = time.perf_counter()
+    config = LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
+                         segments=args.segments, levels=args.levels, solver=args.solver,
+                         rounds=args.rounds, edges=args.edges, seed=args.seed)
+    if args.min_region_points < 1:
+        raise InputError(f"--min-region-points is {args.min_region_points}; expected >= 1")
+    intr = intrinsics_from_args(args)
+    if intr is None:
+        from pcseg.io import read_depth_raw
+        h, w = read_depth_raw(args.depth).shape
+        intr = Intrinsics(w, h, args.fx, args.fy, args.cx, args.cy)
+    t0 = time.perf_counter()
+    frame = load_frame(args.color, args.depth, intr, args.depth_scale, args.depth_max_m,
+                       args.byteswap)
+    read_ms = (time.perf_counter() - t0) * 1e3
+    model = models.load_model(args.model) if args.model else None
+    n_labels = model.n_labels if model else config.segments
+    prev = read_prev_labels(args.prev_labels, frame.shape, n_labels) if args.prev_labels else None
+
+    result = label_frame(frame, config, model=model, prev_labels=prev)
+    timings = {"read": read_ms, **result.timings_ms}
+
+    # Everything is computed: only now does anything appear in --out.
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    outputs = write_frame_outputs(out, frame, result, args.per_region, args.min_region_points)
+    timings["export"] = (time.perf_counter() - t0) * 1e3
+    status = common.EXIT_OK
+    render_error = None
+    if not args.no_render:
+        t0 = time.perf_counter()
+        try:
+            outputs["render"] = write_camera_render(out / "render.png", frame, result)
+        except RuntimeError as exc:  # RenderError: no offscreen rendering on this machine
+            render_error = str(exc)
+            log.error("render.png not written: %s", exc)
+            status = common.EXIT_FAILED
+        timings["render"] = (time.perf_counter() - t0) * 1e3
+    timings["total"] = (time.perf_counter() - t_start) * 1e3
+    summary = frame_summary(args, frame, config, result, outputs, timings)
+    if render_error:
+        summary["render_error"] = render_error
+    write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    log.info("wrote %s (%.0f ms in all)", out, timings["total"])
+    return status
+
+
+def write_frame_outputs(out, frame, result, per_region=False, min_region_points=500):
+    """labels.png, overlay.png, cloud.ply and optionally regions/*.ply; returns their paths."""
+    names = result.names
+    cloud = result.cloud
+    components = export.label_components(result.labels)
+    comments = [f"label {k} {n}" for k, n in enumerate(names)]
+    export.write_labels_png(out / "labels.png", result.labels)
+    export.write_overlay(out / "overlay.png", frame.color, result.labels, names)
+    n_points = export.write_ply(out / "cloud.ply", cloud.points, frame.color, cloud.normals,
+                                result.labels, components, cloud.valid, comments)
+    outputs = {"labels": "labels.png", "overlay": "overlay.png", "cloud": "cloud.ply",
+               "cloud_points": n_points}
+    if per_region:
+        regions = export.write_region_plys(out / "regions", cloud.points, frame.color,
+                                           cloud.normals, result.labels, components,
+                                           cloud.valid, min_region_points, names)
+        outputs["regions"] = [{**r, "file": f"regions/{Path(r['file']).name}"} for r in regions]
+    return outputs
+
+
+def write_camera_render(path, frame, result):
+    """render.png: the labeled cloud seen from the capturing camera, with a legend."""
+    from pcseg import render
+    cloud = result.cloud
+    v = cloud.valid
+    palette = export.label_palette(result.model.n_labels)
+    images = render.render_views(cloud.points[v], palette[result.labels[v]], ("camera",),
+                                 intrinsics=frame.intrinsics)
+    render.write_render(path, images, legend=(result.names, palette))
+    return Path(path).name
+
+
+def frame_summary(args, frame, config, result, outputs, timings):
+    """The JSON summary of one labeled frame."""
+    import open3d
+    palette = export.label_palette(result.model.n_labels)
+    counts = np.bincount(result.labels[result.labels >= 0], minlength=result.model.n_labels)
+    labels = [{"label": k, "id": result.model.ids[k], "name": result.names[k],
+               "color_rgb": palette[k].tolist(), "pixels": int(counts[k])}
+              for k in range(result.model.n_labels)]
+    intr = frame.intrinsics
+    return {
+        "inputs": {"color": str(args.color), "depth": str(args.depth),
+                   "depth_scale": args.depth_scale, "depth_max_m": args.depth_max_m,
+                   "model": args.model, "prev_labels": args.prev_labels},
+        "image": {"width": intr.width, "height": intr.height,
+                  "valid_pixels": int(result.cloud.valid.sum())},
+        "intrinsics": {"fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy},
+        "parameters": config.to_dict(),
+        "labels": labels,
+        "edge_regions": result.features.n_regions,
+        "energy": result.energy,
+        "energy_parts": result.parts,
+        "energy_trace": [{"round": r, "level": lvl, "energy": e} for r, lvl, e in result.trace],
+        "level_ms": {str(k): v for k, v in result.level_ms.items()},
+        "timings_ms": timings,
+        "outputs": outputs,
+        "versions": {"python": platform.python_version(), "numpy": np.__version__,
+                     "open3d": open3d.__version__},
+    }
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    common.setup_logging(args)
+    return common.run("pcseg label", run, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
