@@ -32,6 +32,8 @@ class Features:
     ----------
     lab : (H, W, 3) float32
         CIE Lab (L in [0, 100]).
+    points : (H, W, 3) float32, metres
+        Camera-frame points (0 where invalid).
     normals : (H, W, 3) float32
         Unit normals, camera frame.
     valid : (H, W) bool
@@ -46,6 +48,7 @@ class Features:
     """
 
     lab: np.ndarray
+    points: np.ndarray
     normals: np.ndarray
     valid: np.ndarray
     lbp: np.ndarray
@@ -244,4 +247,4 @@ def compute_features(color, cloud, edge_mode="both"):
     if edge_mode in ("both", "color"):
         edges |= color_edges(color)
     regions = edge_regions(edges, valid)
-    return Features(lab, cloud.normals, valid, lbp_codes(gray), strength, edges, regions)
+    return Features(lab, cloud.points, cloud.normals, valid, lbp_codes(gray), strength, edges, regions)

@@ -94,6 +94,14 @@ class ClassModel:
     def n_labels(self):
         return len(self.color_mean)
 
+    def unaries(self, features):
+        """(H, W, K) float32 unaries of a frame's :class:`pcseg.features.Features`."""
+        return unaries(self, features.lab, features.normals, features.valid)
+
+    def refit(self, features, labels):
+        """The model re-estimated from a labeling (unsupervised rounds, sequences)."""
+        return fit(features.lab, features.normals, labels, self.n_labels, previous=self)
+
     def to_json(self):
         """The model file contents (see the module docstring)."""
         classes = [{"id": int(self.ids[k]), "name": self.names[k],

@@ -45,6 +45,9 @@ class LabelConfig:
         Unsupervised rounds: solve, re-estimate the Gaussians, solve again.
     edges : {"both", "color", "normal", "none"}
         Which edge maps bound the regions.
+    pairwise : str
+        Name of the pairwise model in :data:`PAIRWISE` ("region": eq. 8, "potts": the
+        plain Potts model of eq. 5).
     use_regions, use_lbp : bool
         Switch the two factors of eq. 8 (both off: the plain Potts CRF of eq. 5).
     bilateral_kernel_px : int
@@ -64,6 +67,7 @@ class LabelConfig:
     solver: str = "icm"
     rounds: int = 3
     edges: str = "both"
+    pairwise: str = "region"
     use_regions: bool = True
     use_lbp: bool = True
     bilateral_kernel_px: int = 5
@@ -73,6 +77,7 @@ class LabelConfig:
     def __post_init__(self):
         check_choice("solver", self.solver, SOLVERS)
         check_choice("edge mode", self.edges, EDGE_MODES)
+        check_choice("pairwise model", self.pairwise, PAIRWISE)
         for name in ("beta", "beta2", "beta3", "eps"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
@@ -98,8 +103,10 @@ class FrameResult:
         Label index 0..K-1, -1 where depth is invalid.
     cloud : pcseg.geometry.OrganizedCloud
     features : pcseg.features.Features
-    model : pcseg.models.ClassModel
-        The class model after the last round.
+    model : pcseg.models.ClassModel or another label model
+        The model after the last round. A label model has ``n_labels``, ``names``,
+        ``ids``, ``supervised``, ``unaries(features) -> (H, W, K)`` and
+        ``refit(features, labels) -> model``.
     energy : float
     parts : dict
         Energy split into unary, pairwise and ties.
@@ -130,13 +137,33 @@ class FrameResult:
         return {self.model.names[k]: int(c) for k, c in enumerate(counts)}
 
 
+def _region_weights(features, config, use_regions=True, use_lbp=True):
+    d_right, d_down = lbp_distance(features.lbp)
+    return potts_weights(features.regions, d_right, d_down, features.valid, config.beta,
+                         config.eps, use_regions and config.use_regions,
+                         use_lbp and config.use_lbp)
+
+
+# Pairwise models by name: each maps (features, config) to (w_right, w_down) with beta in.
+PAIRWISE = {
+    "region": _region_weights,                                              # eq. 8
+    "potts": lambda f, c: _region_weights(f, c, use_regions=False, use_lbp=False),  # eq. 5
+}
+
+
+def pairwise_weights(features, config):
+    """Edge weights of the pairwise model named by ``config.pairwise``."""
+    return PAIRWISE[config.pairwise](features, config)
+
+
 def build_terms(features, model, config, prev_labels=None):
     """The finest-level energy terms of one frame.
 
     Parameters
     ----------
     features : pcseg.features.Features
-    model : pcseg.models.ClassModel
+    model : label model
+        See :class:`FrameResult`.
     config : LabelConfig
     prev_labels : (H, W) int32, optional
         Previous frame's labels (warped or not), -1 where there is no clique.
@@ -146,10 +173,8 @@ def build_terms(features, model, config, prev_labels=None):
     EnergyTerms
     """
     f = features
-    unary = models.unaries(model, f.lab, f.normals, f.valid)
-    d_right, d_down = lbp_distance(f.lbp)
-    w_right, w_down = potts_weights(f.regions, d_right, d_down, f.valid, config.beta,
-                                    config.eps, config.use_regions, config.use_lbp)
+    unary = model.unaries(f)
+    w_right, w_down = pairwise_weights(f, config)
     ties = []
     if prev_labels is not None and config.beta3 > 0:
         if prev_labels.shape != f.valid.shape:
@@ -184,9 +209,10 @@ def label_frame(frame, config=None, model=None, prev_labels=None, init=None):
     ----------
     frame : pcseg.io.Frame
     config : LabelConfig, optional
-    model : pcseg.models.ClassModel, optional
+    model : label model, optional
         A supervised model (kept fixed), or the previous frame's unsupervised model to
-        carry label identities along a sequence (re-estimated). Default: k-means.
+        carry label identities along a sequence (re-estimated); see :class:`FrameResult`.
+        Default: k-means.
     prev_labels : (H, W) int32, optional
         Previous frame's labels for the inter-frame term.
     init : (H, W) int32, optional
@@ -223,8 +249,7 @@ def label_frame(frame, config=None, model=None, prev_labels=None, init=None):
         init = result.labels
         if not supervised and r < rounds - 1:
             with timer("class models"):
-                model = models.fit(feats.lab, feats.normals, result.labels, model.n_labels,
-                                   previous=model)
+                model = model.refit(feats, result.labels)
     log.info("%s: energy %.1f (%s), %s", frame.name, result.energy, config.solver,
              ", ".join(f"{k} {v:.0f} ms" for k, v in timer.ms.items()))
     return FrameResult(result.labels, cloud, feats, model, result.energy, result.parts, trace,
