@@ -184,10 +184,10 @@ def write_camera_render(path, frame, result):
     from pcseg import render
     cloud = result.cloud
     v = cloud.valid
-    palette = export.label_palette(result.model.n_labels)
-    images = render.render_views(cloud.points[v], palette[result.labels[v]], ("camera",),
-                                 intrinsics=frame.intrinsics)
-    render.write_render(path, images, legend=(result.names, palette))
+    images = render.render_views(cloud.points[v], export.colorize(result.labels)[v], ("camera",),
+                                 intrinsics=frame.intrinsics if frame.intrinsics.fy > 0 else None)
+    render.write_render(path, images,
+                        legend=(result.names, export.label_palette(result.model.n_labels)))
     return Path(path).name
 
 

@@ -33,9 +33,8 @@ class Intrinsics:
     width, height : int
         Image size the intrinsics belong to.
     fx, fy : float
-        Focal lengths in pixels. ``fy`` may be negative for the ICL-NUIM flipped-y
-        convention; :meth:`normalized` turns that into a positive focal length and a
-        vertically flipped image.
+        Focal lengths in pixels. ``fy`` may be negative (ICL-NUIM's flipped-y
+        convention): the cloud's y axis then points up instead of down.
     cx, cy : float
         Principal point in pixels.
     """
