@@ -39,3 +39,38 @@ def run(prog, func, args):
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+
+
+def add_model_args(p):
+    """The labeling options shared by the applications (defaults: the paper's)."""
+    from pcseg.pipeline import LabelConfig
+    d = LabelConfig()
+    m = p.add_argument_group("model")
+    m.add_argument("--solver", default=d.solver, help="icm or expansion")
+    m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
+    m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
+    m.add_argument("--levels", type=int, default=d.levels, help="pyramid levels (1 = single scale)")
+    m.add_argument("--beta", type=float, default=d.beta, help="region Potts weight")
+    m.add_argument("--beta2", type=float, default=d.beta2, help="inter-scale weight")
+    m.add_argument("--beta3", type=float, default=d.beta3, help="inter-frame weight")
+    m.add_argument("--eps", type=float, default=d.eps,
+                   help="relative Potts weight across an edge-region boundary")
+    m.add_argument("--edges", default=d.edges, help="region edges: both, color, normal, none")
+    m.add_argument("--rounds", type=int, default=d.rounds,
+                   help="unsupervised solve / re-estimate rounds")
+    m.add_argument("--seed", type=int, default=d.seed, help="k-means seed")
+    return m
+
+
+def config_from_args(args):
+    """LabelConfig from the options of :func:`add_model_args`."""
+    from pcseg.pipeline import LabelConfig
+    return LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
+                       segments=args.segments, levels=args.levels, solver=args.solver,
+                       rounds=args.rounds, edges=args.edges, seed=args.seed)
+
+
+def load_model_arg(args):
+    """The --model file, or None."""
+    from pcseg import models
+    return models.load_model(args.model) if args.model else None

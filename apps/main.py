@@ -5,6 +5,7 @@ import sys
 
 COMMANDS = {
     "label": ("apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
+    "sequence": ("apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
 }
 
 USAGE = "usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n\ncommands:\n" + \

@@ -432,3 +432,52 @@ def write_region_plys(out_dir, points, colors, normals, labels, regions, valid, 
                             centroid=flat["points"][selected].mean(axis=0, dtype=np.float64).tolist()))
     log.info("wrote %d region files to %s", len(written), out_dir)
     return written
+
+
+def timeline_image(fractions, thumbnails=(), names=None, bar_px=120, column_px=None):
+    """Labels over time: stacked label fractions per frame, with label-map thumbnails above.
+
+    Parameters
+    ----------
+    fractions : (T, K) float
+        Fraction of valid pixels with each label, one row per frame.
+    thumbnails : sequence of (h, w, 3) uint8
+        Colorized label maps of some frames (all the same size), placed left to right.
+    names : sequence of str, optional
+        Label names for the legend.
+    bar_px : int
+        Height of the stacked-fraction strip.
+    column_px : int, optional
+        Width of one frame's column (default: fill about 800 pixels).
+
+    Returns
+    -------
+    (H, W, 3) uint8
+        RGB.
+    """
+    fractions = np.asarray(fractions, dtype=np.float64)
+    if fractions.ndim != 2 or not len(fractions):
+        raise InputError(f"fractions have shape {fractions.shape}; expected (frames, labels)")
+    t, k = fractions.shape
+    col = column_px or max(1, 800 // t)
+    width = t * col
+    palette = label_palette(k)
+    strip = np.full((bar_px, width, 3), 255, np.uint8)
+    tops = np.rint(np.cumsum(fractions, axis=1) / np.maximum(fractions.sum(1, keepdims=True),
+                                                                1e-12) * bar_px).astype(int)
+    for i in range(t):
+        lo = 0
+        for j in range(k):
+            strip[lo:tops[i, j], i * col:(i + 1) * col] = palette[j]
+            lo = tops[i, j]
+    parts = []
+    if len(thumbnails):
+        row = np.concatenate(list(thumbnails), axis=1)
+        scale = width / row.shape[1]
+        row = cv2.resize(row, (width, max(1, int(round(row.shape[0] * scale)))),
+                         interpolation=cv2.INTER_NEAREST)
+        parts += [row, np.full((4, width, 3), 255, np.uint8)]
+    parts.append(strip)
+    names = list(names) if names is not None else [f"label {j}" for j in range(k)]
+    parts.append(legend_panel(names, palette, width))
+    return np.concatenate(parts, axis=0)

@@ -1,0 +1,137 @@
+"""Labeling a sequence frame by frame, carrying the labels and the class model forward.
+
+Frames are consumed one at a time from any iterable (a :class:`pcseg.datasets.Sequence`
+streams from disk), and only the previous frame is held, so memory does not grow with
+the sequence length. For each frame:
+
+1. the camera motion from the previous frame is taken from the poses or estimated by
+   RGB-D odometry (:func:`pcseg.temporal.estimate_motion`);
+2. the previous labels become the inter-frame term (clique mode ``warped``,
+   ``same-pixel`` or ``none``) and warm-start the solver;
+3. the class model of the previous frame is used and then re-estimated, so label k
+   means the same surface family throughout the sequence;
+4. flicker against the warped previous labels is measured whatever the clique mode, so
+   that runs with different modes compare.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcseg.pipeline import LabelConfig, label_frame
+from pcseg.temporal import (CLIQUE_MODES, Motion, estimate_motion, flicker, previous_labels,
+                            warp_labels)
+from pcseg.errors import check_choice
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class FrameStep:
+    """One labeled frame of a sequence.
+
+    Attributes
+    ----------
+    index : int
+        Position in the sequence (0-based, counting labeled frames).
+    frame : pcseg.io.Frame
+    result : pcseg.pipeline.FrameResult
+    motion : pcseg.temporal.Motion or None
+        None for the first frame.
+    clique : str
+        Clique mode actually used for this frame (``warped`` falls back to
+        ``same-pixel`` when the motion failed).
+    flicker : float
+        Fraction of comparable pixels whose label differs from the warped previous
+        label (NaN for the first frame or without a usable motion).
+    tied_fraction : float
+        Fraction of valid pixels with an inter-frame clique.
+    ms : float
+        Wall time for the frame (motion, labeling, flicker).
+    """
+
+    index: int
+    frame: object
+    result: object
+    motion: Motion | None
+    clique: str
+    flicker: float
+    tied_fraction: float
+    ms: float
+
+
+def label_sequence(frames, config=None, clique_mode="warped", model=None, later_rounds=1,
+                   use_poses=True, measure_flicker=True):
+    """Label frames in order.
+
+    Parameters
+    ----------
+    frames : iterable of pcseg.io.Frame
+    config : pcseg.pipeline.LabelConfig, optional
+        ``rounds`` applies to the first frame; later frames use ``later_rounds``.
+    clique_mode : {"warped", "same-pixel", "none"}
+    model : label model, optional
+        A supervised model, or None for unsupervised segments (k-means on the first
+        frame, then carried and re-estimated).
+    later_rounds : int
+    use_poses : bool
+        Prefer the layout's poses over odometry.
+    measure_flicker : bool
+        Estimate the motion even when the clique mode does not need it, to measure
+        flicker.
+
+    Yields
+    ------
+    FrameStep
+    """
+    # Validate now, not at the first frame: this function returns a generator.
+    check_choice("clique mode", clique_mode, CLIQUE_MODES)
+    config = config or LabelConfig()
+    later = LabelConfig(**{**config.to_dict(), "rounds": later_rounds})
+    return _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker)
+
+
+def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker):
+    prev = None  # (frame, labels, points)
+    for index, frame in enumerate(frames):
+        t0 = time.perf_counter()
+        motion = None
+        if prev is not None and (clique_mode == "warped" or measure_flicker):
+            motion = estimate_motion(prev[0], frame, use_poses)
+        if prev is not None and prev[1].shape != frame.shape and clique_mode == "same-pixel":
+            log.warning("%s: size changed; no inter-frame cliques", frame.name)
+        ref = None
+        if prev is not None:
+            ref = previous_labels(clique_mode, prev[1], prev[2], motion, frame.intrinsics,
+                                  frame.depth_m)
+        used = clique_mode
+        if clique_mode == "warped" and motion is not None and not motion.ok:
+            used = "same-pixel"
+        result = label_frame(frame, later if prev is not None else config, model=model,
+                             prev_labels=ref, init=ref)
+        labels = result.labels
+        fl = float("nan")
+        if measure_flicker and motion is not None and motion.ok:
+            warped = ref if used == "warped" else warp_labels(
+                prev[1], prev[2], motion.transform, frame.intrinsics, frame.depth_m)
+            fl = flicker(labels, warped)
+        valid = result.cloud.valid
+        tied = float(((ref >= 0) & valid).sum() / max(valid.sum(), 1)) if ref is not None else 0.0
+        model = result.model if result.model.supervised else \
+            result.model.refit(result.features, labels)
+        ms = (time.perf_counter() - t0) * 1e3
+        yield FrameStep(index, frame, result, motion, used if prev is not None else "none",
+                        fl, tied, ms)
+        prev = (frame, labels, result.cloud.points)
+
+
+def summarize_flicker(values):
+    """Mean and median of per-frame flicker values, ignoring NaN."""
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
+    if not v.size:
+        return {"mean": None, "median": None, "frames": 0}
+    return {"mean": float(v.mean()), "median": float(np.median(v)), "frames": int(v.size)}
