@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
+from pcseg import kernels
 from pcseg.atomic import write_text
 from pcseg.errors import InputError
 
@@ -113,6 +114,13 @@ class ClassModel:
                 "classes": classes}
 
 
+def _gaussian_constants(std):
+    """1 / (2 sigma^2) per channel and the log-normaliser per label, float32."""
+    inv = (1.0 / (2.0 * std ** 2)).astype(np.float32)
+    const = (np.log(std).sum(axis=1) + std.shape[1] * _LOG_SQRT_2PI).astype(np.float32)
+    return inv, const
+
+
 def gaussian_cost(x, mean, std):
     """Sum over channels of the negative Gaussian log-likelihood, per label.
 
@@ -129,8 +137,7 @@ def gaussian_cost(x, mean, std):
     """
     h, w, c = x.shape
     k = mean.shape[0]
-    inv = (1.0 / (2.0 * std ** 2)).astype(np.float32)
-    const = (np.log(std).sum(axis=1) + c * _LOG_SQRT_2PI).astype(np.float32)
+    inv, const = _gaussian_constants(std)
     out = np.empty((h, w, k), dtype=np.float32)
     for j in range(k):
         d = x - mean[j].astype(np.float32)
@@ -153,6 +160,14 @@ def unaries(model, lab, normals, valid):
     (H, W, K) float32
         0 on invalid pixels.
     """
+    if kernels.AVAILABLE:
+        u = np.zeros(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
+        for x, mean, std in ((lab, model.color_mean, model.color_std),
+                             (normals, model.normal_mean, model.normal_std)):
+            inv, const = _gaussian_constants(std)
+            kernels.gaussian_unaries(np.ascontiguousarray(x, dtype=np.float32), valid,
+                                     mean.astype(np.float32), inv, const, u)
+        return u
     u = gaussian_cost(lab, model.color_mean, model.color_std)
     u += gaussian_cost(normals, model.normal_mean, model.normal_std)
     u[~valid] = 0.0

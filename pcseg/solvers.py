@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pcseg import kernels
 from pcseg.energy import EnergyTerms, LabelTie, energy, energy_parts
 from pcseg.errors import InputError, check_choice
 from pcseg.pyramid import build_pyramid, downsample_labels, upsample_labels
@@ -107,7 +108,7 @@ def neighbour_costs(labels, w_right, w_down, n_labels):
     return total[:, :, None] - agree
 
 
-def icm(terms, init=None, max_sweeps=30):
+def icm(terms, init=None, max_sweeps=30, tol=1e-6, fast=None):
     """Iterated conditional modes with checkerboard updates.
 
     Parameters
@@ -116,31 +117,59 @@ def icm(terms, init=None, max_sweeps=30):
     init : (H, W) int32, optional
         Starting labels (default: the unary minimum).
     max_sweeps : int
-        A sweep updates both checkerboard colours; stops earlier when nothing changes.
+        A sweep updates both checkerboard colours.
+    tol : float
+        Stop after a sweep that lowers the energy by at most ``tol * |E_init|`` (0: run
+        until no label changes).
+    fast : bool, optional
+        Use the compiled kernel (default: when numba is installed). Both visit pixels in
+        the same order and make the same choices up to float round-off.
 
     Returns
     -------
     SolveResult
         ``trace`` holds the energy after every sweep (level 0).
     """
+    if kernels.AVAILABLE if fast is None else fast:
+        return _icm_compiled(terms, init, max_sweeps, tol)
     t = terms.folded()
     lab = _start(t, init)
     h, w = lab.shape
     parity = (np.add.outer(np.arange(h), np.arange(w)) % 2).astype(bool)
     masks = (t.valid & ~parity, t.valid & parity)
     trace = [(0, energy(lab, t))]
+    min_gain = tol * abs(trace[0][1])
     for _ in range(max_sweeps):
-        changed = 0
         for mask in masks:
             cost = t.unary + neighbour_costs(lab, t.w_right, t.w_down, t.n_labels)
+            cur = np.take_along_axis(cost, lab[:, :, None], axis=2)[:, :, 0]
             best = cost.argmin(axis=2).astype(np.int32)
-            upd = mask & (best != lab)
-            changed += int(upd.sum())
+            # Keep the current label on ties, as the compiled kernel does.
+            best_cost = np.take_along_axis(cost, best[:, :, None], axis=2)[:, :, 0]
+            upd = mask & (best_cost < cur)
             lab[upd] = best[upd]
         trace.append((0, energy(lab, t)))
-        if not changed:
+        if trace[-2][1] - trace[-1][1] <= min_gain:
             break
     return SolveResult(_finish(lab, t), trace[-1][1], trace=trace)
+
+
+def _icm_compiled(terms, init, max_sweeps, tol):
+    lab = _start(terms, init)
+    h, w = terms.shape
+    ties = terms.ties
+    tie_labels = np.empty((len(ties), h, w), dtype=np.int32)
+    tie_weight = np.empty((len(ties), h, w), dtype=np.float32)
+    for i, tie in enumerate(ties):
+        tie_labels[i] = tie.labels
+        tie_weight[i] = tie.weight
+    deltas = np.zeros(max_sweeps, dtype=np.float64)
+    e0 = energy(lab, terms)
+    n = kernels.icm_sweeps(terms.unary, terms.w_right, terms.w_down, terms.valid, lab,
+                           tie_labels, tie_weight, max_sweeps, tol * abs(e0), deltas)
+    trace = [(0, e)
+             for e in (e0 - np.concatenate([[0.0], np.cumsum(deltas[:n])])).tolist()]
+    return SolveResult(_finish(lab, terms), trace[-1][1], trace=trace)
 
 
 def _expansion_move(t, lab, alpha, maxflow):

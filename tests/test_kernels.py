@@ -1,0 +1,44 @@
+"""The compiled kernels and their numpy references agree (on a real frame)."""
+
+import numpy as np
+import pytest
+
+from pcseg import kernels, models
+from pcseg.solvers import icm
+
+pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed")
+
+
+def test_icm_fast_and_reference_agree_on_real_frame():
+    from conftest import _nyu_frame
+    from pcseg.features import compute_features
+    from pcseg.geometry import organized_cloud
+    from pcseg.pipeline import LabelConfig, build_terms
+    from pcseg.energy import LabelTie
+    f = _nyu_frame()
+    cloud = organized_cloud(f.depth_m, f.intrinsics)
+    feats = compute_features(f.color, cloud)
+    model, init = models.kmeans_init(feats.lab, feats.normals, feats.valid, 5, seed=0)
+    terms = build_terms(feats, model, LabelConfig())
+    rng = np.random.default_rng(0)
+    prev = np.where(rng.random(init.shape) < 0.5, init, -1).astype(np.int32)
+    terms = terms.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    fast = icm(terms, init, fast=True)
+    ref = icm(terms, init, fast=False)
+    assert fast.energy == pytest.approx(ref.energy, rel=1e-6)
+    assert (fast.labels != ref.labels).mean() < 1e-3
+    assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)
+
+
+def test_unaries_fast_and_reference_agree():
+    rng = np.random.default_rng(1)
+    lab = rng.normal(50, 20, (30, 40, 3)).astype(np.float32)
+    normals = rng.normal(0, 1, (30, 40, 3)).astype(np.float32)
+    valid = rng.random((30, 40)) > 0.2
+    labels = np.where(valid, rng.integers(0, 4, (30, 40)), -1)
+    model = models.fit(lab, normals, labels, 4)
+    fast = models.unaries(model, lab, normals, valid)
+    ref = models.gaussian_cost(lab, model.color_mean, model.color_std) + \
+        models.gaussian_cost(normals, model.normal_mean, model.normal_std)
+    ref[~valid] = 0
+    np.testing.assert_allclose(fast, ref, rtol=1e-5, atol=1e-4)
