@@ -32,5 +32,8 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+bench: $(STAMP)
+	$(BIN)/pcseg bench --threads 1 --json out/bench.json
+
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -6,6 +6,10 @@ import sys
 COMMANDS = {
     "label": ("apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
     "sequence": ("apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
+    "train": ("apps.train", "fit a class model (per-class Gaussians) from labeled frames"),
+    "eval": ("apps.eval", "score labelings against ground truth: CSV, markdown, chart"),
+    "ablation": ("apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
+    "bench": ("apps.bench", "per-stage timings and baselines measured in the same run"),
 }
 
 USAGE = "usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n\ncommands:\n" + \

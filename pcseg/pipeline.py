@@ -43,6 +43,10 @@ class LabelConfig:
     solver : {"icm", "expansion"}
     rounds : int
         Unsupervised rounds: solve, re-estimate the Gaussians, solve again.
+    band_px : int or None
+        Below the coarsest level only pixels near a parent-label boundary (within this
+        many pixels) or whose unaries disagree with the parent are re-solved; None
+        re-solves every pixel (see :func:`pcseg.solvers.solve`).
     edges : {"both", "color", "normal", "none"}
         Which edge maps bound the regions.
     pairwise : str
@@ -66,6 +70,7 @@ class LabelConfig:
     levels: int = 3
     solver: str = "icm"
     rounds: int = 3
+    band_px: int | None = 1
     edges: str = "both"
     pairwise: str = "region"
     use_regions: bool = True
@@ -86,6 +91,8 @@ class LabelConfig:
             raise InputError(f"segments is {self.segments}; expected 1..64")
         if not 1 <= self.levels <= 8:
             raise InputError(f"levels is {self.levels}; expected 1..8")
+        if self.band_px is not None and self.band_px < 0:
+            raise InputError(f"band_px is {self.band_px}; expected None or >= 0")
         if self.rounds < 1:
             raise InputError(f"rounds is {self.rounds}; expected at least 1")
 
@@ -244,7 +251,8 @@ def label_frame(frame, config=None, model=None, prev_labels=None, init=None):
         with timer("energy terms"):
             terms = build_terms(feats, model, config, prev_labels)
         with timer("solve"):
-            result = solve(terms, config.solver, config.levels, config.beta2, init)
+            result = solve(terms, config.solver, config.levels, config.beta2, init,
+                           band_px=config.band_px)
         trace.extend((r, lvl, e) for lvl, e in result.trace)
         init = result.labels
         if not supervised and r < rounds - 1:

@@ -108,7 +108,7 @@ def neighbour_costs(labels, w_right, w_down, n_labels):
     return total[:, :, None] - agree
 
 
-def icm(terms, init=None, max_sweeps=30, tol=1e-6, fast=None):
+def icm(terms, init=None, max_sweeps=30, tol=1e-6, free=None, fast=None):
     """Iterated conditional modes with checkerboard updates.
 
     Parameters
@@ -121,6 +121,8 @@ def icm(terms, init=None, max_sweeps=30, tol=1e-6, fast=None):
     tol : float
         Stop after a sweep that lowers the energy by at most ``tol * |E_init|`` (0: run
         until no label changes).
+    free : (H, W) bool, optional
+        Pixels allowed to change (default: all valid ones); the others keep ``init``.
     fast : bool, optional
         Use the compiled kernel (default: when numba is installed). Both visit pixels in
         the same order and make the same choices up to float round-off.
@@ -131,12 +133,13 @@ def icm(terms, init=None, max_sweeps=30, tol=1e-6, fast=None):
         ``trace`` holds the energy after every sweep (level 0).
     """
     if kernels.AVAILABLE if fast is None else fast:
-        return _icm_compiled(terms, init, max_sweeps, tol)
+        return _icm_compiled(terms, init, max_sweeps, tol, free)
     t = terms.folded()
     lab = _start(t, init)
     h, w = lab.shape
     parity = (np.add.outer(np.arange(h), np.arange(w)) % 2).astype(bool)
-    masks = (t.valid & ~parity, t.valid & parity)
+    movable = t.valid if free is None else (t.valid & free)
+    masks = (movable & ~parity, movable & parity)
     trace = [(0, energy(lab, t))]
     min_gain = tol * abs(trace[0][1])
     for _ in range(max_sweeps):
@@ -154,7 +157,7 @@ def icm(terms, init=None, max_sweeps=30, tol=1e-6, fast=None):
     return SolveResult(_finish(lab, t), trace[-1][1], trace=trace)
 
 
-def _icm_compiled(terms, init, max_sweeps, tol):
+def _icm_compiled(terms, init, max_sweeps, tol, free):
     lab = _start(terms, init)
     h, w = terms.shape
     ties = terms.ties
@@ -165,58 +168,65 @@ def _icm_compiled(terms, init, max_sweeps, tol):
         tie_weight[i] = tie.weight
     deltas = np.zeros(max_sweeps, dtype=np.float64)
     e0 = energy(lab, terms)
-    n = kernels.icm_sweeps(terms.unary, terms.w_right, terms.w_down, terms.valid, lab,
+    movable = terms.valid if free is None else (terms.valid & free)
+    n = kernels.icm_sweeps(terms.unary, terms.w_right, terms.w_down, movable, lab,
                            tie_labels, tie_weight, max_sweeps, tol * abs(e0), deltas)
     trace = [(0, e)
              for e in (e0 - np.concatenate([[0.0], np.cumsum(deltas[:n])])).tolist()]
     return SolveResult(_finish(lab, terms), trace[-1][1], trace=trace)
 
 
-def _expansion_move(t, lab, alpha, maxflow):
+def _expansion_move(t, lab, alpha, maxflow, free):
     """Best labeling within one alpha-expansion of ``lab`` (one graph cut).
 
-    Node x_s = 1 switches s to alpha, x_s = 0 keeps its label. For a Potts edge of weight w
-    between p and q, with E_ab the cost at (x_p, x_q) = (a, b):
-    E_00 = w [l_p != l_q], E_01 = w [l_p != alpha], E_10 = w [l_q != alpha], E_11 = 0, and
+    Node x_s = 1 switches s to alpha, x_s = 0 keeps its label; only ``free`` pixels are
+    nodes, the others keep their labels (x = 0). For a Potts edge of weight w between p
+    and q, with E_ab the cost at (x_p, x_q) = (a, b): E_00 = w [l_p != l_q],
+    E_01 = w [l_p != alpha], E_10 = w [l_q != alpha], E_11 = 0, and
     E = E_00 + (E_10 - E_00) x_p - E_10 x_q + D (1 - x_p) x_q with
-    D = E_01 + E_10 - E_00 >= 0 (Potts is a metric), so the move is a graph cut.
+    D = E_01 + E_10 - E_00 >= 0 (Potts is a metric), so the move is a graph cut. With q
+    fixed (x_q = 0) the edge is the unary (E_10 - E_00) x_p of p; with p fixed it is
+    (E_01 - E_00) x_q of q.
     """
-    cost0 = np.take_along_axis(t.unary, lab[:, :, None], axis=2)[:, :, 0].astype(np.float64)
-    cost1 = t.unary[:, :, alpha].astype(np.float64)
-    g = maxflow.Graph[float]()
-    nodes = g.add_grid_nodes(lab.shape)
-    h, w = lab.shape
-    for axis, wgt in ((1, t.w_right), (0, t.w_down)):
-        if axis == 1:
-            lp, lq = lab[:, :-1], lab[:, 1:]
-        else:
-            lp, lq = lab[:-1, :], lab[1:, :]
+    flat = np.flatnonzero(free)
+    n = flat.size
+    if n == 0:
+        return lab
+    node = np.full(lab.size, -1, dtype=np.int64)
+    node[flat] = np.arange(n)
+    node = node.reshape(lab.shape)
+    cost0 = np.take_along_axis(t.unary, lab[:, :, None], axis=2)[:, :, 0][free].astype(np.float64)
+    cost1 = t.unary[:, :, alpha][free].astype(np.float64)
+    g = maxflow.Graph[float](n, 2 * n)
+    g.add_nodes(n)
+    for a, b, wgt in (((slice(None), slice(None, -1)), (slice(None), slice(1, None)), t.w_right),
+                      ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), t.w_down)):
+        lp, lq = lab[a], lab[b]
         e00 = wgt * (lp != lq)
         e01 = wgt * (lp != alpha)
         e10 = wgt * (lq != alpha)
-        d = np.zeros((h, w))
-        if axis == 1:
-            cost1[:, :-1] += e10 - e00
-            cost1[:, 1:] -= e10
-            d[:, :-1] = e01 + e10 - e00
-            structure = np.array([[0, 0, 0], [0, 0, 1], [0, 0, 0]])
-        else:
-            cost1[:-1, :] += e10 - e00
-            cost1[1:, :] -= e10
-            d[:-1, :] = e01 + e10 - e00
-            structure = np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0]])
-        g.add_grid_edges(nodes, weights=d, structure=structure, symmetric=False)
+        fp, fq = free[a], free[b]
+        ip, iq = node[a], node[b]
+        cost1 += np.bincount(ip[fp], weights=(e10 - e00)[fp], minlength=n)
+        both = fp & fq
+        cost1 -= np.bincount(iq[both], weights=e10[both], minlength=n)
+        only_q = fq & ~fp
+        cost1 += np.bincount(iq[only_q], weights=(e01 - e00)[only_q], minlength=n)
+        d = (e01 + e10 - e00)[both]
+        keep = d > 0
+        if keep.any():
+            g.add_edges(ip[both][keep], iq[both][keep], d[keep], np.zeros(int(keep.sum())))
     # x = 1 (sink side) pays the source capacity, x = 0 the sink capacity.
     m = np.minimum(cost0, cost1)
-    g.add_grid_tedges(nodes, cost1 - m, cost0 - m)
+    g.add_grid_tedges(np.arange(n), cost1 - m, cost0 - m)
     g.maxflow()
-    switch = g.get_grid_segments(nodes) & t.valid
+    switch = g.get_grid_segments(np.arange(n))
     new = lab.copy()
-    new[switch] = alpha
+    new.ravel()[flat[switch]] = alpha
     return new
 
 
-def alpha_expansion(terms, init=None, max_cycles=5):
+def alpha_expansion(terms, init=None, max_cycles=5, free=None):
     """Alpha-expansion graph cuts (PyMaxflow).
 
     Parameters
@@ -227,6 +237,8 @@ def alpha_expansion(terms, init=None, max_cycles=5):
     max_cycles : int
         A cycle tries an expansion move for every label; stops after a cycle that
         lowers the energy by less than 1e-6 relative.
+    free : (H, W) bool, optional
+        Pixels allowed to change (default: all valid ones); the others keep ``init``.
 
     Returns
     -------
@@ -237,12 +249,13 @@ def alpha_expansion(terms, init=None, max_cycles=5):
 
     t = terms.folded()
     lab = _start(t, init)
+    free = t.valid if free is None else (free & t.valid)
     e = energy(lab, t)
     trace = [(0, e)]
     for _ in range(max_cycles):
         e_cycle = e
         for alpha in range(t.n_labels):
-            new = _expansion_move(t, lab, alpha, maxflow)
+            new = _expansion_move(t, lab, alpha, maxflow, free)
             e_new = energy(new, t)
             # The cut is optimal within the move; guard only against float round-off.
             if e_new < e - 1e-9 * max(1.0, abs(e)):
@@ -256,7 +269,38 @@ def alpha_expansion(terms, init=None, max_cycles=5):
 _SOLVER_FUNCS = {"icm": icm, "expansion": alpha_expansion}
 
 
-def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, **options):
+def uncertain_pixels(parent, unary, valid, band_px):
+    """Pixels a finer level still has to decide: near a parent-label boundary, or where
+    the unaries (ties included) prefer another label than the parent's.
+
+    Parameters
+    ----------
+    parent : (H, W) int32
+        Parent labels projected to this level.
+    unary : (H, W, K) float32
+        Folded unaries of this level.
+    valid : (H, W) bool
+    band_px : int
+        Half-width of the band around parent boundaries.
+
+    Returns
+    -------
+    (H, W) bool
+    """
+    import cv2
+    edge = np.zeros(parent.shape, dtype=np.uint8)
+    diff_r = parent[:, 1:] != parent[:, :-1]
+    diff_d = parent[1:, :] != parent[:-1, :]
+    edge[:, 1:] |= diff_r
+    edge[:, :-1] |= diff_r
+    edge[1:, :] |= diff_d
+    edge[:-1, :] |= diff_d
+    if band_px > 0:
+        edge = cv2.dilate(edge, np.ones((2 * band_px + 1, 2 * band_px + 1), np.uint8))
+    return valid & ((edge > 0) | (unary.argmin(axis=2) != parent))
+
+
+def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **options):
     """Top-down multi-scale minimisation.
 
     Level n-1 (coarsest) is solved from the unary minimum (or from ``init`` reduced by
@@ -275,6 +319,11 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, **options):
         Inter-scale weight.
     init : (H, W) int32, optional
         Warm start (e.g. the previous frame's labels).
+    band_px : int, optional
+        Below the coarsest level, only :func:`uncertain_pixels` may change: those within
+        ``band_px`` of a parent-label boundary or whose unaries disagree with the parent
+        (Kohli et al.'s uncertain pixels). None (default) lets every pixel change, the
+        plain top-down scheme.
     **options
         Passed to the solver (``max_sweeps`` for ICM, ``max_cycles`` for expansion).
 
@@ -300,11 +349,14 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, **options):
     for i in range(len(pyramid) - 1, -1, -1):
         t0 = time.perf_counter()
         t = pyramid[i]
+        free = None
         if labels is not None:
             parent = upsample_labels(labels, t.shape)
             t = t.with_ties([LabelTie(parent, beta2, "inter-scale")])
             start = parent
-        res = func(t, start, **options)
+            if band_px is not None:
+                free = uncertain_pixels(parent, t.folded().unary, t.valid, band_px)
+        res = func(t, start, free=free, **options)
         labels = res.labels
         trace.extend((i, e) for _, e in res.trace)
         level_ms[i] = (time.perf_counter() - t0) * 1e3

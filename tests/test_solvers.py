@@ -84,3 +84,23 @@ def test_unknown_solver_lists_choices(real_terms):
     terms, _ = real_terms
     with pytest.raises(InputError, match="icm, expansion"):
         solve(terms, "gibbs")
+
+
+def test_uncertain_band_matches_full_top_down_solve(real_terms):
+    terms, _ = real_terms
+    for solver in ("icm", "expansion"):
+        full = solve(terms, solver, levels=3, band_px=None)
+        band = solve(terms, solver, levels=3, band_px=1)
+        assert band.energy == pytest.approx(full.energy, rel=1e-4)
+        assert band.energy == pytest.approx(energy(band.labels, terms))
+
+
+def test_free_mask_keeps_fixed_pixels(real_terms):
+    terms, init = real_terms
+    free = np.zeros(terms.shape, bool)
+    free[100:200, 100:300] = True
+    for func in (icm, alpha_expansion):
+        res = func(terms, init, free=free)
+        fixed = terms.valid & ~free
+        assert (res.labels[fixed] == init[fixed]).all()
+        assert res.energy <= energy(init, terms)
