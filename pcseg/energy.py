@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from pcseg import kernels
 from pcseg.errors import InputError
 
 
@@ -93,6 +94,24 @@ class EnergyTerms:
     def with_ties(self, ties):
         """The same terms with another list of ties."""
         return replace(self, ties=list(ties))
+
+    def tie_arrays(self):
+        """The ties stacked: labels (T, H, W) int32 and weights (T, H, W) float32."""
+        h, w = self.shape
+        labels = np.empty((len(self.ties), h, w), dtype=np.int32)
+        weights = np.empty((len(self.ties), h, w), dtype=np.float32)
+        for i, tie in enumerate(self.ties):
+            labels[i] = tie.labels
+            weights[i] = tie.weight
+        return labels, weights
+
+    def argmin(self):
+        """(H, W) int32: the label of least unary (ties included), -1 on invalid pixels."""
+        if kernels.AVAILABLE:
+            out = np.empty(self.shape, dtype=np.int32)
+            kernels.tied_argmin(self.unary, self.valid, *self.tie_arrays(), out)
+            return out
+        return np.where(self.valid, self.folded().unary.argmin(axis=2), -1).astype(np.int32)
 
     def folded(self):
         """Unaries with every tie folded in, and no ties.

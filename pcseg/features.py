@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from pcseg.errors import check_choice
 
@@ -206,15 +205,18 @@ def edge_regions(edges, valid):
     regions : (H, W) int32
         Region ids 0..R-1 (by decreasing size), -1 where invalid.
     """
-    inner = (valid & ~edges).astype(np.uint8)
-    n, comp = cv2.connectedComponents(inner, connectivity=4, ltype=cv2.CV_32S)
-    regions = comp - 1  # background (edge or invalid) -> -1
+    inner = valid & ~edges
+    n, comp = cv2.connectedComponents(inner.astype(np.uint8), connectivity=4,
+                                      ltype=cv2.CV_32S)
     if n <= 1:
         return np.where(valid, 0, -1).astype(np.int32)
     # Edge pixels take the id of the nearest non-edge pixel (1-pixel-wide edge lines
-    # would otherwise be regions of their own and cut every smoothing clique).
-    _, (iy, ix) = ndimage.distance_transform_edt(regions < 0, return_indices=True)
-    regions = regions[iy, ix]
+    # would otherwise be regions of their own and cut every smoothing clique). With
+    # DIST_LABEL_PIXEL every zero pixel of the source gets its own label, numbered in
+    # raster order, and every other pixel the label of its nearest zero pixel.
+    _, nearest = cv2.distanceTransformWithLabels((~inner).astype(np.uint8), cv2.DIST_L2, 3,
+                                                 labelType=cv2.DIST_LABEL_PIXEL)
+    regions = (comp[inner] - 1)[nearest - 1]
     sizes = np.bincount(regions[valid], minlength=n - 1)
     order = np.argsort(-sizes, kind="stable")
     rank = np.empty_like(order)

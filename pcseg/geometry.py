@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 
+from pcseg import kernels
 from pcseg.errors import InputError
 
 
@@ -125,6 +126,14 @@ def orient_and_mask(points, normals, depth_valid):
     -------
     OrganizedCloud
     """
+    if kernels.AVAILABLE:
+        out_p = np.empty(points.shape, np.float32)
+        out_n = np.empty(points.shape, np.float32)
+        out_v = np.empty(depth_valid.shape, bool)
+        kernels.orient_normalize(np.ascontiguousarray(points, np.float32),
+                                 np.ascontiguousarray(normals, np.float32),
+                                 np.ascontiguousarray(depth_valid), out_p, out_n, out_v)
+        return OrganizedCloud(out_p, out_n, out_v)
     norm = np.linalg.norm(normals, axis=2)
     valid = depth_valid & np.isfinite(norm) & (norm > 1e-6) & np.isfinite(points).all(axis=2)
     normals = np.where(valid[..., None], normals / np.where(valid, norm, 1.0)[..., None], 0.0)

@@ -97,5 +97,76 @@ def _gaussian_unaries(x, valid, mean, inv2var, const, out):
                 out[r, q, j] += acc
 
 
+def _orient_normalize(points, normals, depth_valid, out_points, out_normals, out_valid):
+    """Normalise normals, flip those facing away from the camera, zero invalid pixels."""
+    h, w = depth_valid.shape
+    for r in range(h):
+        for c in range(w):
+            px, py, pz = points[r, c, 0], points[r, c, 1], points[r, c, 2]
+            nx, ny, nz = normals[r, c, 0], normals[r, c, 1], normals[r, c, 2]
+            norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+            ok = (depth_valid[r, c] and np.isfinite(norm) and norm > 1e-6
+                  and np.isfinite(px) and np.isfinite(py) and np.isfinite(pz))
+            out_valid[r, c] = ok
+            if not ok:
+                for d in range(3):
+                    out_points[r, c, d] = 0.0
+                    out_normals[r, c, d] = 0.0
+                continue
+            if nx * px + ny * py + nz * pz > 0:
+                norm = -norm
+            out_points[r, c, 0], out_points[r, c, 1], out_points[r, c, 2] = px, py, pz
+            out_normals[r, c, 0] = nx / norm
+            out_normals[r, c, 1] = ny / norm
+            out_normals[r, c, 2] = nz / norm
+
+
+def _block_unary(unary, valid, tie_labels, tie_weight, out):
+    """``out[B, k] = sum_{s in B, valid} (U[s, k] + sum_t w_t(s) [k != P_t(s)])`` over 2x2
+    blocks B (``out`` is (ceil(H/2), ceil(W/2), K), zero-filled by the caller)."""
+    h, w, k = unary.shape
+    n_ties = tie_labels.shape[0]
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                continue
+            br, bc = r // 2, c // 2
+            for j in range(k):
+                out[br, bc, j] += unary[r, c, j]
+            for t in range(n_ties):
+                ref = tie_labels[t, r, c]
+                if ref >= 0:
+                    wt = tie_weight[t, r, c]
+                    for j in range(k):
+                        out[br, bc, j] += wt
+                    out[br, bc, ref] -= wt
+
+
+def _tied_argmin(unary, valid, tie_labels, tie_weight, out):
+    """Per-pixel label of least unary with the ties folded in (-1 on invalid pixels)."""
+    h, w, k = unary.shape
+    n_ties = tie_labels.shape[0]
+    cost = np.empty(k, dtype=np.float64)
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                out[r, c] = -1
+                continue
+            for j in range(k):
+                cost[j] = unary[r, c, j]
+            for t in range(n_ties):
+                ref = tie_labels[t, r, c]
+                if ref >= 0:
+                    cost[ref] -= tie_weight[t, r, c]
+            best = 0
+            for j in range(1, k):
+                if cost[j] < cost[best]:
+                    best = j
+            out[r, c] = best
+
+
 icm_sweeps = _njit(_icm_sweeps)
+block_unary = _njit(_block_unary)
+tied_argmin = _njit(_tied_argmin)
+orient_normalize = _njit(_orient_normalize)
 gaussian_unaries = _njit(_gaussian_unaries)

@@ -10,8 +10,8 @@ one rather than re-measured:
 - a block is valid when any of its pixels is.
 
 Edges inside a block cost nothing for a block-constant labeling, so a coarse labeling has
-exactly the energy of the block-constant fine labeling it stands for (ties must be
-folded into the unaries first, :meth:`EnergyTerms.folded`). Odd sizes are padded with
+exactly the energy of the block-constant fine labeling it stands for (ties, such as the
+inter-frame term, are folded into the coarse unaries). Odd sizes are padded with
 invalid pixels.
 """
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pcseg import kernels
 from pcseg.energy import EnergyTerms
 
 
@@ -32,7 +33,7 @@ def _pad_even(a, fill=0):
 
 
 def coarsen(terms):
-    """One level up: 2x2 blocks of ``terms`` (which must have no ties).
+    """One level up: 2x2 blocks of ``terms``, ties folded into the coarse unaries.
 
     Parameters
     ----------
@@ -44,14 +45,17 @@ def coarsen(terms):
     EnergyTerms
         (ceil(H/2), ceil(W/2), K) unaries.
     """
-    if terms.ties:
-        terms = terms.folded()
     h, w = terms.shape
     valid = _pad_even(terms.valid, False)
-    unary = _pad_even(np.where(terms.valid[..., None], terms.unary, 0.0).astype(np.float32))
     H2, W2 = valid.shape[0] // 2, valid.shape[1] // 2
-    k = unary.shape[2]
-    cu = unary.reshape(H2, 2, W2, 2, k).sum(axis=(1, 3), dtype=np.float32)
+    k = terms.n_labels
+    if kernels.AVAILABLE:
+        cu = np.zeros((H2, W2, k), dtype=np.float32)
+        kernels.block_unary(terms.unary, terms.valid, *terms.tie_arrays(), cu)
+    else:
+        t = terms.folded()
+        unary = _pad_even(np.where(t.valid[..., None], t.unary, 0.0).astype(np.float32))
+        cu = unary.reshape(H2, 2, W2, 2, k).sum(axis=(1, 3), dtype=np.float32)
     cv = valid.reshape(H2, 2, W2, 2).any(axis=(1, 3))
     # Full-size (H, W) edge arrays padded to even size; the crossing edges between
     # blocks are those leaving the right column (odd c) or the bottom row (odd r).
@@ -65,7 +69,7 @@ def coarsen(terms):
 
 
 def build_pyramid(terms, levels):
-    """Terms at levels 0 (finest, ``terms`` with ties folded) .. levels-1 (coarsest).
+    """Terms at levels 0 (finest, ``terms`` itself) .. levels-1 (coarsest, no ties).
 
     Parameters
     ----------
@@ -77,7 +81,7 @@ def build_pyramid(terms, levels):
     -------
     list of EnergyTerms
     """
-    pyramid = [terms.folded()]
+    pyramid = [terms]
     while len(pyramid) < levels and min(pyramid[-1].shape) >= 4:
         pyramid.append(coarsen(pyramid[-1]))
     return pyramid

@@ -58,14 +58,14 @@ class SolveResult:
 
 def _start(terms, init):
     if init is None:
-        lab = terms.folded().unary.argmin(axis=2).astype(np.int32)
+        lab = terms.argmin()
     else:
         if init.shape != terms.shape:
             raise InputError(f"initial labels have shape {init.shape}; expected {terms.shape}")
         lab = np.asarray(init, dtype=np.int32).copy()
         bad = (lab < 0) | (lab >= terms.n_labels)
         if bad.any():
-            lab[bad] = terms.folded().unary.argmin(axis=2)[bad]
+            lab[bad] = terms.argmin()[bad]
     lab[~terms.valid] = 0
     return lab
 
@@ -159,13 +159,7 @@ def icm(terms, init=None, max_sweeps=30, tol=1e-6, free=None, fast=None):
 
 def _icm_compiled(terms, init, max_sweeps, tol, free):
     lab = _start(terms, init)
-    h, w = terms.shape
-    ties = terms.ties
-    tie_labels = np.empty((len(ties), h, w), dtype=np.int32)
-    tie_weight = np.empty((len(ties), h, w), dtype=np.float32)
-    for i, tie in enumerate(ties):
-        tie_labels[i] = tie.labels
-        tie_weight[i] = tie.weight
+    tie_labels, tie_weight = terms.tie_arrays()
     deltas = np.zeros(max_sweeps, dtype=np.float64)
     e0 = energy(lab, terms)
     movable = terms.valid if free is None else (terms.valid & free)
@@ -269,7 +263,7 @@ def alpha_expansion(terms, init=None, max_cycles=5, free=None):
 _SOLVER_FUNCS = {"icm": icm, "expansion": alpha_expansion}
 
 
-def uncertain_pixels(parent, unary, valid, band_px):
+def uncertain_pixels(parent, best, valid, band_px):
     """Pixels a finer level still has to decide: near a parent-label boundary, or where
     the unaries (ties included) prefer another label than the parent's.
 
@@ -277,8 +271,8 @@ def uncertain_pixels(parent, unary, valid, band_px):
     ----------
     parent : (H, W) int32
         Parent labels projected to this level.
-    unary : (H, W, K) float32
-        Folded unaries of this level.
+    best : (H, W) int32
+        Label of least unary (ties included) at this level.
     valid : (H, W) bool
     band_px : int
         Half-width of the band around parent boundaries.
@@ -297,7 +291,7 @@ def uncertain_pixels(parent, unary, valid, band_px):
     edge[:-1, :] |= diff_d
     if band_px > 0:
         edge = cv2.dilate(edge, np.ones((2 * band_px + 1, 2 * band_px + 1), np.uint8))
-    return valid & ((edge > 0) | (unary.argmin(axis=2) != parent))
+    return valid & ((edge > 0) | (best != parent))
 
 
 def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **options):
@@ -352,10 +346,10 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **o
         free = None
         if labels is not None:
             parent = upsample_labels(labels, t.shape)
-            t = t.with_ties([LabelTie(parent, beta2, "inter-scale")])
+            t = t.with_ties(t.ties + [LabelTie(parent, beta2, "inter-scale")])
             start = parent
             if band_px is not None:
-                free = uncertain_pixels(parent, t.folded().unary, t.valid, band_px)
+                free = uncertain_pixels(parent, t.argmin(), t.valid, band_px)
         res = func(t, start, free=free, **options)
         labels = res.labels
         trace.extend((i, e) for _, e in res.trace)

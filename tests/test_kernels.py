@@ -42,3 +42,17 @@ def test_unaries_fast_and_reference_agree():
         models.gaussian_cost(normals, model.normal_mean, model.normal_std)
     ref[~valid] = 0
     np.testing.assert_allclose(fast, ref, rtol=1e-5, atol=1e-4)
+
+
+def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch):
+    from test_energy import random_terms
+    from pcseg.energy import LabelTie
+    from pcseg.pyramid import coarsen
+    t = random_terms(15, 12, 4, seed=3)
+    prev = np.random.default_rng(4).integers(-1, 4, t.shape).astype(np.int32)
+    t = t.with_ties([LabelTie(prev, 2.5, "inter-frame")])
+    fast_c, fast_a = coarsen(t), t.argmin()
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref_c, ref_a = coarsen(t), t.argmin()
+    np.testing.assert_allclose(fast_c.unary, ref_c.unary, rtol=1e-5, atol=1e-5)
+    assert (fast_a == ref_a).all()
