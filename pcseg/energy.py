@@ -200,6 +200,15 @@ def energy_parts(labels, terms):
     if (lab < 0).any() or (lab >= k).any():
         raise InputError(f"labels on valid pixels must be in 0..{k - 1}; found "
                          f"{int(lab.min())}..{int(lab.max())}")
+    if kernels.AVAILABLE:
+        out = np.zeros(2 + len(terms.ties))
+        kernels.energy_parts(terms.unary, terms.w_right, terms.w_down, valid,
+                             lab.astype(np.int32, copy=False), *terms.tie_arrays(), out)
+        parts = {"unary": float(out[0]), "pairwise": float(out[1])}
+        for i, tie in enumerate(terms.ties):
+            parts[tie.name] = parts.get(tie.name, 0.0) + float(out[2 + i])
+        parts["total"] = float(out.sum())
+        return parts
     u = np.take_along_axis(terms.unary, lab[:, :, None], axis=2)[:, :, 0]
     parts = {"unary": float(u[valid].sum(dtype=np.float64))}
     pw = (terms.w_right * (lab[:, :-1] != lab[:, 1:])).sum(dtype=np.float64)

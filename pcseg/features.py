@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from pcseg import kernels
 from pcseg.errors import check_choice
 
 EDGE_MODES = ("both", "color", "normal", "none")
@@ -132,6 +133,10 @@ def normal_edge_strength(normals, valid):
         In [0, 2]: 0 on a flat surface, 1 across a right-angle crease, 2 for opposite
         normals. 0 where the pixel or all its neighbours are invalid.
     """
+    if kernels.AVAILABLE:
+        out = np.empty(valid.shape, dtype=np.float32)
+        kernels.normal_edge_strength(np.ascontiguousarray(normals, np.float32), valid, out)
+        return out
     h, w = valid.shape
     total = np.zeros((h, w), dtype=np.float32)
     count = np.zeros((h, w), dtype=np.float32)

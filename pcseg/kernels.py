@@ -79,9 +79,10 @@ def _icm_sweeps(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, m
     return max_sweeps
 
 
-def _gaussian_unaries(x, valid, mean, inv2var, const, out):
-    """``out[s, k] += sum_c (x_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels."""
-    h, w, c = x.shape
+def _gaussian_unaries(x, y, valid, mean, inv2var, const, out):
+    """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
+    with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere."""
+    h, w, _ = x.shape
     k = mean.shape[0]
     for r in range(h):
         for q in range(w):
@@ -89,12 +90,14 @@ def _gaussian_unaries(x, valid, mean, inv2var, const, out):
                 for j in range(k):
                     out[r, q, j] = 0.0
                 continue
+            z0, z1, z2 = x[r, q, 0], x[r, q, 1], x[r, q, 2]
+            z3, z4, z5 = y[r, q, 0], y[r, q, 1], y[r, q, 2]
             for j in range(k):
-                acc = const[j]
-                for d in range(c):
-                    diff = x[r, q, d] - mean[j, d]
-                    acc += diff * diff * inv2var[j, d]
-                out[r, q, j] += acc
+                d0, d1, d2 = z0 - mean[j, 0], z1 - mean[j, 1], z2 - mean[j, 2]
+                d3, d4, d5 = z3 - mean[j, 3], z4 - mean[j, 4], z5 - mean[j, 5]
+                out[r, q, j] = (const[j] + d0 * d0 * inv2var[j, 0] + d1 * d1 * inv2var[j, 1]
+                                + d2 * d2 * inv2var[j, 2] + d3 * d3 * inv2var[j, 3]
+                                + d4 * d4 * inv2var[j, 4] + d5 * d5 * inv2var[j, 5])
 
 
 def _orient_normalize(points, normals, depth_valid, out_points, out_normals, out_valid):
@@ -165,7 +168,71 @@ def _tied_argmin(unary, valid, tie_labels, tie_weight, out):
             out[r, c] = best
 
 
+def _energy_parts(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, out):
+    """out[0] = unary sum, out[1] = Potts sum, out[2 + t] = tie t's sum (labels on valid
+    pixels must be in range; invalid pixels are skipped, their edges have weight 0)."""
+    h, w, k = unary.shape
+    n_ties = tie_labels.shape[0]
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                continue
+            lab = labels[r, c]
+            out[0] += unary[r, c, lab]
+            if c < w - 1 and labels[r, c + 1] != lab and valid[r, c + 1]:
+                out[1] += w_right[r, c]
+            if r < h - 1 and labels[r + 1, c] != lab and valid[r + 1, c]:
+                out[1] += w_down[r, c]
+            for t in range(n_ties):
+                ref = tie_labels[t, r, c]
+                if ref >= 0 and ref != lab:
+                    out[2 + t] += tie_weight[t, r, c]
+
+
+def _normal_edge_strength(normals, valid, out):
+    """Mean ``1 - n_s . n_q`` over the valid 4-neighbours q of each valid pixel s."""
+    h, w, _ = normals.shape
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                out[r, c] = 0.0
+                continue
+            acc = 0.0
+            n = 0
+            for dr, dc in ((0, -1), (0, 1), (-1, 0), (1, 0)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < h and 0 <= cc < w and valid[rr, cc]:
+                    acc += 1.0 - (normals[r, c, 0] * normals[rr, cc, 0]
+                                  + normals[r, c, 1] * normals[rr, cc, 1]
+                                  + normals[r, c, 2] * normals[rr, cc, 2])
+                    n += 1
+            out[r, c] = min(max(acc / n, 0.0), 2.0) if n else 0.0
+
+
+def _block_majority(labels, valid, n_labels, out):
+    """Majority valid label of each 2x2 block (lowest label on ties), -1 for empty blocks."""
+    h, w = labels.shape
+    h2, w2 = out.shape
+    counts = np.zeros(n_labels, dtype=np.int64)
+    for br in range(h2):
+        for bc in range(w2):
+            counts[:] = 0
+            any_valid = False
+            for r in range(2 * br, min(2 * br + 2, h)):
+                for c in range(2 * bc, min(2 * bc + 2, w)):
+                    lab = labels[r, c]
+                    if valid[r, c] and 0 <= lab < n_labels:
+                        counts[lab] += 1
+                        any_valid = True
+            out[br, bc] = np.argmax(counts) if any_valid else -1
+
+
 icm_sweeps = _njit(_icm_sweeps)
+block_majority = _njit(_block_majority)
+energy_parts = _njit(_energy_parts)
+normal_edge_strength = _njit(_normal_edge_strength)
 block_unary = _njit(_block_unary)
 tied_argmin = _njit(_tied_argmin)
 orient_normalize = _njit(_orient_normalize)

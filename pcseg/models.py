@@ -161,12 +161,13 @@ def unaries(model, lab, normals, valid):
         0 on invalid pixels.
     """
     if kernels.AVAILABLE:
-        u = np.zeros(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
-        for x, mean, std in ((lab, model.color_mean, model.color_std),
-                             (normals, model.normal_mean, model.normal_std)):
-            inv, const = _gaussian_constants(std)
-            kernels.gaussian_unaries(np.ascontiguousarray(x, dtype=np.float32), valid,
-                                     mean.astype(np.float32), inv, const, u)
+        u = np.empty(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
+        std = np.concatenate([model.color_std, model.normal_std], axis=1)
+        mean = np.concatenate([model.color_mean, model.normal_mean], axis=1)
+        inv, const = _gaussian_constants(std)
+        kernels.gaussian_unaries(np.ascontiguousarray(lab, dtype=np.float32),
+                                 np.ascontiguousarray(normals, dtype=np.float32), valid,
+                                 mean.astype(np.float32), inv, const, u)
         return u
     u = gaussian_cost(lab, model.color_mean, model.color_std)
     u += gaussian_cost(normals, model.normal_mean, model.normal_std)

@@ -117,6 +117,10 @@ def downsample_labels(labels, valid, n_labels):
     -------
     (ceil(H/2), ceil(W/2)) int32
     """
+    if kernels.AVAILABLE:
+        out = np.empty(((labels.shape[0] + 1) // 2, (labels.shape[1] + 1) // 2), np.int32)
+        kernels.block_majority(np.ascontiguousarray(labels, np.int32), valid, n_labels, out)
+        return out
     lab = _pad_even(np.where(valid, labels, -1), -1)
     H2, W2 = lab.shape[0] // 2, lab.shape[1] // 2
     blocks = lab.reshape(H2, 2, W2, 2).transpose(0, 2, 1, 3).reshape(H2, W2, 4)

@@ -56,3 +56,31 @@ def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch):
     ref_c, ref_a = coarsen(t), t.argmin()
     np.testing.assert_allclose(fast_c.unary, ref_c.unary, rtol=1e-5, atol=1e-5)
     assert (fast_a == ref_a).all()
+
+
+def test_energy_and_edge_strength_fast_and_reference_agree(monkeypatch):
+    from test_energy import random_terms
+    from pcseg.energy import LabelTie, energy_parts
+    from pcseg.features import normal_edge_strength
+    t = random_terms(15, 12, 4, seed=5)
+    rng = np.random.default_rng(6)
+    t = t.with_ties([LabelTie(rng.integers(-1, 4, t.shape).astype(np.int32), 2.0, "inter-frame"),
+                     LabelTie(rng.integers(0, 4, t.shape).astype(np.int32), 1.0, "inter-scale")])
+    lab = rng.integers(0, 4, t.shape).astype(np.int32)
+    n = rng.normal(size=(15, 12, 3)).astype(np.float32)
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    fast_e, fast_s = energy_parts(lab, t), normal_edge_strength(n, t.valid)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref_e, ref_s = energy_parts(lab, t), normal_edge_strength(n, t.valid)
+    assert fast_e == pytest.approx(ref_e, rel=1e-6)
+    np.testing.assert_allclose(fast_s, ref_s, atol=1e-5)
+
+
+def test_block_majority_fast_and_reference_agree(monkeypatch):
+    from pcseg.pyramid import downsample_labels
+    rng = np.random.default_rng(7)
+    lab = rng.integers(-1, 3, (13, 10)).astype(np.int32)
+    valid = rng.random((13, 10)) > 0.3
+    fast = downsample_labels(lab, valid, 3)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    assert (fast == downsample_labels(lab, valid, 3)).all()
