@@ -787,7 +787,26 @@ class TUM(Layout):
         return out
 
 
-class SevenScenes(Layout):
+class _NumberedPairs(Layout):
+    """A layout of colour and depth files numbered by the first group of two patterns."""
+
+    _color = _depth = None
+
+    @classmethod
+    def _numbered(cls, path):
+        """{number: colour file name}, {number: depth file name}."""
+        files, _ = _listing(path)
+        colors = {m.group(1): f for f in files if (m := cls._color.match(f))}
+        depths = {m.group(1): f for f in files if (m := cls._depth.match(f))}
+        return colors, depths
+
+    @classmethod
+    def detect(cls, path):
+        colors, depths = cls._numbered(path)
+        return bool(colors) and bool(depths)
+
+
+class SevenScenes(_NumberedPairs):
     name = "sevenscenes"
     description = ("Microsoft 7-Scenes (one seq-NN folder): frame-NNNNNN.color.jpg/.png, "
                    "frame-NNNNNN.depth.png (uint16 mm, 65535 invalid), frame-NNNNNN.pose.txt "
@@ -797,17 +816,11 @@ class SevenScenes(Layout):
     _color = re.compile(r"^frame-(\d+)\.color\.(jpg|png)$", re.I)
     _depth = re.compile(r"^frame-(\d+)\.depth\.png$", re.I)
 
-    @classmethod
-    def detect(cls, path):
-        files, _ = _listing(path)
-        return any(cls._color.match(f) for f in files) and any(cls._depth.match(f) for f in files)
 
     @classmethod
     def _open(cls, path, depth_max_m, intrinsics, opts):
         scale = _scale_option(opts["depth_scale"], "depth units per metre")
-        files, _ = _listing(path)
-        colors = {cls._color.match(f).group(1): f for f in files if cls._color.match(f)}
-        depths = {cls._depth.match(f).group(1): f for f in files if cls._depth.match(f)}
+        colors, depths = cls._numbered(path)
         refs = []
         for num in sorted(set(colors) | set(depths), key=int):
             # A frame with one of its files missing is listed, then skipped when read.
@@ -832,7 +845,7 @@ class SevenScenes(Layout):
                         registered=False, intrinsics_override=override)
 
 
-class NYUSync(Layout):
+class NYUSync(_NumberedPairs):
     name = "nyu_sync"
     description = ("NYU Depth v2 'sync' (BTS): rgb_NNNNN.jpg + sync_depth_NNNNN.png (uint16 mm, "
                    "registered); NYU RGB intrinsics 518.86/519.47/325.58/253.74")
@@ -840,17 +853,11 @@ class NYUSync(Layout):
     _color = re.compile(r"^rgb_(\d+)\.(jpg|png)$", re.I)
     _depth = re.compile(r"^sync_depth_(\d+)\.png$", re.I)
 
-    @classmethod
-    def detect(cls, path):
-        files, _ = _listing(path)
-        return any(cls._color.match(f) for f in files) and any(cls._depth.match(f) for f in files)
 
     @classmethod
     def _open(cls, path, depth_max_m, intrinsics, opts):
         scale = _scale_option(opts["depth_scale"], "depth units per metre")
-        files, _ = _listing(path)
-        colors = {cls._color.match(f).group(1): f for f in files if cls._color.match(f)}
-        depths = {cls._depth.match(f).group(1): f for f in files if cls._depth.match(f)}
+        colors, depths = cls._numbered(path)
         refs = [FrameRef(f"rgb_{n}", path / colors.get(n, f"rgb_{n}.jpg"),
                          path / depths.get(n, f"sync_depth_{n}.png"))
                 for n in sorted(set(colors) | set(depths), key=int)]
