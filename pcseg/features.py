@@ -21,7 +21,7 @@ from pcseg.errors import check_choice
 EDGE_MODES = ("both", "color", "normal", "none")
 
 # popcount of every byte, for Hamming distances between LBP codes.
-_POPCOUNT = np.array([bin(i).count("1") for i in range(256)], dtype=np.uint8)
+POPCOUNT = np.array([bin(i).count("1") for i in range(256)], dtype=np.uint8)
 
 
 @dataclass
@@ -114,8 +114,8 @@ def lbp_distance(codes):
     d_down : (H-1, W) float32
         Between (r, c) and (r+1, c).
     """
-    d_right = _POPCOUNT[codes[:, :-1] ^ codes[:, 1:]].astype(np.float32) / 8.0
-    d_down = _POPCOUNT[codes[:-1, :] ^ codes[1:, :]].astype(np.float32) / 8.0
+    d_right = POPCOUNT[codes[:, :-1] ^ codes[:, 1:]].astype(np.float32) / 8.0
+    d_down = POPCOUNT[codes[:-1, :] ^ codes[1:, :]].astype(np.float32) / 8.0
     return d_right, d_down
 
 

@@ -229,7 +229,33 @@ def _block_majority(labels, valid, n_labels, out):
             out[br, bc] = np.argmax(counts) if any_valid else -1
 
 
+def _region_potts(regions, codes, valid, beta, eps, use_regions, use_lbp, popcount, w_right,
+                  w_down):
+    """Eq. 8 edge weights straight from region ids and LBP codes (see
+    :func:`pcseg.energy.potts_weights`)."""
+    h, w = valid.shape
+    for r in range(h):
+        for c in range(w):
+            for dr, dc in ((0, 1), (1, 0)):
+                rr, cc = r + dr, c + dc
+                if rr >= h or cc >= w:
+                    continue
+                wt = 0.0
+                if valid[r, c] and valid[rr, cc]:
+                    if use_regions and regions[r, c] != regions[rr, cc]:
+                        wt = beta * eps
+                    elif use_lbp:
+                        wt = beta * (1.0 - popcount[codes[r, c] ^ codes[rr, cc]] / 8.0)
+                    else:
+                        wt = beta
+                if dr == 0:
+                    w_right[r, c] = wt
+                else:
+                    w_down[r, c] = wt
+
+
 icm_sweeps = _njit(_icm_sweeps)
+region_potts = _njit(_region_potts)
 block_majority = _njit(_block_majority)
 energy_parts = _njit(_energy_parts)
 normal_edge_strength = _njit(_normal_edge_strength)

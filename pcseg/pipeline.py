@@ -15,7 +15,8 @@ import numpy as np
 from pcseg import models
 from pcseg.energy import EnergyTerms, LabelTie, potts_weights
 from pcseg.errors import InputError, check_choice
-from pcseg.features import EDGE_MODES, compute_features, lbp_distance
+from pcseg import kernels
+from pcseg.features import EDGE_MODES, POPCOUNT, compute_features, lbp_distance
 from pcseg.geometry import organized_cloud
 from pcseg.solvers import SOLVERS, solve
 
@@ -145,10 +146,17 @@ class FrameResult:
 
 
 def _region_weights(features, config, use_regions=True, use_lbp=True):
+    use_regions, use_lbp = use_regions and config.use_regions, use_lbp and config.use_lbp
+    if kernels.AVAILABLE:
+        h, w = features.valid.shape
+        w_right = np.empty((h, w - 1), np.float32)
+        w_down = np.empty((h - 1, w), np.float32)
+        kernels.region_potts(features.regions, features.lbp, features.valid, config.beta,
+                             config.eps, use_regions, use_lbp, POPCOUNT, w_right, w_down)
+        return w_right, w_down
     d_right, d_down = lbp_distance(features.lbp)
     return potts_weights(features.regions, d_right, d_down, features.valid, config.beta,
-                         config.eps, use_regions and config.use_regions,
-                         use_lbp and config.use_lbp)
+                         config.eps, use_regions, use_lbp)
 
 
 # Pairwise models by name: each maps (features, config) to (w_right, w_down) with beta in.

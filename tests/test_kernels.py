@@ -84,3 +84,18 @@ def test_block_majority_fast_and_reference_agree(monkeypatch):
     fast = downsample_labels(lab, valid, 3)
     monkeypatch.setattr(kernels, "AVAILABLE", False)
     assert (fast == downsample_labels(lab, valid, 3)).all()
+
+
+def test_region_potts_fast_and_reference_agree(monkeypatch, nyu_small):
+    from pcseg.features import compute_features
+    from pcseg.geometry import organized_cloud
+    from pcseg.pipeline import LabelConfig, pairwise_weights
+    f = nyu_small
+    feats = compute_features(f.color, organized_cloud(f.depth_m, f.intrinsics))
+    for cfg in (LabelConfig(), LabelConfig(pairwise="potts"), LabelConfig(use_lbp=False)):
+        fast = pairwise_weights(feats, cfg)
+        monkeypatch.setattr(kernels, "AVAILABLE", False)
+        ref = pairwise_weights(feats, cfg)
+        monkeypatch.setattr(kernels, "AVAILABLE", True)
+        for a, b in zip(fast, ref):
+            np.testing.assert_allclose(a, b, atol=1e-6)
