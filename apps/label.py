@@ -14,11 +14,13 @@ import numpy as np
 from apps import common
 from pcseg import export, models
 from pcseg.atomic import write_text
-from pcseg.errors import InputError
+from pcseg.errors import InputError, check_choice
 from pcseg.io import Intrinsics, load_frame, read_intrinsics
 from pcseg.pipeline import LabelConfig, label_frame
 
 log = logging.getLogger("pcseg.label")
+
+LABEL_MODES = ("segments", "structure")
 
 EXAMPLES = """\
   # the NYU frame shipped with pcseg (depth in 0.1 mm), alpha-expansion, per-region PLYs
@@ -33,6 +35,12 @@ EXAMPLES = """\
 
   # with a trained class model instead of unsupervised segments
   pcseg label --color c.png --depth d.png --intrinsics cam.json --model nyu13.json --out out/m
+
+  # structure labels (floor, ceiling, wall-1..n, other) from gravity, with views.png,
+  # structure.glb / structure.ply plane patches, legend.json and a wall/floor check
+  pcseg label --color data_samples/nyu_0001/rgb.png \\
+      --depth data_samples/nyu_0001/depth_filled.png --depth-scale 10000 \\
+      --intrinsics data_samples/nyu_0001/intrinsics.json --labels structure --out out/s
 """
 
 
@@ -56,6 +64,11 @@ def build_parser():
                     help="labels.png of the previous frame, for the inter-frame term (beta3)")
     m = p.add_argument_group("model")
     d = LabelConfig()
+    m.add_argument("--labels", default="segments",
+                   help="segments (unsupervised or --model classes) or structure (floor, "
+                        "ceiling, one label per wall direction, other; from gravity)")
+    m.add_argument("--max-walls", type=int, default=4,
+                   help="most wall directions (wall-1..wall-N) with --labels structure")
     m.add_argument("--solver", default=d.solver, help="icm or expansion")
     m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
     m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
@@ -75,7 +88,8 @@ def build_parser():
                    help="also write one PLY per connected labeled region into OUT/regions/")
     o.add_argument("--min-region-points", type=int, default=500,
                    help="smallest region written by --per-region")
-    o.add_argument("--no-render", action="store_true", help="skip the offscreen render.png")
+    o.add_argument("--no-render", action="store_true",
+                   help="skip the offscreen render.png (and views.png)")
     common.add_logging_args(p)
     return p
 
@@ -118,6 +132,10 @@ def run(args):
                          rounds=args.rounds, edges=args.edges, seed=args.seed)
     if args.min_region_points < 1:
         raise InputError(f"--min-region-points is {args.min_region_points}; expected >= 1")
+    check_choice("--labels mode", args.labels, LABEL_MODES)
+    if args.labels == "structure" and args.model:
+        raise InputError("--model and --labels structure exclude each other; the structure "
+                         "labels come from gravity and the frame's planes")
     intr = intrinsics_from_args(args)
     if intr is None:
         from pcseg.io import read_depth_raw
@@ -128,11 +146,20 @@ def run(args):
                        args.byteswap)
     read_ms = (time.perf_counter() - t0) * 1e3
     model = models.load_model(args.model) if args.model else None
+    gravity = None
+    structure_ms = None
+    if args.labels == "structure":
+        from pcseg import structure
+        t0 = time.perf_counter()
+        model, gravity = structure.prepare_structure(frame, config, max_walls=args.max_walls)
+        structure_ms = (time.perf_counter() - t0) * 1e3
     n_labels = model.n_labels if model else config.segments
     prev = read_prev_labels(args.prev_labels, frame.shape, n_labels) if args.prev_labels else None
 
     result = label_frame(frame, config, model=model, prev_labels=prev)
     timings = {"read": read_ms, **result.timings_ms}
+    if structure_ms is not None:
+        timings["gravity+structure model"] = structure_ms
 
     # Everything is computed: only now does anything appear in --out.
     out = Path(args.out)
@@ -141,7 +168,7 @@ def run(args):
     timings["export"] = (time.perf_counter() - t0) * 1e3
     status = common.EXIT_OK
     render_error = None
-    if not args.no_render:
+    if not args.no_render and gravity is None:  # structure mode renders all views at once
         t0 = time.perf_counter()
         try:
             outputs["render"] = write_camera_render(out / "render.png", frame, result)
@@ -150,10 +177,23 @@ def run(args):
             log.error("render.png not written: %s", exc)
             status = common.EXIT_FAILED
         timings["render"] = (time.perf_counter() - t0) * 1e3
+    structure_summary = None
+    if gravity is not None:
+        from pcseg import structure
+        t0 = time.perf_counter()
+        extra, structure_summary = structure.write_structure_outputs(
+            out, frame, result, gravity, render=not args.no_render)
+        outputs.update(extra)
+        if "render_error" in structure_summary:
+            render_error = structure_summary["render_error"]
+            status = common.EXIT_FAILED
+        timings["structure outputs"] = (time.perf_counter() - t0) * 1e3
     timings["total"] = (time.perf_counter() - t_start) * 1e3
     summary = frame_summary(args, frame, config, result, outputs, timings)
     if render_error:
         summary["render_error"] = render_error
+    if structure_summary is not None:
+        summary["structure"] = structure_summary
     write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     log.info("wrote %s (%.0f ms in all)", out, timings["total"])
     return status
@@ -203,7 +243,8 @@ def frame_summary(args, frame, config, result, outputs, timings):
     return {
         "inputs": {"color": str(args.color), "depth": str(args.depth),
                    "depth_scale": args.depth_scale, "depth_max_m": args.depth_max_m,
-                   "model": args.model, "prev_labels": args.prev_labels},
+                   "model": args.model, "prev_labels": args.prev_labels,
+                   "labels": getattr(args, "labels", "segments")},
         "image": {"width": intr.width, "height": intr.height,
                   "valid_pixels": int(result.cloud.valid.sum())},
         "intrinsics": {"fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy},
