@@ -41,11 +41,19 @@ def run(prog, func, args):
         return 130
 
 
+LABEL_MODES = ("segments", "structure")
+
+
 def add_model_args(p):
     """The labeling options shared by the applications (defaults: the paper's)."""
     from pcseg.pipeline import LabelConfig
     d = LabelConfig()
     m = p.add_argument_group("model")
+    m.add_argument("--labels", default="segments",
+                   help="segments (unsupervised or --model classes) or structure (floor, "
+                        "ceiling, one label per wall direction, other; from gravity)")
+    m.add_argument("--max-walls", type=int, default=4,
+                   help="most wall directions (wall-1..wall-N) with --labels structure")
     m.add_argument("--solver", default=d.solver, help="icm or expansion")
     m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
     m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
@@ -56,6 +64,9 @@ def add_model_args(p):
     m.add_argument("--eps", type=float, default=d.eps,
                    help="relative Potts weight across an edge-region boundary")
     m.add_argument("--edges", default=d.edges, help="region edges: both, color, normal, none")
+    m.add_argument("--pairwise", default=d.pairwise,
+                   help="pairwise model: region (eq. 8), potts (eq. 5), convexity (Lai), "
+                        "plane (Guan)")
     m.add_argument("--rounds", type=int, default=d.rounds,
                    help="unsupervised solve / re-estimate rounds")
     m.add_argument("--seed", type=int, default=d.seed, help="k-means seed")
@@ -67,7 +78,19 @@ def config_from_args(args):
     from pcseg.pipeline import LabelConfig
     return LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
                        segments=args.segments, levels=args.levels, solver=args.solver,
-                       rounds=args.rounds, edges=args.edges, seed=args.seed)
+                       rounds=args.rounds, edges=args.edges, pairwise=args.pairwise,
+                       seed=args.seed)
+
+
+def check_labels_args(args):
+    """--labels is a known mode and does not clash with --model."""
+    from pcseg.errors import check_choice
+    check_choice("--labels mode", args.labels, LABEL_MODES)
+    if args.labels == "structure" and args.model:
+        raise InputError("--model and --labels structure exclude each other; the structure "
+                         "labels come from gravity and the frame's planes")
+    if args.max_walls < 1:
+        raise InputError(f"--max-walls is {args.max_walls}; expected >= 1")
 
 
 def load_model_arg(args):

@@ -12,15 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from apps import common
-from pcseg import export, models
+from pcseg import export
 from pcseg.atomic import write_text
-from pcseg.errors import InputError, check_choice
+from pcseg.errors import InputError
 from pcseg.io import Intrinsics, load_frame, read_intrinsics
-from pcseg.pipeline import LabelConfig, label_frame
+from pcseg.pipeline import frame_inputs, label_frame
 
 log = logging.getLogger("pcseg.label")
 
-LABEL_MODES = ("segments", "structure")
+LABEL_MODES = common.LABEL_MODES
 
 EXAMPLES = """\
   # the NYU frame shipped with pcseg (depth in 0.1 mm), alpha-expansion, per-region PLYs
@@ -62,26 +62,7 @@ def build_parser():
         io.add_argument(f"--{name}", type=float, help=f"{name} in pixels (instead of --intrinsics)")
     io.add_argument("--prev-labels",
                     help="labels.png of the previous frame, for the inter-frame term (beta3)")
-    m = p.add_argument_group("model")
-    d = LabelConfig()
-    m.add_argument("--labels", default="segments",
-                   help="segments (unsupervised or --model classes) or structure (floor, "
-                        "ceiling, one label per wall direction, other; from gravity)")
-    m.add_argument("--max-walls", type=int, default=4,
-                   help="most wall directions (wall-1..wall-N) with --labels structure")
-    m.add_argument("--solver", default=d.solver, help="icm or expansion")
-    m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
-    m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
-    m.add_argument("--levels", type=int, default=d.levels, help="pyramid levels (1 = single scale)")
-    m.add_argument("--beta", type=float, default=d.beta, help="region Potts weight")
-    m.add_argument("--beta2", type=float, default=d.beta2, help="inter-scale weight")
-    m.add_argument("--beta3", type=float, default=d.beta3, help="inter-frame weight")
-    m.add_argument("--eps", type=float, default=d.eps,
-                   help="relative Potts weight across an edge-region boundary")
-    m.add_argument("--edges", default=d.edges, help="region edges: both, color, normal, none")
-    m.add_argument("--rounds", type=int, default=d.rounds,
-                   help="unsupervised solve / re-estimate rounds")
-    m.add_argument("--seed", type=int, default=d.seed, help="k-means seed")
+    common.add_model_args(p)
     o = p.add_argument_group("output")
     o.add_argument("--out", required=True, help="output folder")
     o.add_argument("--per-region", action="store_true",
@@ -127,15 +108,10 @@ def read_prev_labels(path, shape, n_labels):
 
 def run(args):
     t_start = time.perf_counter()
-    config = LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
-                         segments=args.segments, levels=args.levels, solver=args.solver,
-                         rounds=args.rounds, edges=args.edges, seed=args.seed)
+    config = common.config_from_args(args)
     if args.min_region_points < 1:
         raise InputError(f"--min-region-points is {args.min_region_points}; expected >= 1")
-    check_choice("--labels mode", args.labels, LABEL_MODES)
-    if args.labels == "structure" and args.model:
-        raise InputError("--model and --labels structure exclude each other; the structure "
-                         "labels come from gravity and the frame's planes")
+    common.check_labels_args(args)
     intr = intrinsics_from_args(args)
     if intr is None:
         from pcseg.io import read_depth_raw
@@ -145,18 +121,20 @@ def run(args):
     frame = load_frame(args.color, args.depth, intr, args.depth_scale, args.depth_max_m,
                        args.byteswap)
     read_ms = (time.perf_counter() - t0) * 1e3
-    model = models.load_model(args.model) if args.model else None
+    model = common.load_model_arg(args)
     gravity = None
     structure_ms = None
+    inputs = frame_inputs(frame, config)
     if args.labels == "structure":
         from pcseg import structure
         t0 = time.perf_counter()
-        model, gravity = structure.prepare_structure(frame, config, max_walls=args.max_walls)
+        model, gravity = structure.prepare_structure(frame, config, max_walls=args.max_walls,
+                                                     inputs=inputs)
         structure_ms = (time.perf_counter() - t0) * 1e3
     n_labels = model.n_labels if model else config.segments
     prev = read_prev_labels(args.prev_labels, frame.shape, n_labels) if args.prev_labels else None
 
-    result = label_frame(frame, config, model=model, prev_labels=prev)
+    result = label_frame(frame, config, model=model, prev_labels=prev, inputs=inputs)
     timings = {"read": read_ms, **result.timings_ms}
     if structure_ms is not None:
         timings["gravity+structure model"] = structure_ms
@@ -201,19 +179,19 @@ def run(args):
 
 def write_frame_outputs(out, frame, result, per_region=False, min_region_points=500):
     """labels.png, overlay.png, cloud.ply and optionally regions/*.ply; returns their paths."""
-    names = result.names
+    labels, names = result.output_labels()
     cloud = result.cloud
-    components = export.label_components(result.labels)
+    components = export.label_components(labels)
     comments = [f"label {k} {n}" for k, n in enumerate(names)]
-    export.write_labels_png(out / "labels.png", result.labels)
-    export.write_overlay(out / "overlay.png", frame.color, result.labels, names)
+    export.write_labels_png(out / "labels.png", labels)
+    export.write_overlay(out / "overlay.png", frame.color, labels, names)
     n_points = export.write_ply(out / "cloud.ply", cloud.points, frame.color, cloud.normals,
-                                result.labels, components, cloud.valid, comments)
+                                labels, components, cloud.valid, comments)
     outputs = {"labels": "labels.png", "overlay": "overlay.png", "cloud": "cloud.ply",
                "cloud_points": n_points}
     if per_region:
         regions = export.write_region_plys(out / "regions", cloud.points, frame.color,
-                                           cloud.normals, result.labels, components,
+                                           cloud.normals, labels, components,
                                            cloud.valid, min_region_points, names)
         outputs["regions"] = [{**r, "file": f"regions/{Path(r['file']).name}"} for r in regions]
     return outputs
@@ -224,21 +202,23 @@ def write_camera_render(path, frame, result):
     from pcseg import render
     cloud = result.cloud
     v = cloud.valid
-    images = render.render_views(cloud.points[v], export.colorize(result.labels)[v], ("camera",),
+    labels, names = result.output_labels()
+    images = render.render_views(cloud.points[v], export.colorize(labels)[v], ("camera",),
                                  intrinsics=frame.intrinsics if frame.intrinsics.fy > 0 else None)
-    render.write_render(path, images,
-                        legend=(result.names, export.label_palette(result.model.n_labels)))
+    render.write_render(path, images, legend=(names, export.label_palette(len(names))))
     return Path(path).name
 
 
 def frame_summary(args, frame, config, result, outputs, timings):
     """The JSON summary of one labeled frame."""
     import open3d
-    palette = export.label_palette(result.model.n_labels)
-    counts = np.bincount(result.labels[result.labels >= 0], minlength=result.model.n_labels)
-    labels = [{"label": k, "id": result.model.ids[k], "name": result.names[k],
-               "color_rgb": palette[k].tolist(), "pixels": int(counts[k])}
-              for k in range(result.model.n_labels)]
+    out_labels, names = result.output_labels()
+    ids = list(dict.fromkeys(result.model.ids)) if len(names) < result.model.n_labels \
+        else list(result.model.ids)
+    palette = export.label_palette(len(names))
+    counts = np.bincount(out_labels[out_labels >= 0], minlength=len(names))
+    labels = [{"label": k, "id": ids[k], "name": names[k], "color_rgb": palette[k].tolist(),
+               "pixels": int(counts[k])} for k in range(len(names))]
     intr = frame.intrinsics
     return {
         "inputs": {"color": str(args.color), "depth": str(args.depth),

@@ -9,7 +9,9 @@ COMMANDS = {
     "train": ("apps.train", "fit a class model (per-class Gaussians) from labeled frames"),
     "eval": ("apps.eval", "score labelings against ground truth: CSV, markdown, chart"),
     "ablation": ("apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
+    "synth": ("apps.synth", "write a synthetic RGB-D sequence with exact ground truth"),
     "bench": ("apps.bench", "per-stage timings and baselines measured in the same run"),
+    "batch": ("apps.batch", "label a manifest of frames and sequences: resumable, local or Ray"),
 }
 
 USAGE = "usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n\ncommands:\n" + \

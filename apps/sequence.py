@@ -80,6 +80,16 @@ def open_input(args):
                          intrinsics=args.intrinsics, **options)
 
 
+def structure_model_maker(config, max_walls):
+    """make_model for label_sequence: the first frame's gravity and structure model."""
+    from pcseg.structure import prepare_structure
+
+    def make_model(frame, inputs):
+        return prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
+
+    return make_model
+
+
 def rss_mb():
     """Current resident memory in MiB (Linux), or NaN."""
     try:
@@ -91,6 +101,7 @@ def rss_mb():
 
 def run(args):
     config = common.config_from_args(args)
+    common.check_labels_args(args)
     if args.every < 0 or args.start < 0 or (args.max_frames is not None and args.max_frames < 1):
         raise InputError("--every and --start must be >= 0 and --max-frames >= 1")
     model = common.load_model_arg(args)
@@ -102,8 +113,12 @@ def run(args):
                          f"--start {args.start})")
     frames = itertools.islice(iter(seq), args.start, stop)
     out = Path(args.out)
+    make_model = structure_model_maker(config, args.max_walls) \
+        if args.labels == "structure" else None
+
     steps = label_sequence(frames, config, args.clique, model=model,
-                           later_rounds=args.later_rounds, use_poses=not args.no_poses)
+                           later_rounds=args.later_rounds, use_poses=not args.no_poses,
+                           make_model=make_model)
     progress = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -116,7 +131,7 @@ def run(args):
     for step in steps:
         res, frame = step.result, step.frame
         stem = f"{step.index + args.start:06d}"
-        export.write_labels_png(out / "labels" / f"{stem}.png", res.labels)
+        export.write_labels_png(out / "labels" / f"{stem}.png", res.output_labels()[0])
         if args.every and step.index % args.every == 0:
             write_frame_outputs(out / "frames" / stem, frame, res)
         counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
@@ -145,11 +160,22 @@ def run(args):
                          + "; ".join(f"{n}: {r}" for n, r in seq.skipped[:3]) + ")")
     total_s = time.perf_counter() - t_start
     names = last.result.names
+    # Structure sequences can gain wall labels on the way: pad earlier frames' fractions.
+    fractions = [np.pad(f, (0, len(names) - len(f))) for f in fractions]
     export.write_image(out / "timeline.png", export.timeline_image(fractions, thumbs, names))
     write_frame_outputs(out / "last", last.frame, last.result)
     status = common.EXIT_OK
     render_error = None
-    if not args.no_render:
+    structure_summary = None
+    if args.labels == "structure":
+        from pcseg.structure import write_structure_outputs
+        _, structure_summary = write_structure_outputs(
+            out / "last", last.frame, last.result, last.result.model.gravity,
+            render=not args.no_render)
+        render_error = structure_summary.get("render_error")
+        if render_error:
+            status = common.EXIT_FAILED
+    elif not args.no_render:
         try:
             write_camera_render(out / "last" / "render.png", last.frame, last.result)
         except RuntimeError as exc:
@@ -175,6 +201,8 @@ def run(args):
     }
     if render_error:
         summary["render_error"] = render_error
+    if structure_summary is not None:
+        summary["structure_last_frame"] = structure_summary
     write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     fl = summary["flicker"]["mean"]
     log.info("labeled %d frames (%d skipped) in %.1f s; flicker %s; peak RSS %.0f MiB",

@@ -16,6 +16,7 @@ from pcseg import models
 from pcseg.energy import EnergyTerms, LabelTie, potts_weights
 from pcseg.errors import InputError, check_choice
 from pcseg import kernels
+from pcseg.baselines import PAIRWISE_BASELINES
 from pcseg.features import EDGE_MODES, POPCOUNT, compute_features, lbp_distance
 from pcseg.geometry import organized_cloud
 from pcseg.solvers import SOLVERS, solve
@@ -139,6 +140,26 @@ class FrameResult:
     def names(self):
         return self.model.names
 
+    def output_labels(self):
+        """Labels and names as written to files.
+
+        A trained model may hold several Gaussians (components) of one class, sharing the
+        class id; they are merged into one output label per class here (in the order of
+        first appearance). Other models' labels are returned as they are.
+
+        Returns
+        -------
+        labels : (H, W) int32
+        names : list of str
+        """
+        ids = list(self.model.ids)
+        if not self.model.supervised or len(set(ids)) == len(ids):
+            return self.labels, list(self.names)
+        classes = list(dict.fromkeys(ids))
+        lut = np.array([classes.index(i) for i in ids], dtype=np.int32)
+        names = [self.names[ids.index(c)].split("#")[0] for c in classes]
+        return np.where(self.labels >= 0, lut[np.maximum(self.labels, 0)], -1), names
+
     def label_counts(self):
         """Pixels per label, as {name: count}."""
         counts = np.bincount(self.labels[self.labels >= 0], minlength=self.model.n_labels)
@@ -163,6 +184,7 @@ def _region_weights(features, config, use_regions=True, use_lbp=True):
 PAIRWISE = {
     "region": _region_weights,                                              # eq. 8
     "potts": lambda f, c: _region_weights(f, c, use_regions=False, use_lbp=False),  # eq. 5
+    **PAIRWISE_BASELINES,                       # Lai's convexity, Guan's plane (Table I)
 }
 
 
@@ -217,7 +239,33 @@ class _Timer:
         return _Stage()
 
 
-def label_frame(frame, config=None, model=None, prev_labels=None, init=None):
+def frame_inputs(frame, config=None):
+    """The organized cloud and features of a frame, as :func:`label_frame` computes them.
+
+    Parameters
+    ----------
+    frame : pcseg.io.Frame
+    config : LabelConfig, optional
+
+    Returns
+    -------
+    cloud : pcseg.geometry.OrganizedCloud
+    features : pcseg.features.Features
+    timings_ms : dict
+    """
+    config = config or LabelConfig()
+    timer = _Timer()
+    with timer("organize+normals"):
+        cloud = organized_cloud(frame.depth_m, frame.intrinsics, config.bilateral_kernel_px,
+                                normal_smooth_px=config.normal_smooth_px)
+    if not cloud.valid.any():
+        raise InputError(f"{frame.name}: no pixel has both a depth and a normal")
+    with timer("features+regions"):
+        feats = compute_features(frame.color, cloud, config.edges)
+    return cloud, feats, timer.ms
+
+
+def label_frame(frame, config=None, model=None, prev_labels=None, init=None, inputs=None):
     """Label one RGB-D frame.
 
     Parameters
@@ -232,20 +280,18 @@ def label_frame(frame, config=None, model=None, prev_labels=None, init=None):
         Previous frame's labels for the inter-frame term.
     init : (H, W) int32, optional
         Warm start for the solver.
+    inputs : tuple, optional
+        ``frame_inputs(frame, config)`` when the caller already computed them (for
+        example to build a structure model from the features).
 
     Returns
     -------
     FrameResult
     """
     config = config or LabelConfig()
+    cloud, feats, ms = inputs if inputs is not None else frame_inputs(frame, config)
     timer = _Timer()
-    with timer("organize+normals"):
-        cloud = organized_cloud(frame.depth_m, frame.intrinsics, config.bilateral_kernel_px,
-                               normal_smooth_px=config.normal_smooth_px)
-    if not cloud.valid.any():
-        raise InputError(f"{frame.name}: no pixel has both a depth and a normal")
-    with timer("features+regions"):
-        feats = compute_features(frame.color, cloud, config.edges)
+    timer.ms.update(ms)
     supervised = model is not None and model.supervised
     with timer("class models"):
         if model is None:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcseg.pipeline import LabelConfig, label_frame
+from pcseg.pipeline import LabelConfig, frame_inputs, label_frame
 from pcseg.temporal import (CLIQUE_MODES, Motion, estimate_motion, flicker, previous_labels,
                             warp_labels)
 from pcseg.errors import check_choice
@@ -65,7 +65,7 @@ class FrameStep:
 
 
 def label_sequence(frames, config=None, clique_mode="warped", model=None, later_rounds=1,
-                   use_poses=True, measure_flicker=True):
+                   use_poses=True, measure_flicker=True, make_model=None):
     """Label frames in order.
 
     Parameters
@@ -76,13 +76,19 @@ def label_sequence(frames, config=None, clique_mode="warped", model=None, later_
     clique_mode : {"warped", "same-pixel", "none"}
     model : label model, optional
         A supervised model, or None for unsupervised segments (k-means on the first
-        frame, then carried and re-estimated).
+        frame, then carried and re-estimated). A model with a ``for_frame(features)``
+        method (the structure model) is carried by it to each new frame, so that it
+        follows the camera (gravity, wall directions) while keeping its label indices.
     later_rounds : int
     use_poses : bool
         Prefer the layout's poses over odometry.
     measure_flicker : bool
         Estimate the motion even when the clique mode does not need it, to measure
         flicker.
+    make_model : callable, optional
+        ``make_model(frame, inputs) -> model`` builds the first frame's model from its
+        :func:`pcseg.pipeline.frame_inputs` when ``model`` is None (e.g.
+        :func:`pcseg.structure.prepare_structure`).
 
     Yields
     ------
@@ -92,10 +98,11 @@ def label_sequence(frames, config=None, clique_mode="warped", model=None, later_
     check_choice("clique mode", clique_mode, CLIQUE_MODES)
     config = config or LabelConfig()
     later = LabelConfig(**{**config.to_dict(), "rounds": later_rounds})
-    return _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker)
+    return _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker,
+                  make_model)
 
 
-def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker):
+def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker, make_model):
     prev = None  # (frame, labels, points)
     for index, frame in enumerate(frames):
         t0 = time.perf_counter()
@@ -111,8 +118,15 @@ def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker
         used = clique_mode
         if clique_mode == "warped" and motion is not None and not motion.ok:
             used = "same-pixel"
-        result = label_frame(frame, later if prev is not None else config, model=model,
-                             prev_labels=ref, init=ref)
+        cfg = later if prev is not None else config
+        inputs = None
+        if prev is None and model is None and make_model is not None:
+            inputs = frame_inputs(frame, cfg)
+            model = make_model(frame, inputs)
+        elif prev is not None and hasattr(model, "for_frame"):
+            inputs = frame_inputs(frame, cfg)
+            model = model.for_frame(inputs[1])
+        result = label_frame(frame, cfg, model=model, prev_labels=ref, init=ref, inputs=inputs)
         labels = result.labels
         fl = float("nan")
         if measure_flicker and motion is not None and motion.ok:

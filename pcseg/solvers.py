@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcseg import kernels
-from pcseg.energy import EnergyTerms, LabelTie, energy, energy_parts
+from pcseg.energy import LabelTie, energy, energy_parts
 from pcseg.errors import InputError, check_choice
 from pcseg.pyramid import build_pyramid, downsample_labels, upsample_labels
 

@@ -263,7 +263,6 @@ def find_walls(features, gravity, max_walls=4, min_wall_separation_deg=25.0,
     if vertical.sum() < 50:
         return []
     nv = normals[vertical].astype(np.float64)
-    pv = points[vertical].astype(np.float64)
     av = area[vertical].astype(np.float64)
     hv = nv - np.outer(nv @ up, up)
     hv /= np.linalg.norm(hv, axis=1, keepdims=True)
@@ -751,19 +750,13 @@ def frame_features(frame, config=None):
     cloud : pcseg.geometry.OrganizedCloud
     features : pcseg.features.Features
     """
-    from pcseg.features import compute_features
-    from pcseg.geometry import organized_cloud
-    from pcseg.pipeline import LabelConfig
+    from pcseg.pipeline import frame_inputs
 
-    config = config or LabelConfig()
-    cloud = organized_cloud(frame.depth_m, frame.intrinsics, config.bilateral_kernel_px,
-                            normal_smooth_px=config.normal_smooth_px)
-    if not cloud.valid.any():
-        raise InputError(f"{frame.name}: no pixel has both a depth and a normal")
-    return cloud, compute_features(frame.color, cloud, config.edges)
+    cloud, features, _ = frame_inputs(frame, config)
+    return cloud, features
 
 
-def prepare_structure(frame, config=None, max_walls=4, prior=None, params=None):
+def prepare_structure(frame, config=None, max_walls=4, prior=None, params=None, inputs=None):
     """Gravity and the :class:`StructureModel` of one frame, ready for ``label_frame``.
 
     Parameters
@@ -776,6 +769,8 @@ def prepare_structure(frame, config=None, max_walls=4, prior=None, params=None):
     prior : (3,) float or GravityEstimate, optional
         Up of the previous frame.
     params : StructureParams, optional
+    inputs : tuple, optional
+        ``pcseg.pipeline.frame_inputs(frame, config)``, when already computed.
 
     Returns
     -------
@@ -783,8 +778,9 @@ def prepare_structure(frame, config=None, max_walls=4, prior=None, params=None):
     gravity : GravityEstimate
     """
     from pcseg.gravity import estimate_gravity
+    from pcseg.pipeline import frame_inputs
 
-    _, features = frame_features(frame, config)
+    _, features, _ = inputs if inputs is not None else frame_inputs(frame, config)
     gravity = estimate_gravity(features, prior=prior)
     return structure_model(features, gravity, max_walls=max_walls, params=params), gravity
 
@@ -813,8 +809,11 @@ def label_structure(frame, config=None, max_walls=4, prior=None, params=None):
     """
     from pcseg.pipeline import label_frame
 
-    model, gravity = prepare_structure(frame, config, max_walls, prior, params)
-    return label_frame(frame, config, model=model), gravity
+    from pcseg.pipeline import frame_inputs
+
+    inputs = frame_inputs(frame, config)
+    model, gravity = prepare_structure(frame, config, max_walls, prior, params, inputs)
+    return label_frame(frame, config, model=model, inputs=inputs), gravity
 
 
 # ---------------------------------------------------------------------------------------

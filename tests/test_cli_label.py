@@ -169,3 +169,22 @@ def test_help_has_examples():
     assert proc.returncode == 0 and "examples:" in proc.stdout and "--depth-scale" in proc.stdout
     proc = pcseg("nonsense")
     assert proc.returncode == 2 and "label" in proc.stderr
+
+
+def test_trained_model_components_merge_into_classes(tmp_path):
+    """pcseg train (several Gaussians per class) -> pcseg label --model: one label per class."""
+    model = tmp_path / "m.json"
+    proc = pcseg("train", NYU, "--labels-kind", "nyu13", "--merge", "nyu13-to-structure",
+                 "--depth-scale", 10000, "--intrinsics", NYU / "intrinsics.json", "--out", model)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "o"
+    proc = pcseg("label", *BASE, "--model", model, "--no-render", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    names = [lab["name"] for lab in s["labels"]]
+    assert sorted(names) == ["ceiling", "floor", "other", "wall"]
+    labels = cv2.imread(str(out / "labels.png"), cv2.IMREAD_UNCHANGED).astype(int) - 1
+    gt = cv2.imread(str(NYU / "label13.png"), cv2.IMREAD_UNCHANGED)
+    floor = names.index("floor")
+    # Trained on this very frame: most floor pixels come back as floor.
+    assert (labels[(gt == 5) & (labels >= 0)] == floor).mean() > 0.6

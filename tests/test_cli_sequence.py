@@ -61,3 +61,19 @@ def test_unknown_clique_mode(tmp_path):
                  "--out", tmp_path / "o")
     assert proc.returncode == 2 and "warped, same-pixel, none" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_synth_then_sequence(tmp_path):
+    proc = pcseg("synth", "--seed", 2, "--frames", 3, "--width", 160, "--height", 120,
+                 "--out", tmp_path / "syn")
+    assert proc.returncode == 0, proc.stderr
+    assert len(list((tmp_path / "syn" / "labels").iterdir())) == 3
+    proc = pcseg("sequence", tmp_path / "syn", "--labels", "structure", "--no-progress",
+                 "--no-render", "--out", tmp_path / "o")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["format"] == "redwood" and s["frames_labeled"] == 3
+    assert s["labels"][:3] == ["floor", "ceiling", "other"]
+    assert "wall_floor_check" in s["structure_last_frame"]
+    proc = pcseg("synth", "--frames", 0, "--out", tmp_path / "bad")
+    assert proc.returncode == 2 and not (tmp_path / "bad").exists()
