@@ -136,15 +136,18 @@ def stage_times(frame, read, repeats, config):
 
 
 def solver_comparison(terms, repeats):
-    """Energy and time of each solver on the same terms."""
+    """Energy and time of each solver on the same single-frame terms, from a cold start
+    (no previous frame); multi-scale with the pipeline's default uncertain-pixel band."""
+    from pcseg.pipeline import LabelConfig
     from pcseg.solvers import solve
+    band = LabelConfig().band_px
     rows = {}
     for name, solver, levels in (("icm multi-scale", "icm", 3),
                                  ("icm single-scale", "icm", 1),
                                  ("expansion multi-scale", "expansion", 3),
                                  ("expansion single-scale (baseline)", "expansion", 1)):
         reps = max(1, repeats // 2) if solver == "expansion" else repeats
-        ms, res = median_ms(lambda: solve(terms, solver, levels), reps)
+        ms, res = median_ms(lambda: solve(terms, solver, levels, band_px=band), reps)
         rows[name] = {"ms": ms, "energy": res.energy}
     base = rows["expansion single-scale (baseline)"]
     for r in rows.values():
@@ -291,7 +294,7 @@ def run(args):
         stages, terms, cloud, fe, model = stage_times(frame, read, repeats, config)
         results["frames"][name] = {
             "pixels": int(frame.depth_m.size), "stages_ms": stages,
-            "solvers": solver_comparison(terms, repeats),
+            "solvers": solver_comparison(terms.with_ties([]), repeats),
             "normals": normals_baseline(frame, cloud, repeats),
             "densecrf": densecrf_baseline(frame, terms, repeats)}
     if not args.quick:
