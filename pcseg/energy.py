@@ -96,13 +96,22 @@ class EnergyTerms:
         return replace(self, ties=list(ties))
 
     def tie_arrays(self):
-        """The ties stacked: labels (T, H, W) int32 and weights (T, H, W) float32."""
+        """The ties stacked: labels (T, H, W) int32 and weights (T, H, W) float32.
+
+        Cached: the terms of one solve are read many times and never changed in place
+        (:meth:`with_ties` makes new terms).
+        """
+        key = tuple(id(t) for t in self.ties)
+        cached = self.__dict__.get("_tie_cache")
+        if cached is not None and cached[0] == key:
+            return cached[1]
         h, w = self.shape
         labels = np.empty((len(self.ties), h, w), dtype=np.int32)
         weights = np.empty((len(self.ties), h, w), dtype=np.float32)
         for i, tie in enumerate(self.ties):
             labels[i] = tie.labels
             weights[i] = tie.weight
+        self.__dict__["_tie_cache"] = (key, (labels, weights))
         return labels, weights
 
     def argmin(self):

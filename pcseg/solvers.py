@@ -63,7 +63,7 @@ def _start(terms, init):
         if init.shape != terms.shape:
             raise InputError(f"initial labels have shape {init.shape}; expected {terms.shape}")
         lab = np.asarray(init, dtype=np.int32).copy()
-        bad = (lab < 0) | (lab >= terms.n_labels)
+        bad = ((lab < 0) | (lab >= terms.n_labels)) & terms.valid
         if bad.any():
             lab[bad] = terms.argmin()[bad]
     lab[~terms.valid] = 0
