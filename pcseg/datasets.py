@@ -115,6 +115,8 @@ def _describe_folder(path, limit=8):
 
 def _read_numbers(path, what):
     """All whitespace/comma separated numbers of a small text file."""
+    if not Path(path).is_file():  # reading a FIFO would block forever
+        raise InputError(f"{what} file {str(path)!r} is not a regular file")
     try:
         text = Path(path).read_text()
     except (OSError, UnicodeDecodeError) as exc:
@@ -143,7 +145,10 @@ def _matrix_intrinsics(path, width, height):
 def _image_size(path):
     """(width, height) of an image file, or None if it cannot be read."""
     data = np.fromfile(str(path), dtype=np.uint8) if Path(path).is_file() else np.zeros(0)
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    try:
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
+        img = None
     return None if img is None else (img.shape[1], img.shape[0])
 
 
@@ -545,6 +550,8 @@ class Sequence:
 
 def _first_size(refs, n=5):
     """(width, height) of the first readable colour image among the first ``n`` refs."""
+    if not refs:
+        raise InputError("the sequence has no frames to learn the image size from")
     for ref in refs[:n]:
         size = _image_size(ref.color_path)
         if size:
@@ -684,6 +691,8 @@ class TUM(Layout):
     def _read_list(path):
         """[(timestamp, relative path)] of a TUM rgb.txt / depth.txt / groundtruth.txt."""
         out = []
+        if not Path(path).is_file():  # reading a FIFO would block forever
+            raise InputError(f"TUM list {str(path)!r} is not a regular file")
         try:
             lines = Path(path).read_text().splitlines()
         except (OSError, UnicodeDecodeError) as exc:

@@ -49,8 +49,19 @@ class Intrinsics:
     def __post_init__(self):
         for name in ("fx", "fy", "cx", "cy"):
             v = getattr(self, name)
-            if not np.isfinite(v):
-                raise InputError(f"intrinsics {name} is {v}; expected a finite number")
+            number = isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
+            try:
+                f = float(v) if number else float("nan")
+            except OverflowError:
+                f = float("nan")
+            if not np.isfinite(f):
+                raise InputError(f"intrinsics {name} is {v!r}; expected a finite number")
+            object.__setattr__(self, name, f)
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise InputError(f"intrinsics {name} is {v!r}; expected a whole number of pixels")
+            object.__setattr__(self, name, int(v))
         if self.fx <= 0:
             raise InputError(f"intrinsics fx is {self.fx}; expected a positive focal length")
         if self.fy == 0:
@@ -120,7 +131,10 @@ def _existing(path, what, suffixes):
 
 def _imread(path, flags, what):
     data = np.fromfile(str(path), dtype=np.uint8)
-    img = cv2.imdecode(data, flags) if data.size else None
+    try:
+        img = cv2.imdecode(data, flags) if data.size else None
+    except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
+        img = None
     if img is None:
         raise InputError(f"{what} file {str(path)!r} could not be decoded as an image")
     return img
@@ -171,7 +185,7 @@ def read_depth_raw(path):
     if path.suffix.lower() == ".npy":
         try:
             arr = np.load(path, allow_pickle=False)
-        except (ValueError, OSError) as exc:
+        except Exception as exc:  # ValueError, OSError, MemoryError, tokenize.TokenError...
             raise InputError(f"depth file {str(path)!r} is not a readable .npy array ({exc})") from None
         if arr.ndim == 3 and arr.shape[2] == 1:
             arr = arr[:, :, 0]
@@ -236,7 +250,7 @@ def depth_to_metres(raw, depth_scale=1000.0, depth_max_m=10.0, name="depth"):
         raise InputError(f"{name} contains {int((raw < 0).sum())} negative values "
                          f"(minimum {raw.min()}); expected depths >= 0 (0 for missing)")
     depth = raw.astype(np.float32) / np.float32(depth_scale)
-    depth[depth > depth_max_m] = 0.0
+    depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0  # also overflow (tiny depth_scale)
     if not (depth > 0).any():
         raise InputError(f"{name} has no valid pixel (all zero or beyond depth_max_m="
                          f"{depth_max_m} m with depth_scale={depth_scale})")
@@ -280,13 +294,22 @@ def read_intrinsics(path):
     Intrinsics
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"intrinsics file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise InputError(f"intrinsics {str(path)!r} is not a regular file")
     try:
         data = json.loads(path.read_text())
-        m = [float(v) for v in data["intrinsic_matrix"]]
-        width, height = int(data["width"]), int(data["height"])
-    except (ValueError, KeyError, TypeError) as exc:
+        matrix = data["intrinsic_matrix"]
+        if not isinstance(matrix, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in matrix):
+            raise ValueError("intrinsic_matrix must be a list of numbers")
+        m = [float(v) for v in matrix]
+        if not all(isinstance(data[k], int) and not isinstance(data[k], bool)
+                   for k in ("width", "height")):
+            raise ValueError("width and height must be whole numbers")
+        width, height = data["width"], data["height"]
+    except (ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
         raise InputError(f"intrinsics file {str(path)!r} is not Open3D PinholeCameraIntrinsic "
                          "JSON (expected width, height and a 9-element column-major "
                          f"intrinsic_matrix): {exc}") from None

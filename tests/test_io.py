@@ -96,3 +96,24 @@ def test_bad_intrinsics_files(tmp_path):
                                                  "intrinsic_matrix": [1] * 9}))
     with pytest.raises(InputError, match="aspect ratio"):
         load_frame(NYU / "rgb.png", NYU / "depth_filled.png", tmp_path / "b.json", 10000)
+
+
+@pytest.mark.parametrize("bad", [2 ** 64 * 1.0, "1", None, True, float("inf")])
+def test_intrinsics_reject_non_numbers(bad):
+    if isinstance(bad, float) and np.isfinite(bad):
+        assert Intrinsics(640, 480, 525.0, 525.0, 319.5, bad).cy == bad  # big but finite
+        return
+    with pytest.raises(InputError, match="cy is"):
+        Intrinsics(640, 480, 525.0, 525.0, 319.5, bad)
+
+
+@pytest.mark.parametrize("data", [{"width": 640, "height": 480, "intrinsic_matrix": "123456789"},
+                                  {"width": True, "height": 480, "intrinsic_matrix": [1] * 9},
+                                  {"width": 640.5, "height": 480, "intrinsic_matrix": [1] * 9}])
+def test_intrinsics_json_must_hold_numbers(tmp_path, data):
+    (tmp_path / "i.json").write_text(json.dumps(data))
+    with pytest.raises(InputError, match="PinholeCameraIntrinsic"):
+        read_intrinsics(tmp_path / "i.json")
+    (tmp_path / "d").mkdir()
+    with pytest.raises(InputError, match="not a regular file"):
+        read_intrinsics(tmp_path / "d")
