@@ -254,7 +254,57 @@ def _region_potts(regions, codes, valid, beta, eps, use_regions, use_lbp, popcou
                     w_down[r, c] = wt
 
 
+def _warp_zbuffer(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_m, tol_rel, out):
+    """Project labeled points into another camera, keep the nearest per pixel, and keep it
+    only where its depth agrees with ``depth`` (see :func:`pcseg.temporal.warp_labels`)."""
+    h, w = labels.shape
+    h2, w2 = depth.shape
+    zbuf = np.full((h2, w2), np.inf)
+    out[:, :] = -1
+    for r in range(h):
+        for c in range(w):
+            lab = labels[r, c]
+            if lab < 0:
+                continue
+            px, py, pz = points[r, c, 0], points[r, c, 1], points[r, c, 2]
+            x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + trans[0]
+            y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + trans[1]
+            z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + trans[2]
+            if z <= 1e-6:
+                continue
+            u = int(np.rint(fx * x / z + cx))
+            v = int(np.rint(fy * y / z + cy))
+            if 0 <= u < w2 and 0 <= v < h2 and z < zbuf[v, u]:
+                zbuf[v, u] = z
+                out[v, u] = lab
+    for v in range(h2):
+        for u in range(w2):
+            d = depth[v, u]
+            if out[v, u] >= 0 and not (d > 0 and abs(zbuf[v, u] - d) <= max(tol_m, tol_rel * d)):
+                out[v, u] = -1
+
+
+def _label_moments(lab, normals, labels, counts, sums, sq):
+    """Pixel count, sum and sum of squares of the 6 features (Lab, normal) per label."""
+    h, w = labels.shape
+    for r in range(h):
+        for c in range(w):
+            k = labels[r, c]
+            if k < 0 or k >= counts.shape[0]:
+                continue
+            counts[k] += 1
+            for d in range(3):
+                a = np.float64(lab[r, c, d])
+                b = np.float64(normals[r, c, d])
+                sums[k, d] += a
+                sq[k, d] += a * a
+                sums[k, 3 + d] += b
+                sq[k, 3 + d] += b * b
+
+
 icm_sweeps = _njit(_icm_sweeps)
+label_moments = _njit(_label_moments)
+warp_zbuffer = _njit(_warp_zbuffer)
 region_potts = _njit(_region_potts)
 block_majority = _njit(_block_majority)
 energy_parts = _njit(_energy_parts)

@@ -179,6 +179,24 @@ def _stack(lab, normals, valid):
     return np.concatenate([lab[valid], normals[valid]], axis=1).astype(np.float64)
 
 
+def _moments(lab, normals, labels, n_labels):
+    """Per-label pixel counts (K,), feature sums (K, 6) and sums of squares (K, 6)."""
+    if kernels.AVAILABLE:
+        counts = np.zeros(n_labels, np.int64)
+        sums, sq = np.zeros((n_labels, 6)), np.zeros((n_labels, 6))
+        kernels.label_moments(np.ascontiguousarray(lab, np.float32),
+                              np.ascontiguousarray(normals, np.float32),
+                              np.ascontiguousarray(labels, np.int32), counts, sums, sq)
+        return counts, sums, sq
+    valid = (labels >= 0) & (labels < n_labels)
+    x = _stack(lab, normals, valid)
+    y = labels[valid]
+    counts = np.bincount(y, minlength=n_labels)
+    sums = np.stack([np.bincount(y, weights=x[:, c], minlength=n_labels) for c in range(6)], 1)
+    sq = np.stack([np.bincount(y, weights=x[:, c] ** 2, minlength=n_labels) for c in range(6)], 1)
+    return counts, sums, sq
+
+
 def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
     """Maximum-likelihood Gaussians of each label's pixels.
 
@@ -196,14 +214,7 @@ def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
     -------
     ClassModel
     """
-    valid = labels >= 0
-    x = _stack(lab, normals, valid)
-    y = labels[valid]
-    counts = np.bincount(y, minlength=n_labels)[:n_labels]
-    sums = np.zeros((n_labels, 6))
-    sq = np.zeros((n_labels, 6))
-    np.add.at(sums, y, x)
-    np.add.at(sq, y, x * x)
+    counts, sums, sq = _moments(lab, normals, labels, n_labels)
     n = np.maximum(counts, 1)[:, None]
     mean = sums / n
     std = np.sqrt(np.maximum(sq / n - mean ** 2, 0.0))
@@ -213,6 +224,7 @@ def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
             mean[small, :3], std[small, :3] = previous.color_mean[small], previous.color_std[small]
             mean[small, 3:], std[small, 3:] = previous.normal_mean[small], previous.normal_std[small]
         else:
+            x = _stack(lab, normals, labels >= 0)
             mean[small], std[small] = x.mean(axis=0), x.std(axis=0)
     std[:, :3] = np.maximum(std[:, :3], MIN_COLOR_STD)
     std[:, 3:] = np.maximum(std[:, 3:], MIN_NORMAL_STD)

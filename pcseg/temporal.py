@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
+from pcseg import kernels
 from pcseg.errors import check_choice
 
 log = logging.getLogger(__name__)
@@ -124,6 +125,16 @@ def warp_labels(labels, points, transform, intrinsics, depth_m, depth_tol_m=0.05
         Previous label seen at each current pixel, -1 for no clique.
     """
     h2, w2 = depth_m.shape
+    if kernels.AVAILABLE:
+        out = np.empty((h2, w2), dtype=np.int32)
+        kernels.warp_zbuffer(np.ascontiguousarray(labels, np.int32),
+                             np.ascontiguousarray(points, np.float32),
+                             np.ascontiguousarray(transform[:3, :3], np.float64),
+                             np.ascontiguousarray(transform[:3, 3], np.float64),
+                             float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+                             float(intrinsics.cy), np.ascontiguousarray(depth_m, np.float32),
+                             float(depth_tol_m), float(depth_tol_rel), out)
+        return out
     sel = labels >= 0
     p = points[sel].astype(np.float64) @ transform[:3, :3].T + transform[:3, 3]
     lab = labels[sel]

@@ -99,3 +99,33 @@ def test_region_potts_fast_and_reference_agree(monkeypatch, nyu_small):
         monkeypatch.setattr(kernels, "AVAILABLE", True)
         for a, b in zip(fast, ref):
             np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_warp_fast_and_reference_agree(monkeypatch):
+    from pcseg.datasets import open_sequence
+    from pcseg.geometry import organized_cloud
+    from pcseg.temporal import estimate_motion, warp_labels
+    from conftest import SAMPLES
+    frames = list(open_sequence(SAMPLES / "sevenscenes_3"))
+    cloud = organized_cloud(frames[0].depth_m, frames[0].intrinsics)
+    labels = np.where(cloud.valid, (np.arange(640)[None, :] // 64) % 5, -1).astype(np.int32)
+    labels = np.broadcast_to(labels, cloud.valid.shape).copy()
+    T = estimate_motion(frames[0], frames[2]).transform
+    fast = warp_labels(labels, cloud.points, T, frames[2].intrinsics, frames[2].depth_m)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = warp_labels(labels, cloud.points, T, frames[2].intrinsics, frames[2].depth_m)
+    # Float rounding at pixel centres may move a few points to the neighbouring pixel.
+    assert (fast == ref).mean() > 0.995
+    assert (fast >= 0).mean() == pytest.approx((ref >= 0).mean(), abs=0.005)
+
+
+def test_fit_fast_and_reference_agree(monkeypatch):
+    rng = np.random.default_rng(8)
+    lab = rng.normal(50, 20, (30, 40, 3)).astype(np.float32)
+    normals = rng.normal(0, 1, (30, 40, 3)).astype(np.float32)
+    labels = rng.integers(-1, 4, (30, 40)).astype(np.int32)
+    fast = models.fit(lab, normals, labels, 5)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = models.fit(lab, normals, labels, 5)
+    for name in ("color_mean", "color_std", "normal_mean", "normal_std"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-5)
