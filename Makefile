@@ -33,6 +33,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
+	$(BIN)/pip install -q -e '.[bench]' || echo "pydensecrf2 did not install: no dense CRF baseline"
 	$(BIN)/pcseg bench --threads 1 --json out/bench.json
 
 clean:

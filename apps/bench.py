@@ -185,7 +185,7 @@ def densecrf_baseline(frame, terms, repeats):
     try:
         import pydensecrf.densecrf as dcrf
     except ImportError:
-        return {"available": False, "note": "pydensecrf2 not installed (pip install pydensecrf2)"}
+        return {"available": False, "note": "pydensecrf2 not installed (pip install pcseg[bench])"}
     import numpy as np
     h, w = terms.shape
     k = terms.n_labels
@@ -200,8 +200,10 @@ def densecrf_baseline(frame, terms, repeats):
                                compat=5)
         return np.argmax(np.array(d.inference(5)), axis=0).reshape(h, w)
 
-    ms, _ = median_ms(run, max(1, repeats // 2))
-    return {"available": True, "ms": ms}
+    from pcseg.energy import energy
+    ms, labels = median_ms(run, max(1, repeats // 2))
+    # Scored with pcseg's energy, to set it beside the CRF solvers' (its own model differs).
+    return {"available": True, "ms": ms, "energy": energy(labels.astype(np.int32), terms)}
 
 
 def scaling(frame, model_cfg, repeats):
@@ -255,7 +257,9 @@ def print_table(results):
                    f"(x{nb['speedup']:.1f} faster; median angle between "
                    f"{nb['median_angle_between_deg']:.1f} deg)")
         dc = frames[n]["densecrf"]
-        out.append("  dense CRF: " + (f"{dc['ms']:.1f} ms" if dc["available"] else dc["note"]))
+        out.append("  dense CRF (pydensecrf2, 5 mean-field steps): " + (
+            f"{dc['ms']:.1f} ms, pcseg energy of its labels {dc['energy']:.1f}"
+            if dc["available"] else dc["note"]))
     if "scaling" in results:
         sc = results["scaling"]
         out.append("\nscaling (ICM multi-scale solve, 640x480 synthetic):")
