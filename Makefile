@@ -27,7 +27,11 @@ demo: $(STAMP)
 	  --depth data_samples/nyu_0001/depth_filled.png --depth-scale 10000 \
 	  --intrinsics data_samples/nyu_0001/intrinsics.json \
 	  --solver expansion --per-region --out out/demo
+	$(BIN)/pcseg label --color data_samples/nyu_0001/rgb.png \
+	  --depth data_samples/nyu_0001/depth_filled.png --depth-scale 10000 \
+	  --intrinsics data_samples/nyu_0001/intrinsics.json --labels structure --out out/demo_structure
 	@echo "outputs in out/demo: labels.png overlay.png cloud.ply regions/ render.png summary.json"
+	@echo "structure labels in out/demo_structure: views.png structure.glb legend.json ..."
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
