@@ -32,6 +32,7 @@ do not associate, malformed pose files) raise :class:`pcseg.errors.InputError`.
 
 from __future__ import annotations
 
+import abc
 import glob as _glob
 import logging
 import os
@@ -591,7 +592,7 @@ def _sorted_refs(refs):
 
 # --------------------------------------------------------------------------- readers
 
-class Layout:
+class Layout(abc.ABC):
     """Base of the readers in :data:`FORMATS`.
 
     Subclasses set ``name``, ``description`` (what the layout expects on disk),
@@ -604,9 +605,9 @@ class Layout:
     options: dict = {}
 
     @classmethod
+    @abc.abstractmethod
     def detect(cls, path) -> bool:
         """True if folder ``path`` looks like this layout."""
-        raise NotImplementedError
 
     @classmethod
     def open(cls, path, depth_max_m=10.0, intrinsics=None, **options) -> Sequence:
@@ -621,8 +622,9 @@ class Layout:
         return cls._open(_check_folder(path), depth_max_m, intrinsics, opts)
 
     @classmethod
+    @abc.abstractmethod
     def _open(cls, path, depth_max_m, intrinsics, opts) -> Sequence:
-        raise NotImplementedError
+        """The :class:`Sequence` of folder ``path`` with the layout's options ``opts``."""
 
     @classmethod
     def _intrinsics_for(cls, intrinsics, refs, fallback):
@@ -825,7 +827,6 @@ class SevenScenes(_NumberedPairs):
     _color = re.compile(r"^frame-(\d+)\.color\.(jpg|png)$", re.I)
     _depth = re.compile(r"^frame-(\d+)\.depth\.png$", re.I)
 
-
     @classmethod
     def _open(cls, path, depth_max_m, intrinsics, opts):
         scale = _scale_option(opts["depth_scale"], "depth units per metre")
@@ -861,7 +862,6 @@ class NYUSync(_NumberedPairs):
     options = {"depth_scale": (1000.0, "depth units per metre")}
     _color = re.compile(r"^rgb_(\d+)\.(jpg|png)$", re.I)
     _depth = re.compile(r"^sync_depth_(\d+)\.png$", re.I)
-
 
     @classmethod
     def _open(cls, path, depth_max_m, intrinsics, opts):
