@@ -132,6 +132,9 @@ def stage_times(frame, read, repeats, config):
     row["pipeline label_frame"], _ = median_ms(lambda: label_frame(
         frame, type(config)(**{**config.to_dict(), "rounds": 1}), model=model,
         prev_labels=prev, init=prev), repeats)
+    row["  same, --warm-levels 1"], _ = median_ms(lambda: label_frame(
+        frame, type(config)(**{**config.to_dict(), "rounds": 1, "warm_levels": 1}),
+        model=model, prev_labels=prev, init=prev), repeats)
     return row, terms, cloud, fe, model
 
 

@@ -58,6 +58,9 @@ def add_model_args(p):
     m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
     m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
     m.add_argument("--levels", type=int, default=d.levels, help="pyramid levels (1 = single scale)")
+    m.add_argument("--warm-levels", type=int, default=d.warm_levels,
+                   help="pyramid levels for frames with the previous frame's labels "
+                        "(default: --levels; 1 is faster in sequences)")
     m.add_argument("--beta", type=float, default=d.beta, help="region Potts weight")
     m.add_argument("--beta2", type=float, default=d.beta2, help="inter-scale weight")
     m.add_argument("--beta3", type=float, default=d.beta3, help="inter-frame weight")
@@ -79,7 +82,7 @@ def config_from_args(args):
     return LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
                        segments=args.segments, levels=args.levels, solver=args.solver,
                        rounds=args.rounds, edges=args.edges, pairwise=args.pairwise,
-                       seed=args.seed)
+                       warm_levels=args.warm_levels, seed=args.seed)
 
 
 def check_labels_args(args):

@@ -38,19 +38,24 @@ def _icm_sweeps(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, m
     colour. That cost is ``U[s, k] - sum_{n: L_n = k} w_sn - ...`` plus a constant of the
     pixel, so only the neighbours' own labels are touched. Pixels of one colour do not
     neighbour each other, so the energy decrease of a half-sweep is exactly the sum of the
-    per-pixel decreases. Stops after a sweep that gains ``min_gain`` or less; returns the
-    sweeps run.
+    per-pixel decreases. Only pixels whose neighbourhood changed are revisited, which makes
+    no difference to the result. Stops after a sweep that gains ``min_gain`` or less;
+    returns the sweeps run.
     """
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
     cost = np.empty(k, dtype=np.float64)
+    # A pixel whose own and neighbours' labels did not change since it was last visited
+    # would make the same choice again: only "dirty" pixels are visited (all at first).
+    dirty = valid.copy()
     for sweep in range(max_sweeps):
         gain = 0.0
         for colour in range(2):
             for r in range(h):
                 for c in range((r + colour) % 2, w, 2):
-                    if not valid[r, c]:
+                    if not dirty[r, c]:
                         continue
+                    dirty[r, c] = False
                     for j in range(k):
                         cost[j] = unary[r, c, j]
                     if c > 0:
@@ -73,6 +78,14 @@ def _icm_sweeps(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, m
                     if best != cur:
                         gain += cost[cur] - cost[best]
                         labels[r, c] = best
+                        if c > 0 and valid[r, c - 1]:
+                            dirty[r, c - 1] = True
+                        if c < w - 1 and valid[r, c + 1]:
+                            dirty[r, c + 1] = True
+                        if r > 0 and valid[r - 1, c]:
+                            dirty[r - 1, c] = True
+                        if r < h - 1 and valid[r + 1, c]:
+                            dirty[r + 1, c] = True
         deltas[sweep] = gain
         if gain <= min_gain:
             return sweep + 1

@@ -49,6 +49,11 @@ class LabelConfig:
         Below the coarsest level only pixels near a parent-label boundary (within this
         many pixels) or whose unaries disagree with the parent are re-solved; None
         re-solves every pixel (see :func:`pcseg.solvers.solve`).
+    warm_levels : int or None
+        Pyramid levels for a frame that has the previous frame's labels (sequences);
+        None uses ``levels``. 1 skips the coarse levels where the carried labeling has
+        settled them already (faster; the inter-scale cliques then only act on the
+        first frame).
     edges : {"both", "color", "normal", "none"}
         Which edge maps bound the regions.
     pairwise : str
@@ -73,6 +78,7 @@ class LabelConfig:
     solver: str = "icm"
     rounds: int = 3
     band_px: int | None = 1
+    warm_levels: int | None = None
     edges: str = "both"
     pairwise: str = "region"
     use_regions: bool = True
@@ -95,6 +101,8 @@ class LabelConfig:
             raise InputError(f"levels is {self.levels}; expected 1..8")
         if self.band_px is not None and self.band_px < 0:
             raise InputError(f"band_px is {self.band_px}; expected None or >= 0")
+        if self.warm_levels is not None and not 1 <= self.warm_levels <= 8:
+            raise InputError(f"warm_levels is {self.warm_levels}; expected None or 1..8")
         if self.rounds < 1:
             raise InputError(f"rounds is {self.rounds}; expected at least 1")
 
@@ -299,13 +307,15 @@ def label_frame(frame, config=None, model=None, prev_labels=None, init=None, inp
                                                 config.segments, config.seed)
             init = labels0 if init is None else init
     rounds = 1 if supervised else config.rounds
+    levels = config.warm_levels if prev_labels is not None and config.warm_levels else \
+        config.levels
     trace = []
     result = None
     for r in range(rounds):
         with timer("energy terms"):
             terms = build_terms(feats, model, config, prev_labels)
         with timer("solve"):
-            result = solve(terms, config.solver, config.levels, config.beta2, init,
+            result = solve(terms, config.solver, levels, config.beta2, init,
                            band_px=config.band_px)
         trace.extend((r, lvl, e) for lvl, e in result.trace)
         init = result.labels

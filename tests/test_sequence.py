@@ -37,3 +37,11 @@ def test_inter_frame_term_is_in_the_energy():
     steps = list(label_sequence(frames, LabelConfig(segments=3), "warped"))
     assert "inter-frame" in steps[1].result.parts
     assert "inter-frame" not in steps[0].result.parts
+
+
+def test_warm_levels_skips_coarse_levels_after_the_first_frame():
+    frames = synthetic_frames(3)
+    steps = list(label_sequence(frames, LabelConfig(segments=3, warm_levels=1), "warped"))
+    assert set(steps[0].result.level_ms) == {0, 1, 2}
+    assert all(set(s.result.level_ms) == {0} for s in steps[1:])
+    assert all(s.flicker < 0.2 for s in steps[1:])
