@@ -96,6 +96,25 @@ def check_labels_args(args):
         raise InputError(f"--max-walls is {args.max_walls}; expected >= 1")
 
 
+def intrinsics_from_args(args, required=True):
+    """--intrinsics JSON as Intrinsics, or all four of --fx --fy --cx --cy as a tuple
+    (the image size is the caller's), or None when neither is given and not required."""
+    from pcseg.io import read_intrinsics
+    names = ("fx", "fy", "cx", "cy")
+    given = [n for n in names if getattr(args, n) is not None]
+    if args.intrinsics and given:
+        raise InputError("give either --intrinsics or --fx/--fy/--cx/--cy, not both")
+    if args.intrinsics:
+        return read_intrinsics(args.intrinsics)
+    if not given and not required:
+        return None
+    if len(given) != 4:
+        missing = ", ".join(f"--{n}" for n in names if n not in given)
+        raise InputError("intrinsics are needed: give --intrinsics JSON or all of --fx --fy "
+                         f"--cx --cy (missing: {missing})")
+    return tuple(getattr(args, n) for n in names)
+
+
 def load_model_arg(args):
     """The --model file, or None."""
     from pcseg import models

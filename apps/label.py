@@ -15,7 +15,7 @@ from apps import common
 from pcseg import export
 from pcseg.atomic import write_text
 from pcseg.errors import InputError
-from pcseg.io import Intrinsics, load_frame, read_intrinsics
+from pcseg.io import Intrinsics, load_frame
 from pcseg.pipeline import frame_inputs, label_frame
 
 log = logging.getLogger("pcseg.label")
@@ -75,20 +75,6 @@ def build_parser():
     return p
 
 
-def intrinsics_from_args(args):
-    """--intrinsics JSON, or all four of --fx --fy --cx --cy (size taken from the depth)."""
-    given = [n for n in ("fx", "fy", "cx", "cy") if getattr(args, n) is not None]
-    if args.intrinsics and given:
-        raise InputError("give either --intrinsics or --fx/--fy/--cx/--cy, not both")
-    if args.intrinsics:
-        return read_intrinsics(args.intrinsics)
-    if len(given) != 4:
-        missing = [n for n in ("fx", "fy", "cx", "cy") if n not in given]
-        raise InputError("intrinsics are needed: give --intrinsics JSON or all of --fx --fy "
-                         f"--cx --cy (missing: {', '.join('--' + n for n in missing)})")
-    return None
-
-
 def read_prev_labels(path, shape, n_labels):
     """labels.png (label + 1, 0 = none) -> (H, W) int32 with -1 for none."""
     from pcseg.io import read_depth_raw
@@ -112,11 +98,11 @@ def run(args):
     if args.min_region_points < 1:
         raise InputError(f"--min-region-points is {args.min_region_points}; expected >= 1")
     common.check_labels_args(args)
-    intr = intrinsics_from_args(args)
-    if intr is None:
+    intr = common.intrinsics_from_args(args)
+    if isinstance(intr, tuple):  # --fx --fy --cx --cy: the size is the depth image's
         from pcseg.io import read_depth_raw
         h, w = read_depth_raw(args.depth).shape
-        intr = Intrinsics(w, h, args.fx, args.fy, args.cx, args.cy)
+        intr = Intrinsics(w, h, *intr)
     t0 = time.perf_counter()
     frame = load_frame(args.color, args.depth, intr, args.depth_scale, args.depth_max_m,
                        args.byteswap)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 
+from apps import common
 from pcseg import training
 from pcseg.errors import InputError
-from pcseg.io import read_intrinsics
 
 FRAME_FORMS = """\
 Frames are given as folders (positional) and/or --frame COLOR DEPTH LABELS triples:
@@ -43,25 +42,6 @@ def add_frame_args(p, positional=True):
     return g
 
 
-def intrinsics_from_args(args):
-    """--intrinsics, or (fx, fy, cx, cy) for each image's own size, or None."""
-    given = [n for n in ("fx", "fy", "cx", "cy") if getattr(args, n) is not None]
-    if args.intrinsics and given:
-        raise InputError("give either --intrinsics or --fx/--fy/--cx/--cy, not both")
-    if args.intrinsics:
-        return read_intrinsics(args.intrinsics)
-    if not given:
-        return None
-    if len(given) != 4:
-        missing = [f"--{n}" for n in ("fx", "fy", "cx", "cy") if n not in given]
-        raise InputError("intrinsics need all of --fx --fy --cx --cy (missing: "
-                         f"{', '.join(missing)})")
-    for n in ("fx", "fy", "cx", "cy"):
-        if not np.isfinite(getattr(args, n)):
-            raise InputError(f"--{n} is {getattr(args, n)}; expected a finite number of pixels")
-    return (args.fx, args.fy, args.cx, args.cy)
-
-
 def label_map_from_args(args):
     """The --merge label map (checked against --labels-kind), or None."""
     training.label_kind(args.labels_kind)
@@ -78,5 +58,6 @@ def frames_from_args(args):
     """Iterator of :class:`pcseg.training.LabeledFrame` from the frame options."""
     training.label_kind(args.labels_kind)
     return training.labeled_frames(getattr(args, "frames", ()), args.frame, args.labels_kind,
-                                   intrinsics_from_args(args), args.depth_scale,
+                                   common.intrinsics_from_args(args, required=False),
+                                   args.depth_scale,
                                    args.depth_max_m)
