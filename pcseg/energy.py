@@ -61,6 +61,9 @@ class EnergyTerms:
     valid : (H, W) bool
         Pixels that are labeled.
     ties : list of LabelTie
+    best : (H, W) int32, optional
+        The label of least unary (ties not included), -1 on invalid pixels, when the
+        producer of the unaries computed it on the way; see :meth:`unary_argmin`.
     """
 
     unary: np.ndarray
@@ -68,6 +71,7 @@ class EnergyTerms:
     w_down: np.ndarray
     valid: np.ndarray
     ties: list = field(default_factory=list)
+    best: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         if self.unary.ndim != 3:
@@ -78,6 +82,8 @@ class EnergyTerms:
                                  ("valid", self.valid, (h, w))):
             if arr.shape != shape:
                 raise InputError(f"{name} has shape {arr.shape}; expected {shape}")
+        if self.best is not None and self.best.shape != (h, w):
+            raise InputError(f"best has shape {self.best.shape}; expected {(h, w)}")
         for tie in self.ties:
             if tie.labels.shape != (h, w):
                 raise InputError(f"{tie.name} labels have shape {tie.labels.shape}; "
@@ -107,12 +113,33 @@ class EnergyTerms:
             return cached[1]
         h, w = self.shape
         labels = np.empty((len(self.ties), h, w), dtype=np.int32)
-        weights = np.empty((len(self.ties), h, w), dtype=np.float32)
         for i, tie in enumerate(self.ties):
             labels[i] = tie.labels
-            weights[i] = tie.weight
+        if all(np.ndim(tie.weight) == 0 for tie in self.ties):
+            # Constant weights: a broadcast view, so the kernels read one cached value
+            # per tie instead of a whole plane.
+            weights = np.broadcast_to(np.array([t.weight for t in self.ties], np.float32)
+                                      [:, None, None], labels.shape)
+        else:
+            weights = np.empty((len(self.ties), h, w), dtype=np.float32)
+            for i, tie in enumerate(self.ties):
+                weights[i] = tie.weight
         self.__dict__["_tie_cache"] = (key, (labels, weights))
         return labels, weights
+
+    def unary_argmin(self):
+        """(H, W) int32: the label of least unary without the ties, -1 on invalid pixels
+        (``best`` when given, else computed once)."""
+        if self.best is None:
+            if kernels.AVAILABLE:
+                out = np.empty(self.shape, dtype=np.int32)
+                h, w = self.shape
+                kernels.tied_argmin(self.unary, self.valid, np.empty((0, h, w), np.int32),
+                                    np.empty((0, h, w), np.float32), out)
+            else:
+                out = np.where(self.valid, self.unary.argmin(axis=2), -1).astype(np.int32)
+            self.best = out
+        return self.best
 
     def argmin(self):
         """(H, W) int32: the label of least unary (ties included), -1 on invalid pixels."""
@@ -213,11 +240,7 @@ def energy_parts(labels, terms):
         out = np.zeros(2 + len(terms.ties))
         kernels.energy_parts(terms.unary, terms.w_right, terms.w_down, valid,
                              lab.astype(np.int32, copy=False), *terms.tie_arrays(), out)
-        parts = {"unary": float(out[0]), "pairwise": float(out[1])}
-        for i, tie in enumerate(terms.ties):
-            parts[tie.name] = parts.get(tie.name, 0.0) + float(out[2 + i])
-        parts["total"] = float(out.sum())
-        return parts
+        return named_parts(out, terms.ties)
     u = np.take_along_axis(terms.unary, lab[:, :, None], axis=2)[:, :, 0]
     parts = {"unary": float(u[valid].sum(dtype=np.float64))}
     pw = (terms.w_right * (lab[:, :-1] != lab[:, 1:])).sum(dtype=np.float64)
@@ -228,6 +251,28 @@ def energy_parts(labels, terms):
         differ = valid & (tie.labels >= 0) & (lab != tie.labels)
         parts[tie.name] = parts.get(tie.name, 0.0) + float(weight[differ].sum(dtype=np.float64))
     parts["total"] = float(sum(parts.values()))
+    return parts
+
+
+def named_parts(values, ties):
+    """The energy parts as a dict from their values in kernel order.
+
+    Parameters
+    ----------
+    values : (2 + T,) float
+        Unary, pairwise, then one value per tie.
+    ties : list of LabelTie
+        The T ties, in order (ties of one name are summed).
+
+    Returns
+    -------
+    dict
+        As :func:`energy_parts` returns it.
+    """
+    parts = {"unary": float(values[0]), "pairwise": float(values[1])}
+    for i, tie in enumerate(ties):
+        parts[tie.name] = parts.get(tie.name, 0.0) + float(values[2 + i])
+    parts["total"] = float(np.sum(values))
     return parts
 
 

@@ -29,8 +29,8 @@ def _njit(func):
     return numba.njit(cache=True, nogil=True)(func) if AVAILABLE else None
 
 
-def _icm_sweeps(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, max_sweeps,
-                min_gain, deltas):
+def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
+                tie_weight, max_sweeps, tol, deltas, parts0, parts):
     """Checkerboard ICM in place; ``deltas[i]`` receives the energy decrease of sweep i.
 
     Every pixel of one checkerboard colour takes the label minimising
@@ -39,78 +39,179 @@ def _icm_sweeps(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, m
     pixel, so only the neighbours' own labels are touched. Pixels of one colour do not
     neighbour each other, so the energy decrease of a half-sweep is exactly the sum of the
     per-pixel decreases. Only pixels whose neighbourhood changed are revisited, which makes
-    no difference to the result. Stops after a sweep that gains ``min_gain`` or less;
-    returns the sweeps run.
+    no difference to the result.
+
+    The energy needs no pass of its own: every 4-neighbour edge has one end of each
+    colour, so in the first half-sweep (before any neighbour has moved) the colour-0
+    pixels' disagreeing edges count every edge once, and the unary and tie parts of every
+    pixel are read at its first visit, before it moves; each move then updates the parts.
+    ``parts0`` and ``parts`` receive (unary, pairwise, one per tie) before and after.
+    Stops after a sweep that gains ``tol * |E_0|`` or less; returns the sweeps run.
+
+    ``best_u`` (the label of least unary, ties not included) makes the common case cheap:
+    a pixel whose unary minimum, neighbours and tie references all agree with its label
+    cannot change, and only its unary is read.
     """
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
     cost = np.empty(k, dtype=np.float64)
+    for i in range(parts0.shape[0]):
+        parts0[i] = 0.0
+        parts[i] = 0.0
+    u0 = 0.0
+    p0 = 0.0
+    du = 0.0
+    dp = 0.0
     # A pixel whose own and neighbours' labels did not change since it was last visited
     # would make the same choice again: only "dirty" pixels are visited (all at first).
-    dirty = valid.copy()
+    dirty = movable.copy()
+    min_gain = 0.0
+    sweep = 0
     for sweep in range(max_sweeps):
         gain = 0.0
+        first = sweep == 0
         for colour in range(2):
             for r in range(h):
                 for c in range((r + colour) % 2, w, 2):
-                    if not dirty[r, c]:
+                    if first:
+                        if not valid[r, c]:
+                            continue
+                    elif not dirty[r, c]:
                         continue
+                    move = dirty[r, c]
                     dirty[r, c] = False
+                    cur = labels[r, c]
+                    if (best_u[r, c] == cur and (c == 0 or labels[r, c - 1] == cur)
+                            and (c == w - 1 or labels[r, c + 1] == cur)
+                            and (r == 0 or labels[r - 1, c] == cur)
+                            and (r == h - 1 or labels[r + 1, c] == cur)):
+                        settled = True
+                        for t in range(n_ties):
+                            ref = tie_labels[t, r, c]
+                            if ref >= 0 and ref != cur:
+                                settled = False
+                        if settled:
+                            # Every term prefers cur: no move, and no edge or tie costs.
+                            if first:
+                                u0 += unary[r, c, cur]
+                            continue
                     for j in range(k):
                         cost[j] = unary[r, c, j]
+                    around = 0.0
                     if c > 0:
                         cost[labels[r, c - 1]] -= w_right[r, c - 1]
+                        around += w_right[r, c - 1]
                     if c < w - 1:
                         cost[labels[r, c + 1]] -= w_right[r, c]
+                        around += w_right[r, c]
                     if r > 0:
                         cost[labels[r - 1, c]] -= w_down[r - 1, c]
+                        around += w_down[r - 1, c]
                     if r < h - 1:
                         cost[labels[r + 1, c]] -= w_down[r, c]
+                        around += w_down[r, c]
+                    if first:
+                        u0 += unary[r, c, cur]
+                        if colour == 0:
+                            # around minus the weight to neighbours that agree with cur
+                            p0 += around - (unary[r, c, cur] - cost[cur])
                     for t in range(n_ties):
                         ref = tie_labels[t, r, c]
                         if ref >= 0:
                             cost[ref] -= tie_weight[t, r, c]
-                    cur = labels[r, c]
+                            if first and ref != cur:
+                                parts0[2 + t] += tie_weight[t, r, c]
+                    if not move:
+                        continue
                     best = cur
                     for j in range(k):
                         if cost[j] < cost[best]:
                             best = j
                     if best != cur:
                         gain += cost[cur] - cost[best]
+                        du += unary[r, c, best] - unary[r, c, cur]
+                        # Edges to neighbours labeled cur start to cost, to best stop.
+                        if c > 0:
+                            n = labels[r, c - 1]
+                            dp += w_right[r, c - 1] * ((n == cur) - (n == best))
+                        if c < w - 1:
+                            n = labels[r, c + 1]
+                            dp += w_right[r, c] * ((n == cur) - (n == best))
+                        if r > 0:
+                            n = labels[r - 1, c]
+                            dp += w_down[r - 1, c] * ((n == cur) - (n == best))
+                        if r < h - 1:
+                            n = labels[r + 1, c]
+                            dp += w_down[r, c] * ((n == cur) - (n == best))
+                        for t in range(n_ties):
+                            ref = tie_labels[t, r, c]
+                            if ref == cur:
+                                parts[2 + t] += tie_weight[t, r, c]
+                            elif ref == best:
+                                parts[2 + t] -= tie_weight[t, r, c]
                         labels[r, c] = best
-                        if c > 0 and valid[r, c - 1]:
+                        if c > 0 and movable[r, c - 1]:
                             dirty[r, c - 1] = True
-                        if c < w - 1 and valid[r, c + 1]:
+                        if c < w - 1 and movable[r, c + 1]:
                             dirty[r, c + 1] = True
-                        if r > 0 and valid[r - 1, c]:
+                        if r > 0 and movable[r - 1, c]:
                             dirty[r - 1, c] = True
-                        if r < h - 1 and valid[r + 1, c]:
+                        if r < h - 1 and movable[r + 1, c]:
                             dirty[r + 1, c] = True
+        if first:
+            parts0[0] = u0
+            parts0[1] = p0
+            e0 = 0.0
+            for i in range(parts0.shape[0]):
+                e0 += parts0[i]
+            min_gain = tol * abs(e0)
         deltas[sweep] = gain
         if gain <= min_gain:
-            return sweep + 1
-    return max_sweeps
+            break
+    parts[0] = du
+    parts[1] = dp
+    for i in range(parts0.shape[0]):
+        parts[i] += parts0[i]
+    return sweep + 1
 
 
-def _gaussian_unaries(x, y, valid, mean, inv2var, const, out):
+def _gaussian_unaries(x, y, valid, mean, inv2var, const, out, best):
     """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
-    with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere."""
+    with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``best[s]``
+    receives the label of least unary (-1 on invalid pixels)."""
     h, w, _ = x.shape
     k = mean.shape[0]
+    # Row by row through planar buffers: the loop over a row's pixels is then contiguous
+    # and compiles to SIMD, which the interleaved (H, W, 3) layout prevents.
+    z = np.empty((6, w), dtype=np.float32)
+    row = np.empty((k, w), dtype=np.float32)
     for r in range(h):
+        for q in range(w):
+            z[0, q], z[1, q], z[2, q] = x[r, q, 0], x[r, q, 1], x[r, q, 2]
+            z[3, q], z[4, q], z[5, q] = y[r, q, 0], y[r, q, 1], y[r, q, 2]
+        for j in range(k):
+            m0, m1, m2 = mean[j, 0], mean[j, 1], mean[j, 2]
+            m3, m4, m5 = mean[j, 3], mean[j, 4], mean[j, 5]
+            i0, i1, i2 = inv2var[j, 0], inv2var[j, 1], inv2var[j, 2]
+            i3, i4, i5 = inv2var[j, 3], inv2var[j, 4], inv2var[j, 5]
+            cj = const[j]
+            for q in range(w):
+                d0, d1, d2 = z[0, q] - m0, z[1, q] - m1, z[2, q] - m2
+                d3, d4, d5 = z[3, q] - m3, z[4, q] - m4, z[5, q] - m5
+                row[j, q] = (cj + d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + d3 * d3 * i3
+                             + d4 * d4 * i4 + d5 * d5 * i5)
         for q in range(w):
             if not valid[r, q]:
                 for j in range(k):
                     out[r, q, j] = 0.0
+                best[r, q] = -1
                 continue
-            z0, z1, z2 = x[r, q, 0], x[r, q, 1], x[r, q, 2]
-            z3, z4, z5 = y[r, q, 0], y[r, q, 1], y[r, q, 2]
+            b = 0
             for j in range(k):
-                d0, d1, d2 = z0 - mean[j, 0], z1 - mean[j, 1], z2 - mean[j, 2]
-                d3, d4, d5 = z3 - mean[j, 3], z4 - mean[j, 4], z5 - mean[j, 5]
-                out[r, q, j] = (const[j] + d0 * d0 * inv2var[j, 0] + d1 * d1 * inv2var[j, 1]
-                                + d2 * d2 * inv2var[j, 2] + d3 * d3 * inv2var[j, 3]
-                                + d4 * d4 * inv2var[j, 4] + d5 * d5 * inv2var[j, 5])
+                out[r, q, j] = row[j, q]
+                if row[j, q] < row[b, q]:
+                    b = j
+            best[r, q] = b
 
 
 def _orient_normalize(points, normals, depth_valid, out_points, out_normals, out_valid):
@@ -137,25 +238,69 @@ def _orient_normalize(points, normals, depth_valid, out_points, out_normals, out
             out_normals[r, c, 2] = nz / norm
 
 
-def _block_unary(unary, valid, tie_labels, tie_weight, out):
-    """``out[B, k] = sum_{s in B, valid} (U[s, k] + sum_t w_t(s) [k != P_t(s)])`` over 2x2
-    blocks B (``out`` is (ceil(H/2), ceil(W/2), K), zero-filled by the caller)."""
+def _coarsen(unary, valid, tie_labels, tie_weight, w_right, w_down, out_unary, out_valid,
+             out_right, out_down, out_best):
+    """One Haar pyramid level up (see :func:`pcseg.pyramid.coarsen`):
+    ``out_unary[B, k] = sum_{s in B, valid} (U[s, k] + sum_t w_t(s) [k != P_t(s)])``,
+    ``out_valid[B]`` = any pixel of B valid, the coarse edges the sums of the fine edges
+    crossing between adjacent blocks, and ``out_best[B]`` the label of least coarse
+    unary (-1 for empty blocks). Outputs have the coarse shapes."""
     h, w, k = unary.shape
+    h2, w2 = out_valid.shape
     n_ties = tie_labels.shape[0]
-    for r in range(h):
-        for c in range(w):
-            if not valid[r, c]:
-                continue
-            br, bc = r // 2, c // 2
-            for j in range(k):
-                out[br, bc, j] += unary[r, c, j]
-            for t in range(n_ties):
-                ref = tie_labels[t, r, c]
-                if ref >= 0:
-                    wt = tie_weight[t, r, c]
-                    for j in range(k):
-                        out[br, bc, j] += wt
-                    out[br, bc, ref] -= wt
+    for br in range(h2):
+        r0 = 2 * br
+        for bc in range(w2):
+            c0 = 2 * bc
+            if (r0 + 1 < h and c0 + 1 < w and valid[r0, c0] and valid[r0, c0 + 1]
+                    and valid[r0 + 1, c0] and valid[r0 + 1, c0 + 1]):
+                # The common case, a full block: one write per label.
+                for j in range(k):
+                    out_unary[br, bc, j] = (unary[r0, c0, j] + unary[r0, c0 + 1, j]
+                                            + unary[r0 + 1, c0, j] + unary[r0 + 1, c0 + 1, j])
+                any_valid = True
+            else:
+                for j in range(k):
+                    out_unary[br, bc, j] = 0.0
+                any_valid = False
+                for r in range(r0, min(r0 + 2, h)):
+                    for c in range(c0, min(c0 + 2, w)):
+                        if valid[r, c]:
+                            any_valid = True
+                            for j in range(k):
+                                out_unary[br, bc, j] += unary[r, c, j]
+            out_valid[br, bc] = any_valid
+            # A tie adds its weight to every label but the reference: the block's total
+            # tie weight once per label, and one subtraction per pixel.
+            spread = 0.0
+            for r in range(r0, min(r0 + 2, h)):
+                for c in range(c0, min(c0 + 2, w)):
+                    if valid[r, c]:
+                        for t in range(n_ties):
+                            ref = tie_labels[t, r, c]
+                            if ref >= 0:
+                                spread += tie_weight[t, r, c]
+                                out_unary[br, bc, ref] -= tie_weight[t, r, c]
+            if spread != 0.0:
+                for j in range(k):
+                    out_unary[br, bc, j] += spread
+            if bc < w2 - 1:
+                acc = w_right[r0, c0 + 1]
+                if r0 + 1 < h:
+                    acc += w_right[r0 + 1, c0 + 1]
+                out_right[br, bc] = acc
+            if br < h2 - 1:
+                acc = w_down[r0 + 1, c0]
+                if c0 + 1 < w:
+                    acc += w_down[r0 + 1, c0 + 1]
+                out_down[br, bc] = acc
+            b = -1
+            if any_valid:
+                b = 0
+                for j in range(1, k):
+                    if out_unary[br, bc, j] < out_unary[br, bc, b]:
+                        b = j
+            out_best[br, bc] = b
 
 
 def _tied_argmin(unary, valid, tie_labels, tie_weight, out):
@@ -228,18 +373,27 @@ def _block_majority(labels, valid, n_labels, out):
     """Majority valid label of each 2x2 block (lowest label on ties), -1 for empty blocks."""
     h, w = labels.shape
     h2, w2 = out.shape
-    counts = np.zeros(n_labels, dtype=np.int64)
     for br in range(h2):
+        r0, r1 = 2 * br, min(2 * br + 1, h - 1)
         for bc in range(w2):
-            counts[:] = 0
-            any_valid = False
-            for r in range(2 * br, min(2 * br + 2, h)):
-                for c in range(2 * bc, min(2 * bc + 2, w)):
-                    lab = labels[r, c]
-                    if valid[r, c] and 0 <= lab < n_labels:
-                        counts[lab] += 1
-                        any_valid = True
-            out[br, bc] = np.argmax(counts) if any_valid else -1
+            c0, c1 = 2 * bc, min(2 * bc + 1, w - 1)
+            # The four labels, -1 where invalid or out of range; a block cut by the
+            # image border repeats its pixels, so each must count once.
+            a = labels[r0, c0] if valid[r0, c0] and 0 <= labels[r0, c0] < n_labels else -1
+            b = labels[r0, c1] if c1 > c0 and valid[r0, c1] and 0 <= labels[r0, c1] < n_labels \
+                else -1
+            c = labels[r1, c0] if r1 > r0 and valid[r1, c0] and 0 <= labels[r1, c0] < n_labels \
+                else -1
+            d = labels[r1, c1] if (r1 > r0 and c1 > c0 and valid[r1, c1]
+                                   and 0 <= labels[r1, c1] < n_labels) else -1
+            best, best_count = -1, 0
+            for x in (a, b, c, d):
+                if x < 0:
+                    continue
+                n = (a == x) + (b == x) + (c == x) + (d == x)
+                if n > best_count or (n == best_count and x < best):
+                    best, best_count = x, n
+            out[br, bc] = best
 
 
 def _region_potts(regions, codes, valid, beta, eps, use_regions, use_lbp, popcount, w_right,
@@ -322,7 +476,7 @@ region_potts = _njit(_region_potts)
 block_majority = _njit(_block_majority)
 energy_parts = _njit(_energy_parts)
 normal_edge_strength = _njit(_normal_edge_strength)
-block_unary = _njit(_block_unary)
+coarsen = _njit(_coarsen)
 tied_argmin = _njit(_tied_argmin)
 orient_normalize = _njit(_orient_normalize)
 gaussian_unaries = _njit(_gaussian_unaries)

@@ -99,6 +99,12 @@ class ClassModel:
         """(H, W, K) float32 unaries of a frame's :class:`pcseg.features.Features`."""
         return unaries(self, features.lab, features.normals, features.valid)
 
+    def unaries_and_argmin(self, features):
+        """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid), which
+        the unary kernel finds on the way (see :attr:`pcseg.energy.EnergyTerms.best`)."""
+        best = np.empty(features.valid.shape, np.int32)
+        return unaries(self, features.lab, features.normals, features.valid, best), best
+
     def refit(self, features, labels):
         """The model re-estimated from a labeling (unsupervised rounds, sequences)."""
         return fit(features.lab, features.normals, labels, self.n_labels, previous=self)
@@ -145,7 +151,7 @@ def gaussian_cost(x, mean, std):
     return out
 
 
-def unaries(model, lab, normals, valid):
+def unaries(model, lab, normals, valid, best=None):
     """D_color + D_normal for every pixel and label (formula in the module docstring).
 
     Parameters
@@ -154,6 +160,8 @@ def unaries(model, lab, normals, valid):
     lab : (H, W, 3) float32
     normals : (H, W, 3) float32
     valid : (H, W) bool
+    best : (H, W) int32, optional
+        Receives the label of least unary (-1 on invalid pixels).
 
     Returns
     -------
@@ -167,11 +175,14 @@ def unaries(model, lab, normals, valid):
         inv, const = _gaussian_constants(std)
         kernels.gaussian_unaries(np.ascontiguousarray(lab, dtype=np.float32),
                                  np.ascontiguousarray(normals, dtype=np.float32), valid,
-                                 mean.astype(np.float32), inv, const, u)
+                                 mean.astype(np.float32), inv, const, u,
+                                 np.empty(valid.shape, np.int32) if best is None else best)
         return u
     u = gaussian_cost(lab, model.color_mean, model.color_std)
     u += gaussian_cost(normals, model.normal_mean, model.normal_std)
     u[~valid] = 0.0
+    if best is not None:
+        best[...] = np.where(valid, u.argmin(axis=2), -1)
     return u
 
 

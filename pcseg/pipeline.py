@@ -46,9 +46,10 @@ class LabelConfig:
     rounds : int
         Unsupervised rounds: solve, re-estimate the Gaussians, solve again.
     band_px : int or None
-        Below the coarsest level only pixels near a parent-label boundary (within this
-        many pixels) or whose unaries disagree with the parent are re-solved; None
-        re-solves every pixel (see :func:`pcseg.solvers.solve`).
+        Expansion only: below the coarsest level only pixels near a parent-label
+        boundary (within this many pixels) or whose unaries disagree with the parent are
+        re-solved; None re-solves every pixel (see :func:`pcseg.solvers.solve`). ICM
+        finds those pixels by itself.
     warm_levels : int or None
         Pyramid levels for a frame that has the previous frame's labels (sequences);
         None uses ``levels``. 1 skips the coarse levels where the carried labeling has
@@ -218,7 +219,10 @@ def build_terms(features, model, config, prev_labels=None):
     EnergyTerms
     """
     f = features
-    unary = model.unaries(f)
+    if hasattr(model, "unaries_and_argmin"):
+        unary, best = model.unaries_and_argmin(f)
+    else:
+        unary, best = model.unaries(f), None
     w_right, w_down = pairwise_weights(f, config)
     ties = []
     if prev_labels is not None and config.beta3 > 0:
@@ -227,7 +231,7 @@ def build_terms(features, model, config, prev_labels=None):
                              f"{f.valid.shape}")
         ties.append(LabelTie(np.where(prev_labels < model.n_labels, prev_labels, -1)
                              .astype(np.int32), config.beta3, "inter-frame"))
-    return EnergyTerms(unary, w_right, w_down, f.valid, ties)
+    return EnergyTerms(unary, w_right, w_down, f.valid, ties, best=best)
 
 
 class _Timer:

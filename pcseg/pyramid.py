@@ -46,16 +46,21 @@ def coarsen(terms):
         (ceil(H/2), ceil(W/2), K) unaries.
     """
     h, w = terms.shape
-    valid = _pad_even(terms.valid, False)
-    H2, W2 = valid.shape[0] // 2, valid.shape[1] // 2
+    H2, W2 = (h + 1) // 2, (w + 1) // 2
     k = terms.n_labels
     if kernels.AVAILABLE:
-        cu = np.zeros((H2, W2, k), dtype=np.float32)
-        kernels.block_unary(terms.unary, terms.valid, *terms.tie_arrays(), cu)
-    else:
-        t = terms.folded()
-        unary = _pad_even(np.where(t.valid[..., None], t.unary, 0.0).astype(np.float32))
-        cu = unary.reshape(H2, 2, W2, 2, k).sum(axis=(1, 3), dtype=np.float32)
+        cu = np.empty((H2, W2, k), dtype=np.float32)
+        cv = np.empty((H2, W2), dtype=bool)
+        cwr = np.empty((H2, W2 - 1), dtype=np.float32)
+        cwd = np.empty((H2 - 1, W2), dtype=np.float32)
+        best = np.empty((H2, W2), dtype=np.int32)
+        kernels.coarsen(terms.unary, terms.valid, *terms.tie_arrays(), terms.w_right,
+                        terms.w_down, cu, cv, cwr, cwd, best)
+        return EnergyTerms(cu, cwr, cwd, cv, best=best)
+    valid = _pad_even(terms.valid, False)
+    t = terms.folded()
+    unary = _pad_even(np.where(t.valid[..., None], t.unary, 0.0).astype(np.float32))
+    cu = unary.reshape(H2, 2, W2, 2, k).sum(axis=(1, 3), dtype=np.float32)
     cv = valid.reshape(H2, 2, W2, 2).any(axis=(1, 3))
     # Full-size (H, W) edge arrays padded to even size; the crossing edges between
     # blocks are those leaving the right column (odd c) or the bottom row (odd r).

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcseg import kernels
-from pcseg.energy import LabelTie, energy, energy_parts
+from pcseg.energy import LabelTie, energy, energy_parts, named_parts
 from pcseg.errors import InputError, check_choice
 from pcseg.pyramid import build_pyramid, downsample_labels, upsample_labels
 
@@ -161,13 +161,18 @@ def _icm_compiled(terms, init, max_sweeps, tol, free):
     lab = _start(terms, init)
     tie_labels, tie_weight = terms.tie_arrays()
     deltas = np.zeros(max_sweeps, dtype=np.float64)
-    e0 = energy(lab, terms)
+    parts0 = np.zeros(2 + len(terms.ties), dtype=np.float64)
+    parts = np.zeros_like(parts0)
     movable = terms.valid if free is None else (terms.valid & free)
-    n = kernels.icm_sweeps(terms.unary, terms.w_right, terms.w_down, movable, lab,
-                           tie_labels, tie_weight, max_sweeps, tol * abs(e0), deltas)
+    # The kernel computes the energy and its parts as it sweeps (no separate passes).
+    n = kernels.icm_sweeps(terms.unary, terms.unary_argmin(), terms.w_right, terms.w_down,
+                           terms.valid, movable, lab, tie_labels, tie_weight, max_sweeps, tol,
+                           deltas, parts0, parts)
+    e0 = float(parts0.sum())
     trace = [(0, e)
              for e in (e0 - np.concatenate([[0.0], np.cumsum(deltas[:n])])).tolist()]
-    return SolveResult(_finish(lab, terms), trace[-1][1], trace=trace)
+    named = named_parts(parts, terms.ties)
+    return SolveResult(_finish(lab, terms), named["total"], named, trace=trace)
 
 
 class _MoveProblem:
@@ -403,10 +408,11 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **o
     init : (H, W) int32, optional
         Warm start (e.g. the previous frame's labels).
     band_px : int, optional
-        Below the coarsest level, only :func:`uncertain_pixels` may change: those within
-        ``band_px`` of a parent-label boundary or whose unaries disagree with the parent
-        (Kohli et al.'s uncertain pixels). None (default) lets every pixel change, the
-        plain top-down scheme.
+        Expansion: below the coarsest level, only :func:`uncertain_pixels` may change:
+        those within ``band_px`` of a parent-label boundary or whose unaries disagree with
+        the parent (Kohli et al.'s uncertain pixels). None (default) lets every pixel
+        change, the plain top-down scheme. ICM ignores it: it only revisits pixels whose
+        neighbourhood changed, and settles the others at their first visit.
     **options
         Passed to the solver (``max_sweeps`` for ICM, ``max_cycles`` for expansion).
 
@@ -428,7 +434,7 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **o
             inits.append(downsample_labels(inits[-1], lvl.valid, lvl.n_labels))
         start = inits[-1]
     trace, level_ms = [], {}
-    labels = None
+    labels = res = None
     for i in range(len(pyramid) - 1, -1, -1):
         t0 = time.perf_counter()
         t = pyramid[i]
@@ -437,7 +443,10 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **o
             parent = upsample_labels(labels, t.shape)
             t = t.with_ties(t.ties + [LabelTie(parent, beta2, "inter-scale")])
             start = parent
-            if band_px is not None:
+            # ICM needs no band: it only revisits pixels whose neighbourhood changed, and
+            # a pixel inside a parent region whose unaries agree with the parent keeps its
+            # label at its first visit, which costs what finding the band would.
+            if band_px is not None and solver != "icm":
                 free = uncertain_pixels(parent, t.argmin(), t.valid, band_px)
         res = func(t, start, free=free, **options)
         labels = res.labels
@@ -445,5 +454,17 @@ def solve(terms, solver="icm", levels=3, beta2=1.0, init=None, band_px=None, **o
         level_ms[i] = (time.perf_counter() - t0) * 1e3
         log.debug("level %d (%dx%d): energy %.1f in %.1f ms", i, t.shape[1], t.shape[0],
                   res.energy, level_ms[i])
-    parts = energy_parts(labels, terms)
+    parts = _finest_parts(res, labels, terms, len(pyramid) > 1)
     return SolveResult(labels, parts["total"], parts, trace, level_ms)
+
+
+def _finest_parts(res, labels, terms, tied):
+    """Energy parts of the finest level without the inter-scale tie (which only exists
+    between levels); taken from the solver when it reports them, else recomputed."""
+    own = [tie.name for tie in terms.ties]
+    if not res.parts or "inter-scale" in own:
+        return energy_parts(labels, terms)
+    parts = dict(res.parts)
+    if tied:
+        parts["total"] -= parts.pop("inter-scale")
+    return parts

@@ -44,17 +44,21 @@ def test_unaries_fast_and_reference_agree():
     np.testing.assert_allclose(fast, ref, rtol=1e-5, atol=1e-4)
 
 
-def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch):
+@pytest.mark.parametrize("shape", [(15, 12), (14, 11), (16, 16)])
+def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch, shape):
     from test_energy import random_terms
     from pcseg.energy import LabelTie
     from pcseg.pyramid import coarsen
-    t = random_terms(15, 12, 4, seed=3)
+    t = random_terms(*shape, 4, seed=3)
     prev = np.random.default_rng(4).integers(-1, 4, t.shape).astype(np.int32)
     t = t.with_ties([LabelTie(prev, 2.5, "inter-frame")])
     fast_c, fast_a = coarsen(t), t.argmin()
     monkeypatch.setattr(kernels, "AVAILABLE", False)
     ref_c, ref_a = coarsen(t), t.argmin()
     np.testing.assert_allclose(fast_c.unary, ref_c.unary, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(fast_c.w_right, ref_c.w_right, rtol=1e-6)
+    np.testing.assert_allclose(fast_c.w_down, ref_c.w_down, rtol=1e-6)
+    assert (fast_c.valid == ref_c.valid).all()
     assert (fast_a == ref_a).all()
 
 
@@ -76,11 +80,12 @@ def test_energy_and_edge_strength_fast_and_reference_agree(monkeypatch):
     np.testing.assert_allclose(fast_s, ref_s, atol=1e-5)
 
 
-def test_block_majority_fast_and_reference_agree(monkeypatch):
+@pytest.mark.parametrize("shape", [(13, 10), (12, 11), (13, 11)])
+def test_block_majority_fast_and_reference_agree(monkeypatch, shape):
     from pcseg.pyramid import downsample_labels
     rng = np.random.default_rng(7)
-    lab = rng.integers(-1, 3, (13, 10)).astype(np.int32)
-    valid = rng.random((13, 10)) > 0.3
+    lab = rng.integers(-1, 3, shape).astype(np.int32)
+    valid = rng.random(shape) > 0.3
     fast = downsample_labels(lab, valid, 3)
     monkeypatch.setattr(kernels, "AVAILABLE", False)
     assert (fast == downsample_labels(lab, valid, 3)).all()

@@ -104,3 +104,23 @@ def test_free_mask_keeps_fixed_pixels(real_terms):
         fixed = terms.valid & ~free
         assert (res.labels[fixed] == init[fixed]).all()
         assert res.energy <= energy(init, terms)
+
+
+@pytest.mark.parametrize("levels", [1, 3])
+def test_icm_reports_the_parts_of_the_shared_energy(real_terms, levels):
+    """ICM counts the energy while it sweeps; the counts must be the energy function's."""
+    from pcseg.energy import LabelTie, energy_parts
+    terms, init = real_terms
+    rng = np.random.default_rng(3)
+    prev = np.where(rng.random(init.shape) < 0.7, init, -1).astype(np.int32)
+    tied = terms.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    free = np.zeros(terms.shape, bool)
+    free[50:400, 80:600] = True
+    for res in (solve(tied, "icm", levels, init=init), icm(tied, init, free=free)):
+        parts = energy_parts(res.labels, tied)
+        assert res.parts.keys() == parts.keys()
+        for key, value in parts.items():
+            assert res.parts[key] == pytest.approx(value, rel=1e-6, abs=1e-3), key
+        assert res.trace[0][1] >= res.trace[-1][1]
+    first = icm(tied, init, free=free)
+    assert first.trace[0][1] == pytest.approx(energy(init, tied), rel=1e-6)
