@@ -199,5 +199,5 @@ def flicker(labels, reference):
         NaN when no pixel can be compared.
     """
     both = (labels >= 0) & (reference >= 0)
-    n = int(both.sum())
-    return float((labels[both] != reference[both]).sum() / n) if n else float("nan")
+    n = np.count_nonzero(both)
+    return float(np.count_nonzero(both & (labels != reference)) / n) if n else float("nan")
