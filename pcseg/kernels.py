@@ -38,133 +38,118 @@ def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labe
     colour. That cost is ``U[s, k] - sum_{n: L_n = k} w_sn - ...`` plus a constant of the
     pixel, so only the neighbours' own labels are touched. Pixels of one colour do not
     neighbour each other, so the energy decrease of a half-sweep is exactly the sum of the
-    per-pixel decreases. Only pixels whose neighbourhood changed are revisited, which makes
-    no difference to the result.
+    per-pixel decreases.
 
-    The energy needs no pass of its own: every 4-neighbour edge has one end of each
-    colour, so in the first half-sweep (before any neighbour has moved) the colour-0
-    pixels' disagreeing edges count every edge once, and the unary and tie parts of every
-    pixel are read at its first visit, before it moves; each move then updates the parts.
-    ``parts0`` and ``parts`` receive (unary, pairwise, one per tie) before and after.
-    Stops after a sweep that gains ``tol * |E_0|`` or less; returns the sweeps run.
+    Only "dirty" pixels are visited: a pixel whose own and neighbours' labels did not
+    change since it was last visited would make the same choice again. At the start a
+    pixel is clean when it is settled: its unary minimum ``best_u`` (ties not included),
+    its neighbours and its tie references all agree with its label, so no term can pay
+    for a move. Neither makes a difference to the result.
 
-    ``best_u`` (the label of least unary, ties not included) makes the common case cheap:
-    a pixel whose unary minimum, neighbours and tie references all agree with its label
-    cannot change, and only its unary is read.
+    The first pass, in raster order, also computes the energy of the starting labels,
+    and every move updates it. ``parts0`` and ``parts`` receive (unary, pairwise, one per
+    tie) before and after. Stops after a sweep that gains ``tol * |E_0|`` or less;
+    returns the sweeps run.
     """
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
     cost = np.empty(k, dtype=np.float64)
+    dirty = np.empty((h, w), dtype=np.bool_)
     for i in range(parts0.shape[0]):
         parts0[i] = 0.0
         parts[i] = 0.0
     u0 = 0.0
     p0 = 0.0
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                dirty[r, c] = False
+                continue
+            cur = labels[r, c]
+            u0 += unary[r, c, cur]
+            settled = best_u[r, c] == cur
+            if c < w - 1 and valid[r, c + 1] and labels[r, c + 1] != cur:
+                p0 += w_right[r, c]
+                settled = False
+            if r < h - 1 and valid[r + 1, c] and labels[r + 1, c] != cur:
+                p0 += w_down[r, c]
+                settled = False
+            if (c > 0 and labels[r, c - 1] != cur) or (r > 0 and labels[r - 1, c] != cur):
+                settled = False
+            for t in range(n_ties):
+                ref = tie_labels[t, r, c]
+                if ref >= 0 and ref != cur:
+                    parts0[2 + t] += tie_weight[t, r, c]
+                    settled = False
+            dirty[r, c] = movable[r, c] and not settled
+    parts0[0] = u0
+    parts0[1] = p0
+    e0 = 0.0
+    for i in range(parts0.shape[0]):
+        e0 += parts0[i]
+    min_gain = tol * abs(e0)
     du = 0.0
     dp = 0.0
-    # A pixel whose own and neighbours' labels did not change since it was last visited
-    # would make the same choice again: only "dirty" pixels are visited (all at first).
-    dirty = movable.copy()
-    min_gain = 0.0
     sweep = 0
     for sweep in range(max_sweeps):
         gain = 0.0
-        first = sweep == 0
         for colour in range(2):
             for r in range(h):
                 for c in range((r + colour) % 2, w, 2):
-                    if first:
-                        if not valid[r, c]:
-                            continue
-                    elif not dirty[r, c]:
+                    if not dirty[r, c]:
                         continue
-                    move = dirty[r, c]
                     dirty[r, c] = False
                     cur = labels[r, c]
-                    if (best_u[r, c] == cur and (c == 0 or labels[r, c - 1] == cur)
-                            and (c == w - 1 or labels[r, c + 1] == cur)
-                            and (r == 0 or labels[r - 1, c] == cur)
-                            and (r == h - 1 or labels[r + 1, c] == cur)):
-                        settled = True
-                        for t in range(n_ties):
-                            ref = tie_labels[t, r, c]
-                            if ref >= 0 and ref != cur:
-                                settled = False
-                        if settled:
-                            # Every term prefers cur: no move, and no edge or tie costs.
-                            if first:
-                                u0 += unary[r, c, cur]
-                            continue
                     for j in range(k):
                         cost[j] = unary[r, c, j]
-                    around = 0.0
                     if c > 0:
                         cost[labels[r, c - 1]] -= w_right[r, c - 1]
-                        around += w_right[r, c - 1]
                     if c < w - 1:
                         cost[labels[r, c + 1]] -= w_right[r, c]
-                        around += w_right[r, c]
                     if r > 0:
                         cost[labels[r - 1, c]] -= w_down[r - 1, c]
-                        around += w_down[r - 1, c]
                     if r < h - 1:
                         cost[labels[r + 1, c]] -= w_down[r, c]
-                        around += w_down[r, c]
-                    if first:
-                        u0 += unary[r, c, cur]
-                        if colour == 0:
-                            # around minus the weight to neighbours that agree with cur
-                            p0 += around - (unary[r, c, cur] - cost[cur])
                     for t in range(n_ties):
                         ref = tie_labels[t, r, c]
                         if ref >= 0:
                             cost[ref] -= tie_weight[t, r, c]
-                            if first and ref != cur:
-                                parts0[2 + t] += tie_weight[t, r, c]
-                    if not move:
-                        continue
                     best = cur
                     for j in range(k):
                         if cost[j] < cost[best]:
                             best = j
-                    if best != cur:
-                        gain += cost[cur] - cost[best]
-                        du += unary[r, c, best] - unary[r, c, cur]
-                        # Edges to neighbours labeled cur start to cost, to best stop.
-                        if c > 0:
-                            n = labels[r, c - 1]
-                            dp += w_right[r, c - 1] * ((n == cur) - (n == best))
-                        if c < w - 1:
-                            n = labels[r, c + 1]
-                            dp += w_right[r, c] * ((n == cur) - (n == best))
-                        if r > 0:
-                            n = labels[r - 1, c]
-                            dp += w_down[r - 1, c] * ((n == cur) - (n == best))
-                        if r < h - 1:
-                            n = labels[r + 1, c]
-                            dp += w_down[r, c] * ((n == cur) - (n == best))
-                        for t in range(n_ties):
-                            ref = tie_labels[t, r, c]
-                            if ref == cur:
-                                parts[2 + t] += tie_weight[t, r, c]
-                            elif ref == best:
-                                parts[2 + t] -= tie_weight[t, r, c]
-                        labels[r, c] = best
-                        if c > 0 and movable[r, c - 1]:
-                            dirty[r, c - 1] = True
-                        if c < w - 1 and movable[r, c + 1]:
-                            dirty[r, c + 1] = True
-                        if r > 0 and movable[r - 1, c]:
-                            dirty[r - 1, c] = True
-                        if r < h - 1 and movable[r + 1, c]:
-                            dirty[r + 1, c] = True
-        if first:
-            parts0[0] = u0
-            parts0[1] = p0
-            e0 = 0.0
-            for i in range(parts0.shape[0]):
-                e0 += parts0[i]
-            min_gain = tol * abs(e0)
+                    if best == cur:
+                        continue
+                    gain += cost[cur] - cost[best]
+                    du += unary[r, c, best] - unary[r, c, cur]
+                    # Edges to neighbours labeled cur start to cost, to best stop.
+                    if c > 0:
+                        n = labels[r, c - 1]
+                        dp += w_right[r, c - 1] * ((n == cur) - (n == best))
+                    if c < w - 1:
+                        n = labels[r, c + 1]
+                        dp += w_right[r, c] * ((n == cur) - (n == best))
+                    if r > 0:
+                        n = labels[r - 1, c]
+                        dp += w_down[r - 1, c] * ((n == cur) - (n == best))
+                    if r < h - 1:
+                        n = labels[r + 1, c]
+                        dp += w_down[r, c] * ((n == cur) - (n == best))
+                    for t in range(n_ties):
+                        ref = tie_labels[t, r, c]
+                        if ref == cur:
+                            parts[2 + t] += tie_weight[t, r, c]
+                        elif ref == best:
+                            parts[2 + t] -= tie_weight[t, r, c]
+                    labels[r, c] = best
+                    if c > 0 and movable[r, c - 1]:
+                        dirty[r, c - 1] = True
+                    if c < w - 1 and movable[r, c + 1]:
+                        dirty[r, c + 1] = True
+                    if r > 0 and movable[r - 1, c]:
+                        dirty[r - 1, c] = True
+                    if r < h - 1 and movable[r + 1, c]:
+                        dirty[r + 1, c] = True
         deltas[sweep] = gain
         if gain <= min_gain:
             break
