@@ -73,7 +73,11 @@ def lab_color(color):
     lab : (H, W, 3) float32
         L in [0, 100], a and b roughly in [-127, 127].
     """
-    return cv2.cvtColor(color.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
+    # One pass into float32 (astype then / makes two (H, W, 3) temporaries; this is the
+    # same float32 division), converted in place (Lab is per pixel): one (H, W, 3)
+    # buffer instead of three.
+    scaled = np.divide(color, np.float32(255.0), dtype=np.float32)
+    return cv2.cvtColor(scaled, cv2.COLOR_RGB2Lab, dst=scaled)
 
 
 def lbp_codes(gray):
@@ -90,6 +94,14 @@ def lbp_codes(gray):
     -------
     codes : (H, W) uint8
     """
+    if kernels.AVAILABLE:
+        gray = np.asarray(gray)
+        # uint8 compares as it is; anything else as float32, like the numpy path.
+        gray = np.ascontiguousarray(gray, dtype=np.uint8 if gray.dtype == np.uint8
+                                    else np.float32)
+        codes = np.empty(gray.shape, dtype=np.uint8)
+        kernels.lbp_codes(gray, codes)
+        return codes
     g = np.pad(np.asarray(gray, dtype=np.float32), 1, mode="edge")
     h, w = gray.shape
     centre = g[1:-1, 1:-1]
@@ -135,7 +147,8 @@ def normal_edge_strength(normals, valid):
     """
     if kernels.AVAILABLE:
         out = np.empty(valid.shape, dtype=np.float32)
-        kernels.normal_edge_strength(np.ascontiguousarray(normals, np.float32), valid, out)
+        kernels.normal_edge_strength(np.ascontiguousarray(normals, np.float32),
+                                     np.ascontiguousarray(valid, dtype=bool), out)
         return out
     h, w = valid.shape
     total = np.zeros((h, w), dtype=np.float32)
@@ -175,6 +188,51 @@ def otsu_threshold(values):
     return float(lo + t / 255.0 * (hi - lo))
 
 
+def masked_otsu_threshold(values, mask):
+    """``otsu_threshold(values[mask])``, without gathering the masked values.
+
+    Parameters
+    ----------
+    values : (H, W) float
+        Finite where masked.
+    mask : (H, W) bool
+
+    Returns
+    -------
+    float
+    """
+    values = np.asarray(values)
+    # The kernel reads float32 (the edge strength); other types take the numpy path.
+    if kernels.AVAILABLE and values.dtype == np.float32:
+        return float(kernels.otsu_valid(np.ascontiguousarray(values),
+                                        np.ascontiguousarray(mask, dtype=bool)))
+    return otsu_threshold(values[mask])
+
+
+def median_u8(image):
+    """``np.median`` of a uint8 image, read off its histogram instead of sorting.
+
+    Parameters
+    ----------
+    image : (H, W) uint8
+
+    Returns
+    -------
+    float
+        The middle value, or the mean of the two middle values for an even count.
+    """
+    n = image.size
+    # calcHist counts in float32, exact below 2**24.
+    if n == 0 or n >= 2 ** 24:
+        return float(np.median(image))
+    hist = cv2.calcHist([np.ascontiguousarray(image)], [0], None, [256], [0, 256])
+    cum = np.cumsum(hist.ravel().astype(np.int64))
+    # The k-th smallest (0-based) value is the first bin whose cumulative count exceeds k.
+    low = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
+    high = int(np.searchsorted(cum, n // 2, side="right"))
+    return (low + high) / 2.0
+
+
 def color_edges(color, low=None, high=None):
     """Canny edges of the colour image's grey level.
 
@@ -189,9 +247,13 @@ def color_edges(color, low=None, high=None):
     -------
     edges : (H, W) bool
     """
-    gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY)
+    return _gray_edges(cv2.cvtColor(color, cv2.COLOR_RGB2GRAY), low, high)
+
+
+def _gray_edges(gray, low=None, high=None):
+    """:func:`color_edges` from the grey image, (H, W) uint8."""
     gray = cv2.GaussianBlur(gray, (5, 5), 1.0)
-    med = float(np.median(gray))
+    med = median_u8(gray)
     low = float(np.clip(0.66 * med, 10, 250)) if low is None else low
     high = float(np.clip(1.33 * med, 20, 250)) if high is None else high
     return cv2.Canny(gray, low, high) > 0
@@ -210,17 +272,27 @@ def edge_regions(edges, valid):
     regions : (H, W) int32
         Region ids 0..R-1 (by decreasing size), -1 where invalid.
     """
-    inner = valid & ~edges
-    n, comp = cv2.connectedComponents(inner.astype(np.uint8), connectivity=4,
-                                      ltype=cv2.CV_32S)
+    valid = np.ascontiguousarray(valid, dtype=bool)
+    inner = valid & ~np.asarray(edges, dtype=bool)
+    # Views, not copies: a bool array is already 0/1 bytes.
+    n, comp = cv2.connectedComponents(inner.view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
     if n <= 1:
         return np.where(valid, 0, -1).astype(np.int32)
     # Edge pixels take the id of the nearest non-edge pixel (1-pixel-wide edge lines
     # would otherwise be regions of their own and cut every smoothing clique). With
     # DIST_LABEL_PIXEL every zero pixel of the source gets its own label, numbered in
     # raster order, and every other pixel the label of its nearest zero pixel.
-    _, nearest = cv2.distanceTransformWithLabels((~inner).astype(np.uint8), cv2.DIST_L2, 3,
+    _, nearest = cv2.distanceTransformWithLabels((~inner).view(np.uint8), cv2.DIST_L2, 3,
                                                  labelType=cv2.DIST_LABEL_PIXEL)
+    if kernels.AVAILABLE:
+        regions = np.empty(valid.shape, dtype=np.int32)
+        sizes = np.zeros(n - 1, dtype=np.int64)
+        kernels.nearest_region(comp, nearest, valid, regions, sizes)
+        order = np.argsort(-sizes, kind="stable")
+        rank = np.empty(order.size, dtype=np.int32)
+        rank[order] = np.arange(order.size, dtype=np.int32)
+        kernels.remap_labels(regions, rank)
+        return regions
     regions = (comp[inner] - 1)[nearest - 1]
     sizes = np.bincount(regions[valid], minlength=n - 1)
     order = np.argsort(-sizes, kind="stable")
@@ -250,8 +322,8 @@ def compute_features(color, cloud, edge_mode="both"):
     strength = normal_edge_strength(cloud.normals, valid)
     edges = np.zeros(valid.shape, dtype=bool)
     if edge_mode in ("both", "normal"):
-        edges |= valid & (strength > otsu_threshold(strength[valid]))
+        edges |= valid & (strength > masked_otsu_threshold(strength, valid))
     if edge_mode in ("both", "color"):
-        edges |= color_edges(color)
+        edges |= _gray_edges(gray)
     regions = edge_regions(edges, valid)
     return Features(lab, cloud.points, cloud.normals, valid, lbp_codes(gray), strength, edges, regions)

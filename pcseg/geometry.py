@@ -74,7 +74,8 @@ def organized_cloud(depth_m, intrinsics, bilateral_kernel_px=5, bilateral_sigma_
     if (intrinsics.width, intrinsics.height) != (w, h):
         raise InputError(f"intrinsics are for {intrinsics.width}x{intrinsics.height} but depth "
                          f"is {w}x{h}")
-    image = o3d.t.geometry.Image(o3d.core.Tensor(depth_m))
+    # from_numpy shares depth_m's memory (Open3D only reads it): no copy.
+    image = o3d.t.geometry.Image(o3d.core.Tensor.from_numpy(depth_m))
     if bilateral_kernel_px:
         if bilateral_kernel_px not in (3, 5, 7):
             raise InputError(f"bilateral_kernel_px is {bilateral_kernel_px}; valid choices: 0, 3, 5, 7")
@@ -85,10 +86,18 @@ def organized_cloud(depth_m, intrinsics, bilateral_kernel_px=5, bilateral_sigma_
     normal_map = vertex_map.create_normal_map(invalid_fill=0.0)
     points = vertex_map.as_tensor().numpy()
     normals = normal_map.as_tensor().numpy()
-    points = points.reshape(h, w, 3).astype(np.float32, copy=False)
-    normals = normals.reshape(h, w, 3).astype(np.float32, copy=False)
+    points = np.ascontiguousarray(points.reshape(h, w, 3), dtype=np.float32)
+    normals = np.ascontiguousarray(normals.reshape(h, w, 3), dtype=np.float32)
+    smooth = bool(normal_smooth_px and normal_smooth_px > 1)
+    if kernels.AVAILABLE and smooth:
+        # The maps are this call's own buffers (the arrays keep their tensors alive): the
+        # kernel overwrites them in place, so the cloud allocates no further (H, W, 3)
+        # arrays, whose first touch costs about as much as the arithmetic.
+        valid = np.empty((h, w), dtype=bool)
+        kernels.smoothed_cloud(points, normals, depth_m, int(normal_smooth_px), valid)
+        return OrganizedCloud(points, normals, valid)
     cloud = orient_and_mask(points, normals, depth_m > 0)
-    if normal_smooth_px and normal_smooth_px > 1:
+    if smooth:
         cloud = orient_and_mask(cloud.points, smooth_normals(cloud.normals, normal_smooth_px),
                                 cloud.valid)
     return cloud

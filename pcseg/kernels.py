@@ -200,27 +200,38 @@ def _gaussian_unaries(x, y, valid, mean, inv2var, const, out, best):
 
 
 def _orient_normalize(points, normals, depth_valid, out_points, out_normals, out_valid):
-    """Normalise normals, flip those facing away from the camera, zero invalid pixels."""
+    """Normalise normals, flip those facing away from the camera, zero invalid pixels.
+
+    ``points``, ``normals`` and the outputs are (H, W, 3) float32 C-contiguous.
+    """
     h, w = depth_valid.shape
+    p = points.reshape(h, 3 * w)
+    n = normals.reshape(h, 3 * w)
+    op = out_points.reshape(h, 3 * w)
+    on = out_normals.reshape(h, 3 * w)
+    inf = np.float32(np.inf)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
     for r in range(h):
+        # Branch-free, flat indices, and np.divide rather than `/` (numba checks every `/`
+        # for a zero divisor, a branch that stops the loop vectorising). n / -norm equals
+        # -(n / norm) exactly, so the sign is applied after the division.
         for c in range(w):
-            px, py, pz = points[r, c, 0], points[r, c, 1], points[r, c, 2]
-            nx, ny, nz = normals[r, c, 0], normals[r, c, 1], normals[r, c, 2]
+            j = 3 * c
+            px, py, pz = p[r, j], p[r, j + 1], p[r, j + 2]
+            nx, ny, nz = n[r, j], n[r, j + 1], n[r, j + 2]
             norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-            ok = (depth_valid[r, c] and np.isfinite(norm) and norm > 1e-6
-                  and np.isfinite(px) and np.isfinite(py) and np.isfinite(pz))
+            ok = (depth_valid[r, c] & (norm > 1e-6) & (norm < inf) & (abs(px) < inf)
+                  & (abs(py) < inf) & (abs(pz) < inf))
             out_valid[r, c] = ok
-            if not ok:
-                for d in range(3):
-                    out_points[r, c, d] = 0.0
-                    out_normals[r, c, d] = 0.0
-                continue
-            if nx * px + ny * py + nz * pz > 0:
-                norm = -norm
-            out_points[r, c, 0], out_points[r, c, 1], out_points[r, c, 2] = px, py, pz
-            out_normals[r, c, 0] = nx / norm
-            out_normals[r, c, 1] = ny / norm
-            out_normals[r, c, 2] = nz / norm
+            norm = norm if ok else one
+            sign = -one if nx * px + ny * py + nz * pz > 0 else one
+            op[r, j] = px if ok else zero
+            op[r, j + 1] = py if ok else zero
+            op[r, j + 2] = pz if ok else zero
+            on[r, j] = sign * np.divide(nx, norm) if ok else zero
+            on[r, j + 1] = sign * np.divide(ny, norm) if ok else zero
+            on[r, j + 2] = sign * np.divide(nz, norm) if ok else zero
 
 
 def _coarsen(unary, valid, tie_labels, tie_weight, w_right, w_down, out_unary, out_valid,
@@ -335,23 +346,69 @@ def _energy_parts(unary, w_right, w_down, valid, labels, tie_labels, tie_weight,
 
 
 def _normal_edge_strength(normals, valid, out):
-    """Mean ``1 - n_s . n_q`` over the valid 4-neighbours q of each valid pixel s."""
+    """Mean ``1 - n_s . n_q`` over the valid 4-neighbours q of each valid pixel s.
+
+    ``normals`` is (H, W, 3) float32 C-contiguous. Summed in float64 in the order left,
+    right, up, down.
+    """
     h, w, _ = normals.shape
+    nf = normals.reshape(h, 3 * w)
+    # Rows are split into x, y, z planes once (a strided load would be a gather in every
+    # loop below). Each neighbour pair's term is computed once for both pixels (the
+    # products commute, so it is bit-identical either way). A missing or invalid
+    # neighbour adds +0.0 and no count, which leaves the sum bit-identical to skipping
+    # it and keeps the loops free of branches, so that they vectorise.
+    planes = np.empty((2, 3, w), dtype=np.float32)
+    horiz = np.zeros(w + 1)
+    horiz_n = np.zeros(w + 1)
+    vert = np.zeros((2, w))
+    vert_n = np.zeros((2, w))
+    left, right, pair = horiz[:w], horiz[1:], horiz[1:w]
+    left_n, right_n, pair_n = horiz_n[:w], horiz_n[1:], horiz_n[1:w]
     for r in range(h):
+        # planes[r % 2] holds row r, the other one row r + 1.
+        cur, below = planes[r % 2], planes[(r + 1) % 2]
+        if r == 0:
+            row = nf[0]
+            for c in range(w):
+                cur[0, c], cur[1, c], cur[2, c] = row[3 * c], row[3 * c + 1], row[3 * c + 2]
+        if r < h - 1:
+            row = nf[r + 1]
+            for c in range(w):
+                below[0, c], below[1, c], below[2, c] = (row[3 * c], row[3 * c + 1],
+                                                         row[3 * c + 2])
+        ax, ay, az = cur[0], cur[1], cur[2]
+        bx, by, bz = cur[0][1:], cur[1][1:], cur[2][1:]
+        va, vb = valid[r], valid[r][1:]
+        for c in range(w - 1):
+            ok = va[c] & vb[c]
+            pair[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
+            pair_n[c] = 1.0 if ok else 0.0
+        # vert[r % 2] pairs row r with row r + 1; the other one, row r - 1 with row r.
+        up, up_n = vert[(r + 1) % 2], vert_n[(r + 1) % 2]
+        down, down_n = vert[r % 2], vert_n[r % 2]
+        if r == 0:
+            up[:] = 0.0
+            up_n[:] = 0.0
+        if r < h - 1:
+            bx, by, bz = below[0], below[1], below[2]
+            vb = valid[r + 1]
+            for c in range(w):
+                ok = va[c] & vb[c]
+                down[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
+                down_n[c] = 1.0 if ok else 0.0
+        else:
+            down[:] = 0.0
+            down_n[:] = 0.0
+        o = out[r]
         for c in range(w):
-            if not valid[r, c]:
-                out[r, c] = 0.0
-                continue
-            acc = 0.0
-            n = 0
-            for dr, dc in ((0, -1), (0, 1), (-1, 0), (1, 0)):
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < h and 0 <= cc < w and valid[rr, cc]:
-                    acc += 1.0 - (normals[r, c, 0] * normals[rr, cc, 0]
-                                  + normals[r, c, 1] * normals[rr, cc, 1]
-                                  + normals[r, c, 2] * normals[rr, cc, 2])
-                    n += 1
-            out[r, c] = min(max(acc / n, 0.0), 2.0) if n else 0.0
+            acc = left[c] + right[c] + up[c] + down[c]
+            n = left_n[c] + right_n[c] + up_n[c] + down_n[c]
+            # np.divide: `/` would add numba's zero-divisor branch. No neighbour: 0 / 1.
+            mean = np.divide(acc, max(n, 1.0))
+            # Clamped as min(max(mean, 0), 2) would, NaN included.
+            mean = 0.0 if 0.0 > mean else mean
+            o[c] = 2.0 if mean > 2.0 else mean
 
 
 def _block_majority(labels, valid, n_labels, out):
@@ -454,6 +511,277 @@ def _label_moments(lab, normals, labels, counts, sums, sq):
                 sq[k, 3 + d] += b * b
 
 
+def _orient_row(points, normals, valid, out_normals):
+    """One row of :func:`_orient_normalize`, in place: ``valid`` (W,) bool goes in as the
+    depth mask and comes out as the final mask, ``points`` (3W,) is zeroed where invalid,
+    ``normals`` (3W,) float32 in, ``out_normals`` (3W,) float32 out.
+
+    Same arithmetic as :func:`_orient_normalize`. Rows are flat (an (W, 3) view would not
+    vectorise), and each array is read and written through a single argument, so that
+    no runtime overlap check sends the loop to its scalar version.
+    """
+    inf = np.float32(np.inf)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for c in range(valid.shape[0]):
+        j = 3 * c
+        px, py, pz = points[j], points[j + 1], points[j + 2]
+        nx, ny, nz = normals[j], normals[j + 1], normals[j + 2]
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        ok = (valid[c] & (norm > 1e-6) & (norm < inf) & (abs(px) < inf) & (abs(py) < inf)
+              & (abs(pz) < inf))
+        valid[c] = ok
+        norm = norm if ok else one
+        sign = -one if nx * px + ny * py + nz * pz > 0 else one
+        points[j] = px if ok else zero
+        points[j + 1] = py if ok else zero
+        points[j + 2] = pz if ok else zero
+        out_normals[j] = sign * np.divide(nx, norm) if ok else zero
+        out_normals[j + 1] = sign * np.divide(ny, norm) if ok else zero
+        out_normals[j + 2] = sign * np.divide(nz, norm) if ok else zero
+
+
+def _box_row(padded, window, out):
+    """``out[c] = sum_{k < window} padded[c + k]`` per channel, rounded to float32.
+
+    ``padded`` is (N + window, 3) float64 (the row with its zero borders and one spare
+    zero pixel), ``out`` (N, 3) float32.
+    """
+    n = out.shape[0]
+    half = n // 2
+    # A running sum is one long chain of dependent additions; the two halves of the row
+    # run side by side so that two chains per channel overlap.
+    a, a_ahead = padded, padded[window:]
+    b, b_ahead = padded[half:], padded[half + window:]
+    out_b = out[half:]
+    a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+    for k in range(window):
+        a0 += a[k, 0]
+        a1 += a[k, 1]
+        a2 += a[k, 2]
+        b0 += b[k, 0]
+        b1 += b[k, 1]
+        b2 += b[k, 2]
+    for c in range(half):
+        out[c, 0] = a0
+        out[c, 1] = a1
+        out[c, 2] = a2
+        out_b[c, 0] = b0
+        out_b[c, 1] = b1
+        out_b[c, 2] = b2
+        a0 += a_ahead[c, 0] - a[c, 0]
+        a1 += a_ahead[c, 1] - a[c, 1]
+        a2 += a_ahead[c, 2] - a[c, 2]
+        b0 += b_ahead[c, 0] - b[c, 0]
+        b1 += b_ahead[c, 1] - b[c, 1]
+        b2 += b_ahead[c, 2] - b[c, 2]
+    if n - half > half:
+        out_b[half, 0] = b0
+        out_b[half, 1] = b1
+        out_b[half, 2] = b2
+
+
+def _smoothed_cloud(points, normals, depth, window, valid):
+    """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``
+    box, then orient, normalise and mask the sums; in place.
+
+    Equals :func:`_orient_normalize` (mask ``depth > 0``), ``cv2.boxFilter(...,
+    normalize=False, borderType=cv2.BORDER_CONSTANT)`` on its normals, then
+    :func:`_orient_normalize` again, in one pass over the rows. ``points`` (H, W, 3)
+    float32 is zeroed where invalid; ``normals`` (H, W, 3) float32 holds the raw normals
+    and receives the smoothed unit normals; ``valid`` (H, W) bool receives the mask.
+    """
+    h, w = depth.shape
+    w3 = 3 * w
+    before = window // 2
+    after = window - 1 - before
+    p = points.reshape(h, w3)
+    n = normals.reshape(h, w3)
+    # The oriented normals of the last window + 1 rows; row i - window leaves the
+    # vertical sum when row i enters, so both must still be held.
+    slots = window + 1
+    ring = np.zeros((slots, w3), dtype=np.float32)
+    # Vertical sums with their zero borders. Float64 like OpenCV's box filter on float32:
+    # adding and removing rows leaves drift far below float32 resolution.
+    padded = np.zeros((w + window, 3), dtype=np.float64)
+    vsum = padded[before:before + w].reshape(-1)
+    box = np.empty((w, 3), dtype=np.float32)
+    box_flat = box.reshape(-1)
+    for i in range(h + after):
+        old = ring[(i - window) % slots]
+        if i < h:
+            new = ring[i % slots]
+            for c in range(w):
+                valid[i, c] = depth[i, c] > 0
+            orient_row(p[i], n[i], valid[i], new)
+            for j in range(w3):
+                vsum[j] += np.float64(new[j]) - np.float64(old[j])
+        else:
+            for j in range(w3):
+                vsum[j] -= old[j]
+        # Raw row i has been read, so output row r = i - after (all of whose window is
+        # now summed) may overwrite its normals.
+        r = i - after
+        if r >= 0:
+            box_row(padded, window, box)
+            orient_row(p[r], box_flat, valid[r], n[r])
+
+
+def _lbp_codes(gray, out):
+    """8-neighbour LBP codes of ``gray`` (H, W), bit i set where the i-th neighbour
+    (clockwise from the top-left) is >= the centre, borders against their replicated
+    edge; ``out`` (H, W) uint8."""
+    h, w = gray.shape
+    one, two, three, four = np.uint8(1), np.uint8(2), np.uint8(3), np.uint8(4)
+    five, six, seven = np.uint8(5), np.uint8(6), np.uint8(7)
+    for r in range(h):
+        up, mid, down = gray[max(r - 1, 0)], gray[r], gray[min(r + 1, h - 1)]
+        o = out[r]
+        for c in (0, w - 1):
+            cm, cp = max(c - 1, 0), min(c + 1, w - 1)
+            g = mid[c]
+            o[c] = (np.uint8(up[cm] >= g) | (np.uint8(up[c] >= g) << one)
+                    | (np.uint8(up[cp] >= g) << two) | (np.uint8(mid[cp] >= g) << three)
+                    | (np.uint8(down[cp] >= g) << four) | (np.uint8(down[c] >= g) << five)
+                    | (np.uint8(down[cm] >= g) << six) | (np.uint8(mid[cm] >= g) << seven))
+        # Interior columns through shifted views: no clamping, so the loop vectorises.
+        ul, uc, ur = up[:w - 2], up[1:w - 1], up[2:]
+        ml, mc, mr = mid[:w - 2], mid[1:w - 1], mid[2:]
+        dl, dc, dr = down[:w - 2], down[1:w - 1], down[2:]
+        oc = o[1:w - 1]
+        for c in range(w - 2):
+            g = mc[c]
+            oc[c] = (np.uint8(ul[c] >= g) | (np.uint8(uc[c] >= g) << one)
+                     | (np.uint8(ur[c] >= g) << two) | (np.uint8(mr[c] >= g) << three)
+                     | (np.uint8(dr[c] >= g) << four) | (np.uint8(dc[c] >= g) << five)
+                     | (np.uint8(dl[c] >= g) << six) | (np.uint8(ml[c] >= g) << seven))
+
+
+def _otsu_valid(values, valid):
+    """Otsu threshold of ``values[valid]``, as :func:`pcseg.features.otsu_threshold`
+    computes it: the values rescaled to 0..255 and rounded (half to even), then OpenCV's
+    ``THRESH_OTSU`` arithmetic on their histogram.
+
+    ``values`` (H, W) float32, finite where valid; ``valid`` (H, W) bool.
+    """
+    h, w = valid.shape
+    # Min and max over integer keys that sort like the (finite) float32 values: integer
+    # reductions vectorise, floating-point ones (NaN order) do not.
+    bits = values.view(np.int32)
+    sign_free = np.int32(0x7fffffff)
+    top, bottom = np.int32(0x7fffffff), np.int32(-0x80000000)
+    count = 0
+    lo_key, hi_key = top, bottom
+    for r in range(h):
+        br, mr = bits[r], valid[r]
+        for c in range(w):
+            b = br[c]
+            key = b ^ ((b >> 31) & sign_free)
+            ok = mr[c]
+            lo_key = min(lo_key, key if ok else top)
+            hi_key = max(hi_key, key if ok else bottom)
+            count += ok
+    if count == 0:
+        return 0.0
+    # The key map is its own inverse.
+    ends = np.array([lo_key, hi_key], dtype=np.int32)
+    ends ^= (ends >> 31) & sign_free
+    lo = np.float64(ends.view(np.float32)[0])
+    hi = np.float64(ends.view(np.float32)[1])
+    if hi <= lo:
+        return hi
+    span = hi - lo
+    # Bins first (vectorised; invalid pixels go to a spare bin 256), then the counts
+    # into four interleaved histograms: most values share a few bins, and a single
+    # histogram would chain every increment on the previous one.
+    hist4 = np.zeros((4, 257), dtype=np.int64)
+    bins = np.empty(w, dtype=np.int64)
+    for r in range(h):
+        vr, mr = values[r], valid[r]
+        for c in range(w):
+            b = np.rint(np.divide(np.float64(vr[c]) - lo, span) * 255.0)
+            bins[c] = np.int64(b) if mr[c] else 256
+        for c in range(w):
+            hist4[c & 3, bins[c]] += 1
+    hist = hist4[0, :256] + hist4[1, :256] + hist4[2, :256] + hist4[3, :256]
+    # OpenCV's getThreshVal_Otsu_8u, operation for operation (ties keep the first bin).
+    scale = np.divide(1.0, count)
+    mu = 0.0
+    for i in range(256):
+        mu += i * np.float64(hist[i])
+    mu *= scale
+    mu1 = 0.0
+    q1 = 0.0
+    max_sigma = 0.0
+    max_val = 0.0
+    flt_epsilon = 1.1920928955078125e-07
+    for i in range(256):
+        p_i = hist[i] * scale
+        mu1 *= q1
+        q1 += p_i
+        q2 = 1.0 - q1
+        if min(q1, q2) < flt_epsilon or max(q1, q2) > 1.0 - flt_epsilon:
+            continue
+        mu1 = np.divide(mu1 + i * p_i, q1)
+        mu2 = np.divide(mu - q1 * mu1, q2)
+        sigma = q1 * q2 * (mu1 - mu2) * (mu1 - mu2)
+        if sigma > max_sigma:
+            max_sigma = sigma
+            max_val = np.float64(i)
+    return lo + max_val / 255.0 * span
+
+
+def _nearest_region(comp, nearest, valid, out, sizes):
+    """Region of every valid pixel from its nearest inner pixel, and region sizes.
+
+    ``comp`` (H, W) int32: component ids (1..R) of the inner pixels, 0 elsewhere.
+    ``nearest`` (H, W) int32: 1-based index, in raster order, of each pixel's nearest
+    inner pixel (``cv2.distanceTransformWithLabels`` with ``DIST_LABEL_PIXEL`` on the
+    non-inner mask). ``out`` (H, W) int32 receives ``comp - 1`` of that pixel, -1 where
+    not valid; ``sizes`` (R,) int64 is incremented by the valid pixels of each region.
+    """
+    h, w = comp.shape
+    # ids[k] = component of the k-th inner pixel. Written for every pixel and advanced
+    # only past inner ones: no branch.
+    ids = np.empty(h * w + 1, dtype=np.int32)
+    k = 0
+    for r in range(h):
+        cr = comp[r]
+        for c in range(w):
+            ids[k] = cr[c] - 1
+            k += cr[c] > 0
+    if w == 0:
+        return
+    for r in range(h):
+        nr, vr, o = nearest[r], valid[r], out[r]
+        for c in range(w):
+            o[c] = ids[nr[c] - 1] if vr[c] else -1
+        # Sizes by runs: regions are contiguous, and one increment per pixel would chain
+        # on the same counter.
+        prev = o[0]
+        run = 0
+        for c in range(w):
+            j = o[c]
+            if j != prev:
+                if prev >= 0:
+                    sizes[prev] += run
+                prev = j
+                run = 0
+            run += 1
+        if prev >= 0:
+            sizes[prev] += run
+
+
+def _remap_labels(labels, table):
+    """``labels = table[labels]`` in place where ``labels >= 0``; ``labels`` (H, W)."""
+    h, w = labels.shape
+    for r in range(h):
+        lr = labels[r]
+        for c in range(w):
+            k = lr[c]
+            lr[c] = table[k] if k >= 0 else k
+
+
 icm_sweeps = _njit(_icm_sweeps)
 label_moments = _njit(_label_moments)
 warp_zbuffer = _njit(_warp_zbuffer)
@@ -465,3 +793,10 @@ coarsen = _njit(_coarsen)
 tied_argmin = _njit(_tied_argmin)
 orient_normalize = _njit(_orient_normalize)
 gaussian_unaries = _njit(_gaussian_unaries)
+orient_row = _njit(_orient_row)
+box_row = _njit(_box_row)
+smoothed_cloud = _njit(_smoothed_cloud)
+lbp_codes = _njit(_lbp_codes)
+otsu_valid = _njit(_otsu_valid)
+nearest_region = _njit(_nearest_region)
+remap_labels = _njit(_remap_labels)

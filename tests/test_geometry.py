@@ -42,3 +42,20 @@ def test_normals_face_camera_and_invalid_pixels_stay_on_grid():
     v = cloud.valid
     assert (np.einsum("nc,nc->n", cloud.normals[v], cloud.points[v]) < 0).all()
     assert np.allclose(np.linalg.norm(cloud.normals[v], axis=1), 1.0, atol=1e-5)
+
+
+def test_read_only_depth_is_left_alone_and_outputs_are_independent():
+    intr = Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)
+    depth = np.full((48, 64), 1.5, np.float32)
+    depth[5:9, 5:9] = 0.0
+    depth.flags.writeable = False
+    a = organized_cloud(depth, intr)
+    b = organized_cloud(depth, intr)
+    assert (depth[5:9, 5:9] == 0).all() and (depth[20:, 20:] == 1.5).all()
+    for arr in (a.points, a.normals, a.valid):
+        assert arr.flags.writeable and arr.flags.c_contiguous
+    # The arrays are each call's own: writing one leaves the other call's result intact.
+    a.normals[...] = 7.0
+    a.points[...] = 7.0
+    assert np.allclose(np.linalg.norm(b.normals[b.valid], axis=1), 1.0, atol=1e-5)
+    assert not np.shares_memory(a.points, b.points) and not np.shares_memory(a.normals, depth)

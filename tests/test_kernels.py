@@ -134,3 +134,164 @@ def test_fit_fast_and_reference_agree(monkeypatch):
     ref = models.fit(lab, normals, labels, 5)
     for name in ("color_mean", "color_std", "normal_mean", "normal_std"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-5)
+
+
+def _features_both_ways(monkeypatch, color, cloud, edge_mode="both"):
+    from pcseg.features import compute_features
+    fast = compute_features(color, cloud, edge_mode)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = compute_features(color, cloud, edge_mode)
+    monkeypatch.setattr(kernels, "AVAILABLE", True)
+    return fast, ref
+
+
+@pytest.mark.parametrize("smooth", [9, 4, 2, 0])
+def test_organized_cloud_fast_and_reference_agree(monkeypatch, nyu_frame, smooth):
+    from pcseg.geometry import organized_cloud
+    f = nyu_frame
+    fast = organized_cloud(f.depth_m, f.intrinsics, normal_smooth_px=smooth)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = organized_cloud(f.depth_m, f.intrinsics, normal_smooth_px=smooth)
+    assert (fast.valid == ref.valid).all()
+    assert (fast.points == ref.points).all()
+    np.testing.assert_allclose(fast.normals, ref.normals, atol=1e-5)
+    assert fast.points.dtype == fast.normals.dtype == np.float32
+
+
+def test_smoothed_cloud_kernel_matches_box_filter_on_odd_shapes(monkeypatch):
+    # Windows wider than the image, even windows (OpenCV's anchor), odd widths, holes.
+    from pcseg.geometry import orient_and_mask, smooth_normals
+    rng = np.random.default_rng(9)
+    for h, w, window in ((7, 5, 9), (1, 13, 3), (12, 1, 4), (31, 27, 9), (20, 33, 2)):
+        points = rng.normal(0, 1, (h, w, 3)).astype(np.float32)
+        points[..., 2] = np.abs(points[..., 2]) + 0.5
+        normals = rng.normal(0, 1, (h, w, 3)).astype(np.float32)
+        normals[rng.random((h, w)) < 0.1] = np.nan
+        depth = np.where(rng.random((h, w)) < 0.2, 0.0, points[..., 2]).astype(np.float32)
+        monkeypatch.setattr(kernels, "AVAILABLE", False)
+        first = orient_and_mask(points, normals, depth > 0)
+        ref = orient_and_mask(first.points, smooth_normals(first.normals, window), first.valid)
+        monkeypatch.setattr(kernels, "AVAILABLE", True)
+        p, n, valid = points.copy(), normals.copy(), np.empty((h, w), bool)
+        kernels.smoothed_cloud(p, n, depth, window, valid)
+        assert (valid == ref.valid).all()
+        assert (p == ref.points).all()
+        np.testing.assert_allclose(n, ref.normals, atol=1e-5)
+
+
+def test_orient_and_mask_fast_and_reference_agree(monkeypatch):
+    from pcseg.geometry import orient_and_mask
+    rng = np.random.default_rng(10)
+    points = rng.normal(0, 1, (17, 23, 3)).astype(np.float32)
+    points[0, 0] = np.inf
+    normals = rng.normal(0, 1, (17, 23, 3)).astype(np.float32)
+    normals[1, 1] = 0.0
+    normals[2, 2, 1] = np.nan
+    depth_valid = rng.random((17, 23)) > 0.2
+    fast = orient_and_mask(points, normals, depth_valid)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = orient_and_mask(points, normals, depth_valid)
+    assert (fast.valid == ref.valid).all() and (fast.points == ref.points).all()
+    np.testing.assert_allclose(fast.normals, ref.normals, atol=1e-6)
+
+
+@pytest.mark.parametrize("edge_mode", ["both", "normal", "color", "none"])
+def test_features_fast_and_reference_agree_on_real_frame(monkeypatch, nyu_frame, edge_mode):
+    from pcseg.geometry import organized_cloud
+    cloud = organized_cloud(nyu_frame.depth_m, nyu_frame.intrinsics)
+    fast, ref = _features_both_ways(monkeypatch, nyu_frame.color, cloud, edge_mode)
+    np.testing.assert_allclose(fast.lab, ref.lab, atol=1e-3)
+    assert (fast.lbp == ref.lbp).all()
+    np.testing.assert_allclose(fast.normal_strength, ref.normal_strength, atol=1e-5)
+    assert (fast.edges == ref.edges).all()
+    assert (fast.regions == ref.regions).all()
+
+
+def test_features_fast_and_reference_agree_without_smoothing(monkeypatch, nyu_small):
+    # Unsmoothed normals: a rough strength map, many edges and small regions.
+    from pcseg.geometry import organized_cloud
+    f = nyu_small
+    cloud = organized_cloud(f.depth_m, f.intrinsics, normal_smooth_px=0)
+    fast, ref = _features_both_ways(monkeypatch, f.color, cloud)
+    assert (fast.edges == ref.edges).all()
+    assert (fast.regions == ref.regions).all()
+    assert fast.n_regions > 10
+
+
+def test_lab_in_place_equals_a_separate_buffer():
+    import cv2
+    from pcseg.features import lab_color
+    rng = np.random.default_rng(11)
+    color = rng.integers(0, 256, (37, 53, 3)).astype(np.uint8)
+    expected = cv2.cvtColor(color.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
+    assert (lab_color(color) == expected).all()
+
+
+def test_lbp_fast_and_reference_agree(monkeypatch, nyu_frame):
+    import cv2
+    from pcseg.features import lbp_codes
+    rng = np.random.default_rng(12)
+    images = [cv2.cvtColor(nyu_frame.color, cv2.COLOR_RGB2GRAY)]
+    images += [rng.integers(0, 4, shape).astype(np.uint8)
+               for shape in ((1, 1), (1, 9), (9, 1), (2, 2), (5, 7))]
+    images += [rng.integers(0, 4, (6, 8)).astype(np.float64) / 3]
+    fast = [lbp_codes(g) for g in images]
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    for g, codes in zip(images, fast):
+        assert codes.dtype == np.uint8 and (codes == lbp_codes(g)).all()
+
+
+def test_edge_strength_fast_and_reference_agree_on_real_frame(monkeypatch, nyu_frame):
+    from pcseg.features import normal_edge_strength
+    from pcseg.geometry import organized_cloud
+    cloud = organized_cloud(nyu_frame.depth_m, nyu_frame.intrinsics)
+    rng = np.random.default_rng(13)
+    cases = [(cloud.normals, cloud.valid)]
+    for shape in ((1, 1), (1, 6), (6, 1), (2, 3)):
+        n = rng.normal(size=shape + (3,)).astype(np.float32)
+        cases.append((n / np.linalg.norm(n, axis=2, keepdims=True), rng.random(shape) > 0.3))
+    fast = [normal_edge_strength(n, v) for n, v in cases]
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    for (n, v), s in zip(cases, fast):
+        np.testing.assert_allclose(s, normal_edge_strength(n, v), atol=1e-5)
+
+
+def test_masked_otsu_fast_and_reference_agree(monkeypatch):
+    from pcseg.features import masked_otsu_threshold, otsu_threshold
+    rng = np.random.default_rng(14)
+    for trial in range(60):
+        h, w = rng.integers(1, 40, 2)
+        values = (rng.random((h, w)) ** rng.integers(1, 5)).astype(np.float32)
+        if trial % 3 == 1:
+            values = (values - 0.5) * 100  # negative values too
+        if trial % 5 == 2:
+            values = np.round(values * 7) / 7  # many ties
+        if trial % 11 == 3:
+            values[:] = 0.25  # constant
+        mask = rng.random((h, w)) > rng.random()
+        assert masked_otsu_threshold(values, mask) == otsu_threshold(values[mask])
+        monkeypatch.setattr(kernels, "AVAILABLE", False)
+        assert masked_otsu_threshold(values, mask) == otsu_threshold(values[mask])
+        monkeypatch.setattr(kernels, "AVAILABLE", True)
+
+
+def test_median_u8_equals_numpy_median():
+    from pcseg.features import median_u8
+    rng = np.random.default_rng(15)
+    for shape in ((1, 1), (1, 2), (3, 5), (4, 6), (7, 7), (480, 640)):
+        for hi in (2, 256):
+            image = rng.integers(0, hi, shape).astype(np.uint8)
+            assert median_u8(image) == np.median(image)
+
+
+def test_edge_regions_fast_and_reference_agree(monkeypatch):
+    from pcseg.features import edge_regions
+    rng = np.random.default_rng(16)
+    cases = []
+    for shape in ((1, 1), (1, 12), (12, 1), (30, 40)):
+        for edge_rate in (0.0, 0.3, 0.7, 1.0):
+            cases.append((rng.random(shape) < edge_rate, rng.random(shape) > 0.2))
+    fast = [edge_regions(e, v) for e, v in cases]
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    for (e, v), regions in zip(cases, fast):
+        assert regions.dtype == np.int32 and (regions == edge_regions(e, v)).all()
