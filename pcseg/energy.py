@@ -112,9 +112,13 @@ class EnergyTerms:
         if cached is not None and cached[0] == key:
             return cached[1]
         h, w = self.shape
-        labels = np.empty((len(self.ties), h, w), dtype=np.int32)
-        for i, tie in enumerate(self.ties):
-            labels[i] = tie.labels
+        if len(self.ties) == 1:
+            # One tie (the usual case on all but the finest level): a view, no copy.
+            labels = np.ascontiguousarray(self.ties[0].labels, dtype=np.int32)[None]
+        else:
+            labels = np.empty((len(self.ties), h, w), dtype=np.int32)
+            for i, tie in enumerate(self.ties):
+                labels[i] = tie.labels
         if all(np.ndim(tie.weight) == 0 for tie in self.ties):
             # Constant weights: a broadcast view, so the kernels read one cached value
             # per tie instead of a whole plane.

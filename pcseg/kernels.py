@@ -46,7 +46,7 @@ def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labe
     its neighbours and its tie references all agree with its label, so no term can pay
     for a move. Neither makes a difference to the result.
 
-    The first pass, in raster order, also computes the energy of the starting labels,
+    The first pass (:func:`_icm_start`) also computes the energy of the starting labels,
     and every move updates it. ``parts0`` and ``parts`` receive (unary, pairwise, one per
     tie) before and after. Stops after a sweep that gains ``tol * |E_0|`` or less;
     returns the sweeps run.
@@ -55,35 +55,12 @@ def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labe
     n_ties = tie_labels.shape[0]
     cost = np.empty(k, dtype=np.float64)
     dirty = np.empty((h, w), dtype=np.bool_)
+    # Dirty pixels per checkerboard colour and row: rows with none are skipped whole.
+    row_dirty = np.zeros((2, h), dtype=np.int64)
+    icm_start(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels, tie_weight,
+              dirty, row_dirty, parts0)
     for i in range(parts0.shape[0]):
-        parts0[i] = 0.0
         parts[i] = 0.0
-    u0 = 0.0
-    p0 = 0.0
-    for r in range(h):
-        for c in range(w):
-            if not valid[r, c]:
-                dirty[r, c] = False
-                continue
-            cur = labels[r, c]
-            u0 += unary[r, c, cur]
-            settled = best_u[r, c] == cur
-            if c < w - 1 and valid[r, c + 1] and labels[r, c + 1] != cur:
-                p0 += w_right[r, c]
-                settled = False
-            if r < h - 1 and valid[r + 1, c] and labels[r + 1, c] != cur:
-                p0 += w_down[r, c]
-                settled = False
-            if (c > 0 and labels[r, c - 1] != cur) or (r > 0 and labels[r - 1, c] != cur):
-                settled = False
-            for t in range(n_ties):
-                ref = tie_labels[t, r, c]
-                if ref >= 0 and ref != cur:
-                    parts0[2 + t] += tie_weight[t, r, c]
-                    settled = False
-            dirty[r, c] = movable[r, c] and not settled
-    parts0[0] = u0
-    parts0[1] = p0
     e0 = 0.0
     for i in range(parts0.shape[0]):
         e0 += parts0[i]
@@ -94,11 +71,15 @@ def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labe
     for sweep in range(max_sweeps):
         gain = 0.0
         for colour in range(2):
+            other = 1 - colour
             for r in range(h):
+                if row_dirty[colour, r] == 0:
+                    continue
                 for c in range((r + colour) % 2, w, 2):
                     if not dirty[r, c]:
                         continue
                     dirty[r, c] = False
+                    row_dirty[colour, r] -= 1
                     cur = labels[r, c]
                     for j in range(k):
                         cost[j] = unary[r, c, j]
@@ -142,14 +123,19 @@ def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labe
                         elif ref == best:
                             parts[2 + t] -= tie_weight[t, r, c]
                     labels[r, c] = best
-                    if c > 0 and movable[r, c - 1]:
+                    # The neighbours have the other colour.
+                    if c > 0 and movable[r, c - 1] and not dirty[r, c - 1]:
                         dirty[r, c - 1] = True
-                    if c < w - 1 and movable[r, c + 1]:
+                        row_dirty[other, r] += 1
+                    if c < w - 1 and movable[r, c + 1] and not dirty[r, c + 1]:
                         dirty[r, c + 1] = True
-                    if r > 0 and movable[r - 1, c]:
+                        row_dirty[other, r] += 1
+                    if r > 0 and movable[r - 1, c] and not dirty[r - 1, c]:
                         dirty[r - 1, c] = True
-                    if r < h - 1 and movable[r + 1, c]:
+                        row_dirty[other, r - 1] += 1
+                    if r < h - 1 and movable[r + 1, c] and not dirty[r + 1, c]:
                         dirty[r + 1, c] = True
+                        row_dirty[other, r + 1] += 1
         deltas[sweep] = gain
         if gain <= min_gain:
             break
@@ -158,6 +144,51 @@ def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labe
     for i in range(parts0.shape[0]):
         parts[i] += parts0[i]
     return sweep + 1
+
+
+def _icm_start(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels, tie_weight,
+               dirty, row_dirty, parts0):
+    """The start of :func:`_icm_sweeps`, in one raster pass: the energy parts of
+    ``labels`` into ``parts0`` (unary, pairwise, one per tie), and ``dirty`` = movable
+    pixels that are not settled, counted per checkerboard colour and row in ``row_dirty``
+    (2, H)."""
+    h, w, k = unary.shape
+    n_ties = tie_labels.shape[0]
+    for i in range(parts0.shape[0]):
+        parts0[i] = 0.0
+    u0 = 0.0
+    p0 = 0.0
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                dirty[r, c] = False
+                continue
+            cur = labels[r, c]
+            u0 += unary[r, c, cur]
+            settled = best_u[r, c] == cur
+            # Any neighbour with another label unsettles, valid or not (the edge weights
+            # to invalid pixels are 0 by construction; this does not rely on it).
+            if c < w - 1 and labels[r, c + 1] != cur:
+                settled = False
+                if valid[r, c + 1]:
+                    p0 += w_right[r, c]
+            if r < h - 1 and labels[r + 1, c] != cur:
+                settled = False
+                if valid[r + 1, c]:
+                    p0 += w_down[r, c]
+            if (c > 0 and labels[r, c - 1] != cur) or (r > 0 and labels[r - 1, c] != cur):
+                settled = False
+            for t in range(n_ties):
+                ref = tie_labels[t, r, c]
+                if ref >= 0 and ref != cur:
+                    parts0[2 + t] += tie_weight[t, r, c]
+                    settled = False
+            d = movable[r, c] and not settled
+            dirty[r, c] = d
+            if d:
+                row_dirty[(r + c) % 2, r] += 1
+    parts0[0] = u0
+    parts0[1] = p0
 
 
 def _gaussian_unaries(x, y, valid, mean, inv2var, const, out, best):
@@ -782,6 +813,7 @@ def _remap_labels(labels, table):
             lr[c] = table[k] if k >= 0 else k
 
 
+icm_start = _njit(_icm_start)
 icm_sweeps = _njit(_icm_sweeps)
 label_moments = _njit(_label_moments)
 warp_zbuffer = _njit(_warp_zbuffer)

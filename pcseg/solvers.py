@@ -62,8 +62,8 @@ def _start(terms, init):
     else:
         if init.shape != terms.shape:
             raise InputError(f"initial labels have shape {init.shape}; expected {terms.shape}")
-        lab = np.asarray(init, dtype=np.int32).copy()
-        bad = ((lab < 0) | (lab >= terms.n_labels)) & terms.valid
+        lab = np.where(terms.valid, init, 0).astype(np.int32, copy=False)
+        bad = (lab < 0) | (lab >= terms.n_labels)
         if bad.any():
             lab[bad] = terms.argmin()[bad]
     lab[~terms.valid] = 0
@@ -71,9 +71,7 @@ def _start(terms, init):
 
 
 def _finish(labels, terms):
-    out = labels.astype(np.int32, copy=True)
-    out[~terms.valid] = -1
-    return out
+    return np.where(terms.valid, labels, -1).astype(np.int32, copy=False)
 
 
 def neighbour_costs(labels, w_right, w_down, n_labels):
