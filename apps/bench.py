@@ -138,6 +138,36 @@ def stage_times(frame, read, repeats, config):
     return row, terms, cloud, fe, model
 
 
+def sequence_times(n_frames, config):
+    """Per-frame medians over consecutive real frames in sequence mode.
+
+    The frames (7-Scenes redkitchen, or the 3 shipped ones) are read first, then labeled
+    by :func:`pcseg.sequence.label_sequence` with warped inter-frame cliques: the model
+    and labels are carried from frame to frame, as ``pcseg sequence`` does. The first
+    frame (k-means, several rounds) is left out of the medians.
+    """
+    import numpy as np
+
+    from pcseg.datasets import open_sequence
+    from pcseg.sequence import label_sequence
+    kitchen = SHARED / "sevenscenes_redkitchen"
+    seq = open_sequence(kitchen if kitchen.is_dir() else SAMPLES / "sevenscenes_3")
+    frames = [seq[i] for i in range(min(n_frames, len(seq)))]
+    out = {"frames": len(frames), "source": seq.name}
+    for name, warm in (("3 levels", None), ("--warm-levels 1", 1)):
+        cfg = type(config)(**{**config.to_dict(), "warm_levels": warm})
+        steps = list(label_sequence(frames, cfg, clique_mode="warped"))[1:]
+        stages = {k: float(np.median([s.result.timings_ms.get(k, 0.0) for s in steps]))
+                  for k in steps[0].result.timings_ms if k != "class models"}
+        label_ms = [sum(s.result.timings_ms.values()) for s in steps]
+        out[name] = {"label_frame_ms": float(np.median(label_ms)),
+                     "step_ms": float(np.median([s.ms for s in steps])),
+                     "stages_ms": stages,
+                     "energy": float(np.median([s.result.energy for s in steps])),
+                     "flicker": float(np.nanmean([s.flicker for s in steps]))}
+    return out
+
+
 def solver_comparison(terms, repeats):
     """Energy and time of each solver on the same single-frame terms, from a cold start
     (no previous frame); multi-scale with the pipeline's default uncertain-pixel band."""
@@ -263,6 +293,16 @@ def print_table(results):
         out.append("  dense CRF (pydensecrf2, 5 mean-field steps): " + (
             f"{dc['ms']:.1f} ms, pcseg energy of its labels {dc['energy']:.1f}"
             if dc["available"] else dc["note"]))
+    if "sequence" in results:
+        sq = results["sequence"]
+        out.append(f"\nsequence mode, {sq['frames']} consecutive frames of {sq['source']} "
+                   "(warped cliques, ICM; medians over frames 2..n):")
+        for name in ("3 levels", "--warm-levels 1"):
+            r = sq[name]
+            out.append(f"  {name:<16} label_frame {r['label_frame_ms']:6.1f} ms  whole step "
+                       f"{r['step_ms']:6.1f} ms  (" + ", ".join(
+                           f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
+                       + f")  energy {r['energy']:.0f}  flicker {100 * r['flicker']:.2f} %")
     if "scaling" in results:
         sc = results["scaling"]
         out.append("\nscaling (ICM multi-scale solve, 640x480 synthetic):")
@@ -274,9 +314,13 @@ def print_table(results):
         px = {n: f["stages_ms"]["total (no read/export)"] / f["pixels"] * 1e6
               for n, f in frames.items() if n.startswith("synth")}
         out.append("  ns per pixel (total): " + ", ".join(f"{n}: {v:.0f}" for n, v in px.items()))
+    budget = ""
+    if "sequence" in results:
+        budget = (f"; 33 ms budget vs sequence-mode label_frame "
+                  f"{results['sequence']['3 levels']['label_frame_ms']:.1f} ms (whole step "
+                  f"{results['sequence']['3 levels']['step_ms']:.1f} ms)")
     out.append(f"\npeak RSS {results['peak_rss_mb']:.0f} MiB; compiled kernels: "
-               f"{results['numba']}; 33 ms budget vs nyu-0001 pipeline "
-               f"{frames[names[0]]['stages_ms']['pipeline label_frame']:.1f} ms")
+               f"{results['numba']}{budget}")
     return "\n".join(out)
 
 
@@ -296,6 +340,9 @@ def run(args):
     config = LabelConfig()
     results = {"threads": args.threads, "repeats": repeats, "numba": kernels.AVAILABLE,
                "frames": {}}
+    # First, while the process is fresh, as ``pcseg sequence`` runs.
+    log.info("bench: sequence mode")
+    results["sequence"] = sequence_times(15 if args.quick else 40, config)
     for name, frame, read in bench_frames(args.quick):
         log.info("bench: %s", name)
         stages, terms, cloud, fe, model = stage_times(frame, read, repeats, config)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import itertools
 import json
 import logging
@@ -149,6 +150,11 @@ def run(args):
             {"method": step.motion.method, "ok": step.motion.ok, "fitness": step.motion.fitness},
             "label_counts": counts.tolist(), "rss_mb": rss})
         last = step
+        if step.index == 0:
+            # Everything alive now (modules, the first frame's model) lives as long as the
+            # run: out of the garbage collector's full passes, which otherwise scan it
+            # all (about 70 ms a pass on this machine) and stall a frame.
+            gc.freeze()
         if progress:
             progress.update(1)
             progress.set_postfix(flicker=f"{step.flicker:.3f}" if np.isfinite(step.flicker)
