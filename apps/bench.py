@@ -156,15 +156,17 @@ def sequence_times(n_frames, config):
     out = {"frames": len(frames), "source": seq.name}
     for name, warm in (("3 levels", None), ("--warm-levels 1", 1)):
         cfg = type(config)(**{**config.to_dict(), "warm_levels": warm})
-        steps = list(label_sequence(frames, cfg, clique_mode="warped"))[1:]
-        stages = {k: float(np.median([s.result.timings_ms.get(k, 0.0) for s in steps]))
-                  for k in steps[0].result.timings_ms if k != "class models"}
-        label_ms = [sum(s.result.timings_ms.values()) for s in steps]
-        out[name] = {"label_frame_ms": float(np.median(label_ms)),
-                     "step_ms": float(np.median([s.ms for s in steps])),
+        # Only the figures are kept, not the steps: holding every frame's results would
+        # grow the process as a real run does not.
+        rows = [(dict(s.result.timings_ms), s.ms, s.result.energy, s.flicker)
+                for s in label_sequence(frames, cfg, clique_mode="warped")][1:]
+        stages = {k: float(np.median([r[0].get(k, 0.0) for r in rows]))
+                  for k in rows[0][0] if k != "class models"}
+        out[name] = {"label_frame_ms": float(np.median([sum(r[0].values()) for r in rows])),
+                     "step_ms": float(np.median([r[1] for r in rows])),
                      "stages_ms": stages,
-                     "energy": float(np.median([s.result.energy for s in steps])),
-                     "flicker": float(np.nanmean([s.flicker for s in steps]))}
+                     "energy": float(np.median([r[2] for r in rows])),
+                     "flicker": float(np.nanmean([r[3] for r in rows]))}
     return out
 
 
