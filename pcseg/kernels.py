@@ -353,6 +353,34 @@ def _tied_argmin(unary, valid, tie_labels, tie_weight, out):
             out[r, c] = best
 
 
+def _start_labels(init, unary, valid, tie_labels, tie_weight, out):
+    """Starting labels in one pass: ``init`` where it is a label (0..K-1), the label of
+    least unary with the ties folded in on valid pixels where it is not, 0 on invalid
+    pixels."""
+    h, w, k = unary.shape
+    n_ties = tie_labels.shape[0]
+    cost = np.empty(k, dtype=np.float64)
+    for r in range(h):
+        for c in range(w):
+            lab = init[r, c]
+            if not valid[r, c]:
+                out[r, c] = 0
+            elif 0 <= lab < k:
+                out[r, c] = lab
+            else:
+                for j in range(k):
+                    cost[j] = unary[r, c, j]
+                for t in range(n_ties):
+                    ref = tie_labels[t, r, c]
+                    if ref >= 0:
+                        cost[ref] -= tie_weight[t, r, c]
+                best = 0
+                for j in range(1, k):
+                    if cost[j] < cost[best]:
+                        best = j
+                out[r, c] = best
+
+
 def _energy_parts(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, out):
     """out[0] = unary sum, out[1] = Potts sum, out[2 + t] = tie t's sum (labels on valid
     pixels must be in range; invalid pixels are skipped, their edges have weight 0)."""
@@ -823,6 +851,7 @@ energy_parts = _njit(_energy_parts)
 normal_edge_strength = _njit(_normal_edge_strength)
 coarsen = _njit(_coarsen)
 tied_argmin = _njit(_tied_argmin)
+start_labels = _njit(_start_labels)
 orient_normalize = _njit(_orient_normalize)
 gaussian_unaries = _njit(_gaussian_unaries)
 orient_row = _njit(_orient_row)

@@ -62,6 +62,13 @@ def _start(terms, init):
     else:
         if init.shape != terms.shape:
             raise InputError(f"initial labels have shape {init.shape}; expected {terms.shape}")
+        if kernels.AVAILABLE:
+            # Unusable starting labels (a warped previous frame's holes) are filled
+            # where they are: the argmin of the whole frame is not needed.
+            lab = np.empty(terms.shape, dtype=np.int32)
+            kernels.start_labels(np.ascontiguousarray(init, dtype=np.int32), terms.unary,
+                                 terms.valid, *terms.tie_arrays(), lab)
+            return lab
         lab = np.where(terms.valid, init, 0).astype(np.int32, copy=False)
         bad = (lab < 0) | (lab >= terms.n_labels)
         if bad.any():

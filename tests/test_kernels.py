@@ -295,3 +295,23 @@ def test_edge_regions_fast_and_reference_agree(monkeypatch):
     monkeypatch.setattr(kernels, "AVAILABLE", False)
     for (e, v), regions in zip(cases, fast):
         assert regions.dtype == np.int32 and (regions == edge_regions(e, v)).all()
+
+
+def test_start_labels_fast_and_reference_agree(monkeypatch):
+    """Holes in a warm start (-1, or labels the model does not have) take the tied
+    unary minimum; the rest of the start is kept."""
+    from test_energy import random_terms
+    from pcseg.energy import LabelTie
+    from pcseg.solvers import _start
+    t = random_terms(17, 13, 4, seed=9)
+    rng = np.random.default_rng(10)
+    t = t.with_ties([LabelTie(rng.integers(-1, 4, t.shape).astype(np.int32), 2.0, "inter-frame")])
+    init = rng.integers(-1, 6, t.shape).astype(np.int32)
+    fast = _start(t, init)
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = _start(t, init)
+    assert (fast == ref).all()
+    keep = t.valid & (init >= 0) & (init < 4)
+    assert (fast[keep] == init[keep]).all() and (fast[~t.valid] == 0).all()
+    holes = t.valid & ~keep
+    assert holes.any() and (fast[holes] == t.argmin()[holes]).all()
