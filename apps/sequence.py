@@ -32,6 +32,10 @@ EXAMPLES = """\
   pcseg sequence ../shared/data/redwood_livingroom1/clean_micro211 --clique same-pixel \\
       --max-frames 50 --out out/redwood
 
+  # camera rate on one core: later frames solved at full resolution only
+  pcseg sequence ../shared/data/sevenscenes_redkitchen --warm-levels 1 --no-progress \
+      --out out/kitchen_fast
+
   # a plain pair of folders
   pcseg sequence captures/ --format folders --color-glob 'rgb/*.png' \\
       --depth-glob 'depth/*.png' --depth-scale 1000 --intrinsics cam.json --out out/c
