@@ -249,8 +249,12 @@ def depth_to_metres(raw, depth_scale=1000.0, depth_max_m=10.0, name="depth"):
     if (raw < 0).any():
         raise InputError(f"{name} contains {int((raw < 0).sum())} negative values "
                          f"(minimum {raw.min()}); expected depths >= 0 (0 for missing)")
-    depth = raw.astype(np.float32) / np.float32(depth_scale)
-    depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0  # also overflow (tiny depth_scale)
+    # A depth_scale below float32's range, huge raw values or a depth_max_m beyond it
+    # overflow: those pixels come out non-finite and are dropped here, so numpy's
+    # warnings would say nothing new.
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        depth = raw.astype(np.float32) / np.float32(depth_scale)
+        depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0
     if not (depth > 0).any():
         raise InputError(f"{name} has no valid pixel (all zero or beyond depth_max_m="
                          f"{depth_max_m} m with depth_scale={depth_scale})")
