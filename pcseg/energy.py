@@ -135,14 +135,7 @@ class EnergyTerms:
         """(H, W) int32: the label of least unary without the ties, -1 on invalid pixels
         (``best`` when given, else computed once)."""
         if self.best is None:
-            if kernels.AVAILABLE:
-                out = np.empty(self.shape, dtype=np.int32)
-                h, w = self.shape
-                kernels.tied_argmin(self.unary, self.valid, np.empty((0, h, w), np.int32),
-                                    np.empty((0, h, w), np.float32), out)
-            else:
-                out = np.where(self.valid, self.unary.argmin(axis=2), -1).astype(np.int32)
-            self.best = out
+            self.best = self.with_ties([]).argmin()
         return self.best
 
     def argmin(self):

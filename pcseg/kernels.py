@@ -25,8 +25,12 @@ except ImportError as exc:  # numba is optional: the numpy paths are the referen
     log.debug("numba kernels unavailable (%s); using numpy", exc)
 
 
-def _njit(func):
-    return numba.njit(cache=True, nogil=True)(func) if AVAILABLE else None
+def _njit(func, inline=False):
+    """Compiled ``func``; ``inline=True`` for small helpers called per pixel by other
+    kernels, so that the call costs nothing."""
+    if not AVAILABLE:
+        return None
+    return numba.njit(cache=True, nogil=True, inline="always" if inline else "never")(func)
 
 
 def _icm_sweeps(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
@@ -330,27 +334,31 @@ def _coarsen(unary, valid, tie_labels, tie_weight, w_right, w_down, out_unary, o
             out_best[br, bc] = b
 
 
+def _tied_best(unary, tie_labels, tie_weight, r, c, cost):
+    """The label of least unary at pixel (r, c) with the ties folded in (``cost`` (K,)
+    float64 is scratch); inlined into the kernels below."""
+    k = unary.shape[2]
+    for j in range(k):
+        cost[j] = unary[r, c, j]
+    for t in range(tie_labels.shape[0]):
+        ref = tie_labels[t, r, c]
+        if ref >= 0:
+            cost[ref] -= tie_weight[t, r, c]
+    best = 0
+    for j in range(1, k):
+        if cost[j] < cost[best]:
+            best = j
+    return best
+
+
 def _tied_argmin(unary, valid, tie_labels, tie_weight, out):
     """Per-pixel label of least unary with the ties folded in (-1 on invalid pixels)."""
     h, w, k = unary.shape
-    n_ties = tie_labels.shape[0]
     cost = np.empty(k, dtype=np.float64)
     for r in range(h):
         for c in range(w):
-            if not valid[r, c]:
-                out[r, c] = -1
-                continue
-            for j in range(k):
-                cost[j] = unary[r, c, j]
-            for t in range(n_ties):
-                ref = tie_labels[t, r, c]
-                if ref >= 0:
-                    cost[ref] -= tie_weight[t, r, c]
-            best = 0
-            for j in range(1, k):
-                if cost[j] < cost[best]:
-                    best = j
-            out[r, c] = best
+            out[r, c] = tied_best(unary, tie_labels, tie_weight, r, c, cost) if valid[r, c] \
+                else -1
 
 
 def _start_labels(init, unary, valid, tie_labels, tie_weight, out):
@@ -358,7 +366,6 @@ def _start_labels(init, unary, valid, tie_labels, tie_weight, out):
     least unary with the ties folded in on valid pixels where it is not, 0 on invalid
     pixels."""
     h, w, k = unary.shape
-    n_ties = tie_labels.shape[0]
     cost = np.empty(k, dtype=np.float64)
     for r in range(h):
         for c in range(w):
@@ -368,17 +375,7 @@ def _start_labels(init, unary, valid, tie_labels, tie_weight, out):
             elif 0 <= lab < k:
                 out[r, c] = lab
             else:
-                for j in range(k):
-                    cost[j] = unary[r, c, j]
-                for t in range(n_ties):
-                    ref = tie_labels[t, r, c]
-                    if ref >= 0:
-                        cost[ref] -= tie_weight[t, r, c]
-                best = 0
-                for j in range(1, k):
-                    if cost[j] < cost[best]:
-                        best = j
-                out[r, c] = best
+                out[r, c] = tied_best(unary, tie_labels, tie_weight, r, c, cost)
 
 
 def _energy_parts(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, out):
@@ -850,6 +847,7 @@ block_majority = _njit(_block_majority)
 energy_parts = _njit(_energy_parts)
 normal_edge_strength = _njit(_normal_edge_strength)
 coarsen = _njit(_coarsen)
+tied_best = _njit(_tied_best, inline=True)
 tied_argmin = _njit(_tied_argmin)
 start_labels = _njit(_start_labels)
 orient_normalize = _njit(_orient_normalize)

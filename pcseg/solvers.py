@@ -159,7 +159,9 @@ def icm(terms, init=None, max_sweeps=30, tol=1e-6, free=None, fast=None):
         trace.append((0, energy(lab, t)))
         if trace[-2][1] - trace[-1][1] <= min_gain:
             break
-    return SolveResult(_finish(lab, t), trace[-1][1], trace=trace)
+    labels = _finish(lab, t)
+    # Parts of the unfolded terms, so that they name the ties as the compiled path does.
+    return SolveResult(labels, trace[-1][1], energy_parts(labels, terms), trace=trace)
 
 
 def _icm_compiled(terms, init, max_sweeps, tol, free):
