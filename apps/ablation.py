@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from apps import common
-from pcseg.atomic import write_text
+from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
 
 log = logging.getLogger("pcseg.ablation")
@@ -41,7 +41,7 @@ def _floats(text, what):
 
 
 def build_parser():
-    from pcseg.pipeline import LabelConfig
+    from pcseg.pipeline.frame import LabelConfig
     d = LabelConfig()
     p = common.parser("pcseg ablation", "Run the seven configurations of Table I of Hamedani & "
                       "Harati (2014) -- CRF, multi-scale CRF, Lai (convexity), Guan (plane), "
@@ -97,8 +97,8 @@ Produced by `pcseg ablation {argv}` in {minutes:.1f} minutes.
 
 def run(args):
     t_start = time.perf_counter()
-    from pcseg import ablation
-    from pcseg.pipeline import LabelConfig
+    from pcseg.evaluation import ablation
+    from pcseg.pipeline.frame import LabelConfig
     check_choice("data set", args.data, DATA_CHOICES)
     rows = ablation.select_rows(
         [k.strip() for k in args.rows.split(",") if k.strip()] if args.rows else None)

@@ -66,8 +66,8 @@ def median_ms(func, repeats):
 def bench_frames(quick):
     """(name, Frame, read function or None) for the real and synthetic frames."""
     from pcseg import synth
-    from pcseg.datasets import open_sequence
-    from pcseg.io import load_frame
+    from pcseg.io.datasets import open_sequence
+    from pcseg.io.frames import load_frame
     nyu = SAMPLES / "nyu_0001"
 
     def read_nyu():
@@ -91,11 +91,12 @@ def stage_times(frame, read, repeats, config):
 
     import cv2
 
-    from pcseg import export, features as F
-    from pcseg.geometry import organized_cloud
-    from pcseg.pipeline import build_terms, label_frame
-    from pcseg.pyramid import build_pyramid
-    from pcseg.solvers import solve
+    from pcseg.output import export
+    from pcseg.crf import features as F
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.pipeline.frame import build_terms, label_frame
+    from pcseg.crf.pyramid import build_pyramid
+    from pcseg.crf.solvers import solve
 
     first = label_frame(frame, config)
     model = first.model.refit(first.features, first.labels)
@@ -148,8 +149,8 @@ def sequence_times(n_frames, config):
     """
     import numpy as np
 
-    from pcseg.datasets import open_sequence
-    from pcseg.sequence import label_sequence
+    from pcseg.io.datasets import open_sequence
+    from pcseg.pipeline.sequence import label_sequence
     kitchen = SHARED / "sevenscenes_redkitchen"
     seq = open_sequence(kitchen if kitchen.is_dir() else SAMPLES / "sevenscenes_3")
     frames = [seq[i] for i in range(min(n_frames, len(seq)))]
@@ -173,8 +174,8 @@ def sequence_times(n_frames, config):
 def solver_comparison(terms, repeats):
     """Energy and time of each solver on the same single-frame terms, from a cold start
     (no previous frame); multi-scale with the pipeline's default uncertain-pixel band."""
-    from pcseg.pipeline import LabelConfig
-    from pcseg.solvers import solve
+    from pcseg.pipeline.frame import LabelConfig
+    from pcseg.crf.solvers import solve
     band = LabelConfig().band_px
     rows = {}
     for name, solver, levels in (("icm multi-scale", "icm", 3),
@@ -196,7 +197,7 @@ def normals_baseline(frame, cloud, repeats):
     import numpy as np
     import open3d as o3d
 
-    from pcseg.geometry import organized_cloud
+    from pcseg.cloud.organized import organized_cloud
     pts = cloud.points[cloud.valid].astype(np.float64)
 
     def legacy():
@@ -235,7 +236,7 @@ def densecrf_baseline(frame, terms, repeats):
                                compat=5)
         return np.argmax(np.array(d.inference(5)), axis=0).reshape(h, w)
 
-    from pcseg.energy import energy
+    from pcseg.crf.energy import energy
     ms, labels = median_ms(run, max(1, repeats // 2))
     # Scored with pcseg's energy, to set it beside the CRF solvers' (its own model differs).
     return {"available": True, "ms": ms, "energy": energy(labels.astype(np.int32), terms)}
@@ -243,12 +244,12 @@ def densecrf_baseline(frame, terms, repeats):
 
 def scaling(frame, model_cfg, repeats):
     """Solve time vs K and vs pyramid levels; cost of each energy term (640x480)."""
-    from pcseg import models
-    from pcseg.energy import LabelTie, tie_unary
-    from pcseg.features import compute_features
-    from pcseg.geometry import organized_cloud
-    from pcseg.pipeline import LabelConfig, build_terms, pairwise_weights
-    from pcseg.solvers import solve
+    from pcseg.crf import models
+    from pcseg.crf.energy import LabelTie, tie_unary
+    from pcseg.crf.features import compute_features
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.pipeline.frame import LabelConfig, build_terms, pairwise_weights
+    from pcseg.crf.solvers import solve
     cloud = organized_cloud(frame.depth_m, frame.intrinsics)
     fe = compute_features(frame.color, cloud)
     out = {"vs_K": {}, "vs_levels": {}, "terms_ms": {}}
@@ -335,8 +336,8 @@ def run(args):
     import cv2
 
     from pcseg import kernels
-    from pcseg.atomic import write_text
-    from pcseg.pipeline import LabelConfig
+    from pcseg.output.atomic import write_text
+    from pcseg.pipeline.frame import LabelConfig
     cv2.setNumThreads(args.threads)
     repeats = min(args.repeats, 3) if args.quick else args.repeats
     config = LabelConfig()

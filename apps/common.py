@@ -46,7 +46,7 @@ LABEL_MODES = ("segments", "structure")
 
 def add_model_args(p):
     """The labeling options shared by the applications (defaults: the paper's)."""
-    from pcseg.pipeline import LabelConfig
+    from pcseg.pipeline.frame import LabelConfig
     d = LabelConfig()
     m = p.add_argument_group("model")
     m.add_argument("--labels", default="segments",
@@ -79,7 +79,7 @@ def add_model_args(p):
 
 def config_from_args(args):
     """LabelConfig from the options of :func:`add_model_args`."""
-    from pcseg.pipeline import LabelConfig
+    from pcseg.pipeline.frame import LabelConfig
     return LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
                        segments=args.segments, levels=args.levels, solver=args.solver,
                        rounds=args.rounds, edges=args.edges, pairwise=args.pairwise,
@@ -100,7 +100,7 @@ def check_labels_args(args):
 def intrinsics_from_args(args, required=True):
     """--intrinsics JSON as Intrinsics, or all four of --fx --fy --cx --cy as a tuple
     (the image size is the caller's), or None when neither is given and not required."""
-    from pcseg.io import read_intrinsics
+    from pcseg.io.frames import read_intrinsics
     names = ("fx", "fy", "cx", "cy")
     given = [n for n in names if getattr(args, n) is not None]
     if args.intrinsics and given:
@@ -118,5 +118,5 @@ def intrinsics_from_args(args, required=True):
 
 def load_model_arg(args):
     """The --model file, or None."""
-    from pcseg import models
+    from pcseg.crf import models
     return models.load_model(args.model) if args.model else None

@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from apps import common, labeled
-from pcseg import export, report, training
-from pcseg.atomic import write_text
+from pcseg.output import export
+from pcseg.evaluation import report
+from pcseg.evaluation import training
+from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
 
 log = logging.getLogger("pcseg.eval")
@@ -128,7 +130,7 @@ def _score_given(args, kind, label_map, model, pred_map, match):
 
 
 def _label_and_score(args, kind, label_map, model, pred_map, match):
-    from pcseg.pipeline import label_frame
+    from pcseg.pipeline.frame import label_frame
     config = common.config_from_args(args)
     names = training.label_kind(kind)
     rows, preds = [], []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 from apps import common
-from pcseg import training
+from pcseg.evaluation import training
 from pcseg.errors import InputError
 
 FRAME_FORMS = """\

@@ -15,12 +15,12 @@ import numpy as np
 
 from apps import common
 from apps.label import write_camera_render, write_frame_outputs
-from pcseg import export
-from pcseg.atomic import write_text
-from pcseg.datasets import FORMATS, open_sequence
+from pcseg.output import export
+from pcseg.output.atomic import write_text
+from pcseg.io.datasets import FORMATS, open_sequence
 from pcseg.errors import InputError
-from pcseg.sequence import label_sequence, summarize_flicker
-from pcseg.temporal import CLIQUE_MODES
+from pcseg.pipeline.sequence import label_sequence, summarize_flicker
+from pcseg.temporal.cliques import CLIQUE_MODES
 
 log = logging.getLogger("pcseg.sequence")
 
@@ -87,7 +87,7 @@ def open_input(args):
 
 def structure_model_maker(config, max_walls):
     """make_model for label_sequence: the first frame's gravity and structure model."""
-    from pcseg.structure import prepare_structure
+    from pcseg.structure.model import prepare_structure
 
     def make_model(frame, inputs):
         return prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
@@ -178,7 +178,7 @@ def run(args):
     render_error = None
     structure_summary = None
     if args.labels == "structure":
-        from pcseg.structure import write_structure_outputs
+        from pcseg.structure.model import write_structure_outputs
         _, structure_summary = write_structure_outputs(
             out / "last", last.frame, last.result, last.result.model.gravity,
             render=not args.no_render)

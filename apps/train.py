@@ -7,7 +7,7 @@ import sys
 import time
 
 from apps import common, labeled
-from pcseg import training
+from pcseg.evaluation import training
 
 log = logging.getLogger("pcseg.train")
 

@@ -11,7 +11,7 @@ SHARED = ROOT.parent / "shared" / "data"
 
 @functools.lru_cache(maxsize=None)
 def _nyu_frame():
-    from pcseg.io import load_frame
+    from pcseg.io.frames import load_frame
     return load_frame(NYU / "rgb.png", NYU / "depth_filled.png", NYU / "intrinsics.json",
                       depth_scale=10000)
 
@@ -26,7 +26,7 @@ def nyu_frame():
 def nyu_small():
     """NYU frame 0001 at 160x120, for tests that solve many times."""
     import cv2
-    from pcseg.io import Frame
+    from pcseg.io.frames import Frame
     f = _nyu_frame()
     color = cv2.resize(f.color, (160, 120), interpolation=cv2.INTER_AREA)
     depth = cv2.resize(f.depth_m, (160, 120), interpolation=cv2.INTER_NEAREST)

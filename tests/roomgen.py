@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcseg.io import Frame, Intrinsics
+from pcseg.io.frames import Frame, Intrinsics
 
 FLOOR, CEILING, WALL, OTHER = 1, 2, 3, 4
 

@@ -8,12 +8,14 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from pcseg import ablation, baselines, report
+from pcseg.evaluation import ablation
+from pcseg.crf import baselines
+from pcseg.evaluation import report
 from pcseg.errors import InputError
-from pcseg.features import compute_features
-from pcseg.geometry import organized_cloud
-from pcseg.io import Intrinsics
-from pcseg.pipeline import PAIRWISE, LabelConfig
+from pcseg.crf.features import compute_features
+from pcseg.cloud.organized import organized_cloud
+from pcseg.io.frames import Intrinsics
+from pcseg.pipeline.frame import PAIRWISE, LabelConfig
 
 W, H = 80, 40
 K = Intrinsics(W, H, 60.0, 60.0, (W - 1) / 2, (H - 1) / 2)
@@ -152,7 +154,7 @@ def test_tune_scales_picks_from_the_grid(tiny):
 
 
 def test_pseudo_previous_frame_is_shifted():
-    from pcseg.io import Frame
+    from pcseg.io.frames import Frame
     color = np.arange(12 * 16 * 3, dtype=np.uint8).reshape(12, 16, 3)
     depth = np.ones((12, 16), np.float32)
     f = Frame(color, depth, Intrinsics(16, 12, 10, 10, 8, 6), name="x")

@@ -8,11 +8,11 @@ import cv2
 import numpy as np
 import pytest
 
-import pcseg.datasets as ds
-from pcseg.datasets import (FORMATS, associate_timestamps, detect_format, list_formats,
+import pcseg.io.datasets as ds
+from pcseg.io.datasets import (FORMATS, associate_timestamps, detect_format, list_formats,
                             open_sequence, quaternion_pose, read_redwood_log, sunrgbd_depth_mm)
 from pcseg.errors import InputError
-from pcseg.io import Intrinsics
+from pcseg.io.frames import Intrinsics
 
 SAMPLES = Path(__file__).resolve().parents[1] / "data_samples"
 
@@ -130,7 +130,7 @@ def test_corrupt_and_missing_frames_are_skipped(tmp_path, caplog):
     depth.chmod(0o644)
     depth.write_bytes(data[: len(data) // 2])
     seq = open_sequence(seq_dir)
-    with caplog.at_level(logging.WARNING, logger="pcseg.datasets"):
+    with caplog.at_level(logging.WARNING, logger="pcseg.io.datasets"):
         names = [f.name for f in seq]
     assert names == ["frame-000000", "frame-000002"]
     assert len(seq.skipped) == 1 and seq.skipped[0][0] == "frame-000001"

@@ -3,10 +3,10 @@ import itertools
 import numpy as np
 import pytest
 
-from pcseg.energy import EnergyTerms, LabelTie, energy, energy_parts, potts_weights
+from pcseg.crf.energy import EnergyTerms, LabelTie, energy, energy_parts, potts_weights
 from pcseg.errors import InputError
-from pcseg.pyramid import build_pyramid, coarsen, upsample_labels
-from pcseg.solvers import alpha_expansion, icm, solve
+from pcseg.crf.pyramid import build_pyramid, coarsen, upsample_labels
+from pcseg.crf.solvers import alpha_expansion, icm, solve
 
 
 def tiny_terms():

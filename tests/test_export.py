@@ -6,7 +6,7 @@ import plyfile
 import pytest
 import trimesh
 
-from pcseg import export
+from pcseg.output import export
 from pcseg.errors import InputError
 
 PLY_PROPERTIES = [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"),

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from pcseg.geometry import organized_cloud
-from pcseg.io import Intrinsics
+from pcseg.cloud.organized import organized_cloud
+from pcseg.io.frames import Intrinsics
 
 
 def plane_depth(normal, offset_m, intr):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.geometry import organized_cloud
-from pcseg.gravity import GravityEstimate, angle_deg, estimate_gravity, fit_plane
+from pcseg.cloud.organized import organized_cloud
+from pcseg.cloud.gravity import GravityEstimate, angle_deg, estimate_gravity, fit_plane
 from roomgen import make_room
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.io import Intrinsics, load_frame, read_color, read_depth, read_intrinsics
+from pcseg.io.frames import Intrinsics, load_frame, read_color, read_depth, read_intrinsics
 
 from conftest import NYU
 

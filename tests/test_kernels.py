@@ -3,18 +3,19 @@
 import numpy as np
 import pytest
 
-from pcseg import kernels, models
-from pcseg.solvers import icm
+from pcseg import kernels
+from pcseg.crf import models
+from pcseg.crf.solvers import icm
 
 pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed")
 
 
 def test_icm_fast_and_reference_agree_on_real_frame():
     from conftest import _nyu_frame
-    from pcseg.features import compute_features
-    from pcseg.geometry import organized_cloud
-    from pcseg.pipeline import LabelConfig, build_terms
-    from pcseg.energy import LabelTie
+    from pcseg.crf.features import compute_features
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.pipeline.frame import LabelConfig, build_terms
+    from pcseg.crf.energy import LabelTie
     f = _nyu_frame()
     cloud = organized_cloud(f.depth_m, f.intrinsics)
     feats = compute_features(f.color, cloud)
@@ -47,8 +48,8 @@ def test_unaries_fast_and_reference_agree():
 @pytest.mark.parametrize("shape", [(15, 12), (14, 11), (16, 16)])
 def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch, shape):
     from test_energy import random_terms
-    from pcseg.energy import LabelTie
-    from pcseg.pyramid import coarsen
+    from pcseg.crf.energy import LabelTie
+    from pcseg.crf.pyramid import coarsen
     t = random_terms(*shape, 4, seed=3)
     prev = np.random.default_rng(4).integers(-1, 4, t.shape).astype(np.int32)
     t = t.with_ties([LabelTie(prev, 2.5, "inter-frame")])
@@ -64,8 +65,8 @@ def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch, shape):
 
 def test_energy_and_edge_strength_fast_and_reference_agree(monkeypatch):
     from test_energy import random_terms
-    from pcseg.energy import LabelTie, energy_parts
-    from pcseg.features import normal_edge_strength
+    from pcseg.crf.energy import LabelTie, energy_parts
+    from pcseg.crf.features import normal_edge_strength
     t = random_terms(15, 12, 4, seed=5)
     rng = np.random.default_rng(6)
     t = t.with_ties([LabelTie(rng.integers(-1, 4, t.shape).astype(np.int32), 2.0, "inter-frame"),
@@ -82,7 +83,7 @@ def test_energy_and_edge_strength_fast_and_reference_agree(monkeypatch):
 
 @pytest.mark.parametrize("shape", [(13, 10), (12, 11), (13, 11)])
 def test_block_majority_fast_and_reference_agree(monkeypatch, shape):
-    from pcseg.pyramid import downsample_labels
+    from pcseg.crf.pyramid import downsample_labels
     rng = np.random.default_rng(7)
     lab = rng.integers(-1, 3, shape).astype(np.int32)
     valid = rng.random(shape) > 0.3
@@ -92,9 +93,9 @@ def test_block_majority_fast_and_reference_agree(monkeypatch, shape):
 
 
 def test_region_potts_fast_and_reference_agree(monkeypatch, nyu_small):
-    from pcseg.features import compute_features
-    from pcseg.geometry import organized_cloud
-    from pcseg.pipeline import LabelConfig, pairwise_weights
+    from pcseg.crf.features import compute_features
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.pipeline.frame import LabelConfig, pairwise_weights
     f = nyu_small
     feats = compute_features(f.color, organized_cloud(f.depth_m, f.intrinsics))
     for cfg in (LabelConfig(), LabelConfig(pairwise="potts"), LabelConfig(use_lbp=False)):
@@ -107,9 +108,9 @@ def test_region_potts_fast_and_reference_agree(monkeypatch, nyu_small):
 
 
 def test_warp_fast_and_reference_agree(monkeypatch):
-    from pcseg.datasets import open_sequence
-    from pcseg.geometry import organized_cloud
-    from pcseg.temporal import estimate_motion, warp_labels
+    from pcseg.io.datasets import open_sequence
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.temporal.cliques import estimate_motion, warp_labels
     from conftest import SAMPLES
     frames = list(open_sequence(SAMPLES / "sevenscenes_3"))
     cloud = organized_cloud(frames[0].depth_m, frames[0].intrinsics)
@@ -137,7 +138,7 @@ def test_fit_fast_and_reference_agree(monkeypatch):
 
 
 def _features_both_ways(monkeypatch, color, cloud, edge_mode="both"):
-    from pcseg.features import compute_features
+    from pcseg.crf.features import compute_features
     fast = compute_features(color, cloud, edge_mode)
     monkeypatch.setattr(kernels, "AVAILABLE", False)
     ref = compute_features(color, cloud, edge_mode)
@@ -147,7 +148,7 @@ def _features_both_ways(monkeypatch, color, cloud, edge_mode="both"):
 
 @pytest.mark.parametrize("smooth", [9, 4, 2, 0])
 def test_organized_cloud_fast_and_reference_agree(monkeypatch, nyu_frame, smooth):
-    from pcseg.geometry import organized_cloud
+    from pcseg.cloud.organized import organized_cloud
     f = nyu_frame
     fast = organized_cloud(f.depth_m, f.intrinsics, normal_smooth_px=smooth)
     monkeypatch.setattr(kernels, "AVAILABLE", False)
@@ -160,7 +161,7 @@ def test_organized_cloud_fast_and_reference_agree(monkeypatch, nyu_frame, smooth
 
 def test_smoothed_cloud_kernel_matches_box_filter_on_odd_shapes(monkeypatch):
     # Windows wider than the image, even windows (OpenCV's anchor), odd widths, holes.
-    from pcseg.geometry import orient_and_mask, smooth_normals
+    from pcseg.cloud.organized import orient_and_mask, smooth_normals
     rng = np.random.default_rng(9)
     for h, w, window in ((7, 5, 9), (1, 13, 3), (12, 1, 4), (31, 27, 9), (20, 33, 2)):
         points = rng.normal(0, 1, (h, w, 3)).astype(np.float32)
@@ -180,7 +181,7 @@ def test_smoothed_cloud_kernel_matches_box_filter_on_odd_shapes(monkeypatch):
 
 
 def test_orient_and_mask_fast_and_reference_agree(monkeypatch):
-    from pcseg.geometry import orient_and_mask
+    from pcseg.cloud.organized import orient_and_mask
     rng = np.random.default_rng(10)
     points = rng.normal(0, 1, (17, 23, 3)).astype(np.float32)
     points[0, 0] = np.inf
@@ -197,7 +198,7 @@ def test_orient_and_mask_fast_and_reference_agree(monkeypatch):
 
 @pytest.mark.parametrize("edge_mode", ["both", "normal", "color", "none"])
 def test_features_fast_and_reference_agree_on_real_frame(monkeypatch, nyu_frame, edge_mode):
-    from pcseg.geometry import organized_cloud
+    from pcseg.cloud.organized import organized_cloud
     cloud = organized_cloud(nyu_frame.depth_m, nyu_frame.intrinsics)
     fast, ref = _features_both_ways(monkeypatch, nyu_frame.color, cloud, edge_mode)
     np.testing.assert_allclose(fast.lab, ref.lab, atol=1e-3)
@@ -209,7 +210,7 @@ def test_features_fast_and_reference_agree_on_real_frame(monkeypatch, nyu_frame,
 
 def test_features_fast_and_reference_agree_without_smoothing(monkeypatch, nyu_small):
     # Unsmoothed normals: a rough strength map, many edges and small regions.
-    from pcseg.geometry import organized_cloud
+    from pcseg.cloud.organized import organized_cloud
     f = nyu_small
     cloud = organized_cloud(f.depth_m, f.intrinsics, normal_smooth_px=0)
     fast, ref = _features_both_ways(monkeypatch, f.color, cloud)
@@ -220,7 +221,7 @@ def test_features_fast_and_reference_agree_without_smoothing(monkeypatch, nyu_sm
 
 def test_lab_in_place_equals_a_separate_buffer():
     import cv2
-    from pcseg.features import lab_color
+    from pcseg.crf.features import lab_color
     rng = np.random.default_rng(11)
     color = rng.integers(0, 256, (37, 53, 3)).astype(np.uint8)
     expected = cv2.cvtColor(color.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
@@ -229,7 +230,7 @@ def test_lab_in_place_equals_a_separate_buffer():
 
 def test_lbp_fast_and_reference_agree(monkeypatch, nyu_frame):
     import cv2
-    from pcseg.features import lbp_codes
+    from pcseg.crf.features import lbp_codes
     rng = np.random.default_rng(12)
     images = [cv2.cvtColor(nyu_frame.color, cv2.COLOR_RGB2GRAY)]
     images += [rng.integers(0, 4, shape).astype(np.uint8)
@@ -242,8 +243,8 @@ def test_lbp_fast_and_reference_agree(monkeypatch, nyu_frame):
 
 
 def test_edge_strength_fast_and_reference_agree_on_real_frame(monkeypatch, nyu_frame):
-    from pcseg.features import normal_edge_strength
-    from pcseg.geometry import organized_cloud
+    from pcseg.crf.features import normal_edge_strength
+    from pcseg.cloud.organized import organized_cloud
     cloud = organized_cloud(nyu_frame.depth_m, nyu_frame.intrinsics)
     rng = np.random.default_rng(13)
     cases = [(cloud.normals, cloud.valid)]
@@ -257,7 +258,7 @@ def test_edge_strength_fast_and_reference_agree_on_real_frame(monkeypatch, nyu_f
 
 
 def test_masked_otsu_fast_and_reference_agree(monkeypatch):
-    from pcseg.features import masked_otsu_threshold, otsu_threshold
+    from pcseg.crf.features import masked_otsu_threshold, otsu_threshold
     rng = np.random.default_rng(14)
     for trial in range(60):
         h, w = rng.integers(1, 40, 2)
@@ -276,7 +277,7 @@ def test_masked_otsu_fast_and_reference_agree(monkeypatch):
 
 
 def test_median_u8_equals_numpy_median():
-    from pcseg.features import median_u8
+    from pcseg.crf.features import median_u8
     rng = np.random.default_rng(15)
     for shape in ((1, 1), (1, 2), (3, 5), (4, 6), (7, 7), (480, 640)):
         for hi in (2, 256):
@@ -285,7 +286,7 @@ def test_median_u8_equals_numpy_median():
 
 
 def test_edge_regions_fast_and_reference_agree(monkeypatch):
-    from pcseg.features import edge_regions
+    from pcseg.crf.features import edge_regions
     rng = np.random.default_rng(16)
     cases = []
     for shape in ((1, 1), (1, 12), (12, 1), (30, 40)):
@@ -301,8 +302,8 @@ def test_start_labels_fast_and_reference_agree(monkeypatch):
     """Holes in a warm start (-1, or labels the model does not have) take the tied
     unary minimum; the rest of the start is kept."""
     from test_energy import random_terms
-    from pcseg.energy import LabelTie
-    from pcseg.solvers import _start
+    from pcseg.crf.energy import LabelTie
+    from pcseg.crf.solvers import _start
     t = random_terms(17, 13, 4, seed=9)
     rng = np.random.default_rng(10)
     t = t.with_ties([LabelTie(rng.integers(-1, 4, t.shape).astype(np.int32), 2.0, "inter-frame")])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.metrics import (
+from pcseg.evaluation.metrics import (
     BoundaryF,
     apply_mapping,
     boundary_f_score,

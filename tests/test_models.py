@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from pcseg import models
+from pcseg.crf import models
 from pcseg.errors import InputError
 
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.export import label_palette
-from pcseg.render import legend_strip, render_views, write_render
+from pcseg.output.export import label_palette
+from pcseg.output.render import legend_strip, render_views, write_render
 
 NAMES = ["floor", "back wall", "left wall", "panel"]
 TOL = 8  # per-channel tolerance for a rendered label colour
@@ -24,9 +24,9 @@ TOL = 8  # per-channel tolerance for a rendered label colour
 SCRIPT = textwrap.dedent("""
     import json, sys, time
     import numpy as np
-    from pcseg.export import label_palette
-    from pcseg.io import Intrinsics
-    from pcseg.render import CloudRenderer, write_render
+    from pcseg.output.export import label_palette
+    from pcseg.io.frames import Intrinsics
+    from pcseg.output.render import CloudRenderer, write_render
 
     K = Intrinsics(640, 480, 518.8579, 519.4696, 325.5824, 253.7362)
     v, u = np.mgrid[0:480, 0:640].astype(np.float64)
@@ -122,7 +122,7 @@ def test_written_render_and_timing(rendered):
 
 def test_render_error_without_a_driver(tmp_path):
     code = textwrap.dedent("""
-        from pcseg.render import CloudRenderer, RenderError
+        from pcseg.output.render import CloudRenderer, RenderError
         try:
             CloudRenderer(64, 48)
         except RenderError as exc:

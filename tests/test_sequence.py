@@ -1,8 +1,8 @@
 import numpy as np
 
 from pcseg import synth
-from pcseg.pipeline import LabelConfig
-from pcseg.sequence import label_sequence
+from pcseg.pipeline.frame import LabelConfig
+from pcseg.pipeline.sequence import label_sequence
 
 
 def synthetic_frames(n=5):

@@ -1,13 +1,13 @@
 import numpy as np
 import pytest
 
-from pcseg import models
-from pcseg.energy import EnergyTerms, energy
+from pcseg.crf import models
+from pcseg.crf.energy import EnergyTerms, energy
 from pcseg.errors import InputError
-from pcseg.features import compute_features
-from pcseg.geometry import organized_cloud
-from pcseg.pipeline import LabelConfig, build_terms
-from pcseg.solvers import alpha_expansion, icm, solve
+from pcseg.crf.features import compute_features
+from pcseg.cloud.organized import organized_cloud
+from pcseg.pipeline.frame import LabelConfig, build_terms
+from pcseg.crf.solvers import alpha_expansion, icm, solve
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_stronger_beta_removes_minority_label():
 
 
 def test_stronger_beta_smooths_real_frame(nyu_small):
-    from pcseg.pipeline import label_frame
+    from pcseg.pipeline.frame import label_frame
     weak = label_frame(nyu_small, LabelConfig(beta=0.5, rounds=1))
     strong = label_frame(nyu_small, LabelConfig(beta=50.0, rounds=1))
 
@@ -109,7 +109,7 @@ def test_free_mask_keeps_fixed_pixels(real_terms):
 @pytest.mark.parametrize("levels", [1, 3])
 def test_icm_reports_the_parts_of_the_shared_energy(real_terms, levels):
     """ICM counts the energy while it sweeps; the counts must be the energy function's."""
-    from pcseg.energy import LabelTie, energy_parts
+    from pcseg.crf.energy import LabelTie, energy_parts
     terms, init = real_terms
     rng = np.random.default_rng(3)
     prev = np.where(rng.random(init.shape) < 0.7, init, -1).astype(np.int32)

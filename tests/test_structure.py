@@ -12,11 +12,11 @@ import pytest
 
 from conftest import NYU, ROOT
 from pcseg.errors import InputError
-from pcseg.export import label_palette
-from pcseg.gravity import angle_deg
-from pcseg.pipeline import LabelConfig, label_frame
-from pcseg.planes import region_planes
-from pcseg.structure import (CLASS_IDS, StructureModel, frame_features, label_structure,
+from pcseg.output.export import label_palette
+from pcseg.cloud.gravity import angle_deg
+from pcseg.pipeline.frame import LabelConfig, label_frame
+from pcseg.structure.planes import region_planes
+from pcseg.structure.model import (CLASS_IDS, StructureModel, frame_features, label_structure,
                              prepare_structure, wall_floor_check)
 from roomgen import FLOOR, make_room
 
@@ -178,7 +178,7 @@ RENDER = textwrap.dedent("""
     import sys
     sys.path.insert(0, sys.argv[2])
     from roomgen import make_room
-    from pcseg.structure import label_structure, write_structure_outputs
+    from pcseg.structure.model import label_structure, write_structure_outputs
     room = make_room(width=320, height=240)
     result, gravity = label_structure(room.frame)
     outputs, summary = write_structure_outputs(sys.argv[1], room.frame, result, gravity,
@@ -246,7 +246,7 @@ def test_structure_glb_and_ply_read_back(rendered):
 @pytest.fixture(scope="module")
 def nyu_320(tmp_path_factory):
     """NYU frame 0001 at 320x240, written as a user's input files."""
-    from pcseg.io import load_frame
+    from pcseg.io.frames import load_frame
     folder = tmp_path_factory.mktemp("nyu320")
     f = load_frame(NYU / "rgb.png", NYU / "depth_filled.png", NYU / "intrinsics.json", 10000)
     cv2.imwrite(str(folder / "rgb.png"), cv2.resize(f.color[:, :, ::-1], (320, 240),

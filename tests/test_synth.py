@@ -13,7 +13,7 @@ import pytest
 
 from pcseg import synth
 from pcseg.errors import InputError
-from pcseg.io import Intrinsics, read_color, read_depth, read_depth_raw, read_intrinsics
+from pcseg.io.frames import Intrinsics, read_color, read_depth, read_depth_raw, read_intrinsics
 
 
 def pixel_rays(pose, intrinsics):

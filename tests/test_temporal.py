@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from pcseg.datasets import open_sequence
+from pcseg.io.datasets import open_sequence
 from pcseg.errors import InputError
-from pcseg.io import Intrinsics
-from pcseg.temporal import Motion, estimate_motion, flicker, previous_labels, warp_labels
+from pcseg.io.frames import Intrinsics
+from pcseg.temporal.cliques import Motion, estimate_motion, flicker, previous_labels, warp_labels
 
 from conftest import SAMPLES
 

@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from pcseg import models, synth, training
+from pcseg import synth
+from pcseg.crf import models
+from pcseg.evaluation import training
 from pcseg.errors import InputError
-from pcseg.pipeline import LabelConfig, label_frame
+from pcseg.pipeline.frame import LabelConfig, label_frame
 
 
 def pcseg(*args, timeout=300):
@@ -72,7 +74,7 @@ def test_one_component_is_the_class_gaussian():
     labels = np.zeros((h, w), np.int32)
     labels[:, :30], labels[:, 30:] = 1, 3
     labels[0] = 0                                       # unlabeled row, left out
-    from pcseg.io import Frame, Intrinsics
+    from pcseg.io.frames import Frame, Intrinsics
     frame = Frame(color, depth, Intrinsics(w, h, 50.0, 50.0, w / 2, h / 2))
     lf = training.LabeledFrame(frame, labels, "structure")
     model, summary = training.train([lf], "structure", components=1)

@@ -45,7 +45,7 @@ import cv2
 import numpy as np
 
 from pcseg.errors import InputError, check_choice
-from pcseg.io import (COLOR_SUFFIXES, DEPTH_SUFFIXES, Frame, Intrinsics, check_frame,
+from pcseg.io.frames import (COLOR_SUFFIXES, DEPTH_SUFFIXES, Frame, Intrinsics, check_frame,
                       depth_to_metres, read_color, read_depth_raw, read_intrinsics,
                       swap_bytes)
 

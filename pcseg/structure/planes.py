@@ -23,9 +23,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from pcseg.atomic import write_bytes
+from pcseg.output.atomic import write_bytes
 from pcseg.errors import InputError
-from pcseg.gravity import angle_deg, fit_plane
+from pcseg.cloud.gravity import angle_deg, fit_plane
 
 log = logging.getLogger(__name__)
 
@@ -165,7 +165,7 @@ def region_planes(labels, names, cloud, gravity=None, min_fraction=0.005, min_po
     list of PlaneFit
         By region id (largest region first).
     """
-    from pcseg.export import label_components
+    from pcseg.output.export import label_components
 
     labels = np.asarray(labels)
     if labels.shape != cloud.valid.shape:
@@ -212,7 +212,7 @@ def gravity_frame(gravity):
     (4, 4) float64
         ``p_world = T @ [p_camera, 1]``.
     """
-    from pcseg.render import view_axes
+    from pcseg.output.render import view_axes
 
     up = np.asarray(gravity.up, np.float64)
     _, forward = view_axes("top", up)  # the levelled viewing direction
@@ -252,7 +252,7 @@ def structure_meshes(fits, n_labels):
     list of (name, trimesh.Trimesh, rgba (4,) uint8)
         Camera-frame vertices, vertex colours set.
     """
-    from pcseg.export import label_palette
+    from pcseg.output.export import label_palette
 
     if not fits:
         return []

@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcseg import kernels
-from pcseg.energy import LabelTie, energy, energy_parts, named_parts
+from pcseg.crf.energy import LabelTie, energy, energy_parts, named_parts
 from pcseg.errors import InputError, check_choice
-from pcseg.pyramid import build_pyramid, downsample_labels, upsample_labels
+from pcseg.crf.pyramid import build_pyramid, downsample_labels, upsample_labels
 
 log = logging.getLogger(__name__)
 

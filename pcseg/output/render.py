@@ -30,8 +30,8 @@ import cv2
 import numpy as np
 
 from pcseg.errors import InputError, check_choice
-from pcseg.export import check_array, legend_panel, write_image
-from pcseg.io import Intrinsics
+from pcseg.output.export import check_array, legend_panel, write_image
+from pcseg.io.frames import Intrinsics
 
 log = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from pcseg.atomic import atomic_path
+from pcseg.output.atomic import atomic_path
 from pcseg.errors import InputError
 
 log = logging.getLogger(__name__)

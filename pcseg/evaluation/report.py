@@ -31,8 +31,8 @@ import math
 import cv2
 import numpy as np
 
-from pcseg import metrics
-from pcseg.atomic import atomic_path, write_text
+from pcseg.evaluation import metrics
+from pcseg.output.atomic import atomic_path, write_text
 from pcseg.errors import InputError
 
 log = logging.getLogger(__name__)

@@ -59,9 +59,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pcseg.atomic import atomic_path, write_text
+from pcseg.output.atomic import atomic_path, write_text
 from pcseg.errors import InputError
-from pcseg.io import Frame, Intrinsics
+from pcseg.io.frames import Frame, Intrinsics
 
 log = logging.getLogger(__name__)
 

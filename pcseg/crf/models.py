@@ -33,7 +33,7 @@ import numpy as np
 from scipy.cluster.vq import kmeans2
 
 from pcseg import kernels
-from pcseg.atomic import write_text
+from pcseg.output.atomic import write_text
 from pcseg.errors import InputError
 
 MODEL_FORMAT = "pcseg-class-model"

@@ -105,7 +105,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pcseg.atomic import write_text
+from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
 
 log = logging.getLogger(__name__)
@@ -206,10 +206,10 @@ def option_specs():
 @functools.lru_cache(maxsize=None)
 def _choices():
     """Manifest keys with a closed set of values -> the valid values."""
-    from pcseg.datasets import FORMATS
-    from pcseg.features import EDGE_MODES
-    from pcseg.solvers import SOLVERS
-    from pcseg.temporal import CLIQUE_MODES
+    from pcseg.io.datasets import FORMATS
+    from pcseg.crf.features import EDGE_MODES
+    from pcseg.crf.solvers import SOLVERS
+    from pcseg.temporal.cliques import CLIQUE_MODES
     choices = {"solver": tuple(SOLVERS), "edges": tuple(EDGE_MODES),
                "clique": tuple(CLIQUE_MODES), "format": ("auto", *FORMATS)}
     try:

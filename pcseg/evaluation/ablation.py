@@ -56,11 +56,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pcseg import report, training
-from pcseg.atomic import write_text
+from pcseg.evaluation import report
+from pcseg.evaluation import training
+from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
-from pcseg.io import Frame, Intrinsics, load_frame
-from pcseg.pipeline import LabelConfig, label_frame
+from pcseg.io.frames import Frame, Intrinsics, load_frame
+from pcseg.pipeline.frame import LabelConfig, label_frame
 
 log = logging.getLogger(__name__)
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcseg.pipeline import LabelConfig, frame_inputs, label_frame
-from pcseg.temporal import (CLIQUE_MODES, Motion, estimate_motion, flicker, previous_labels,
+from pcseg.pipeline.frame import LabelConfig, frame_inputs, label_frame
+from pcseg.temporal.cliques import (CLIQUE_MODES, Motion, estimate_motion, flicker, previous_labels,
                             warp_labels)
 from pcseg.errors import check_choice
 

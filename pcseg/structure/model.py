@@ -63,8 +63,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pcseg.errors import InputError, check_choice
-from pcseg.gravity import GravityEstimate, angle_deg, fit_plane
-from pcseg.models import MIN_COLOR_STD, gaussian_cost
+from pcseg.cloud.gravity import GravityEstimate, angle_deg, fit_plane
+from pcseg.crf.models import MIN_COLOR_STD, gaussian_cost
 
 log = logging.getLogger(__name__)
 
@@ -507,7 +507,7 @@ class StructureModel:
         """
         from scipy.optimize import linear_sum_assignment
 
-        from pcseg.gravity import estimate_gravity
+        from pcseg.cloud.gravity import estimate_gravity
 
         if gravity is None:
             gravity = estimate_gravity(features, prior=self.gravity.up)
@@ -750,7 +750,7 @@ def frame_features(frame, config=None):
     cloud : pcseg.geometry.OrganizedCloud
     features : pcseg.features.Features
     """
-    from pcseg.pipeline import frame_inputs
+    from pcseg.pipeline.frame import frame_inputs
 
     cloud, features, _ = frame_inputs(frame, config)
     return cloud, features
@@ -777,8 +777,8 @@ def prepare_structure(frame, config=None, max_walls=4, prior=None, params=None, 
     model : StructureModel
     gravity : GravityEstimate
     """
-    from pcseg.gravity import estimate_gravity
-    from pcseg.pipeline import frame_inputs
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
 
     _, features, _ = inputs if inputs is not None else frame_inputs(frame, config)
     gravity = estimate_gravity(features, prior=prior)
@@ -807,9 +807,9 @@ def label_structure(frame, config=None, max_walls=4, prior=None, params=None):
         ``result.model`` is the final StructureModel.
     gravity : GravityEstimate
     """
-    from pcseg.pipeline import label_frame
+    from pcseg.pipeline.frame import label_frame
 
-    from pcseg.pipeline import frame_inputs
+    from pcseg.pipeline.frame import frame_inputs
 
     inputs = frame_inputs(frame, config)
     model, gravity = prepare_structure(frame, config, max_walls, prior, params, inputs)
@@ -960,7 +960,7 @@ def cutaway_mask(labels, names, cloud, view, gravity, max_angle_deg=45.0):
     -------
     (H, W) bool
     """
-    from pcseg.render import view_axes
+    from pcseg.output.render import view_axes
 
     check_choice("cutaway view", view, ("top", "side"))
     labels = np.asarray(labels)
@@ -1010,8 +1010,8 @@ def render_views(labels, names, cloud, gravity, intrinsics=None, size=(640, 480)
         camera (a plan section); ``side``: from the camera's right, near walls cut away
         (see :func:`cutaway_mask`).
     """
-    from pcseg import render
-    from pcseg.export import label_palette
+    from pcseg.output import render
+    from pcseg.output.export import label_palette
 
     labels = np.asarray(labels)
     valid = cloud.valid & (labels >= 0)
@@ -1053,8 +1053,8 @@ def write_views(path, labels, names, cloud, gravity, intrinsics=None, size=(640,
     (H, W, 3) uint8
         The picture written.
     """
-    from pcseg import render
-    from pcseg.export import label_palette
+    from pcseg.output import render
+    from pcseg.output.export import label_palette
 
     images = render_views(labels, names, cloud, gravity, intrinsics, size, renderer)
     labels = np.asarray(labels)
@@ -1074,7 +1074,7 @@ def legend(names, ids=None, labels=None):
     -------
     dict
     """
-    from pcseg.export import INVALID_RGB, label_palette
+    from pcseg.output.export import INVALID_RGB, label_palette
 
     palette = label_palette(len(names))
     counts = None
@@ -1131,8 +1131,8 @@ def write_structure_outputs(out, frame, result, gravity, render=True, view_size=
     import json
     from pathlib import Path
 
-    from pcseg import planes as planes_mod
-    from pcseg.atomic import write_text
+    from pcseg.structure import planes as planes_mod
+    from pcseg.output.atomic import write_text
 
     out = Path(out)
     model = result.model

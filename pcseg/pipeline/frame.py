@@ -12,14 +12,14 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from pcseg import models
-from pcseg.energy import EnergyTerms, LabelTie, potts_weights
+from pcseg.crf import models
+from pcseg.crf.energy import EnergyTerms, LabelTie, potts_weights
 from pcseg.errors import InputError, check_choice
 from pcseg import kernels
-from pcseg.baselines import PAIRWISE_BASELINES
-from pcseg.features import EDGE_MODES, POPCOUNT, compute_features, lbp_distance
-from pcseg.geometry import organized_cloud
-from pcseg.solvers import SOLVERS, solve
+from pcseg.crf.baselines import PAIRWISE_BASELINES
+from pcseg.crf.features import EDGE_MODES, POPCOUNT, compute_features, lbp_distance
+from pcseg.cloud.organized import organized_cloud
+from pcseg.crf.solvers import SOLVERS, solve
 
 log = logging.getLogger(__name__)
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcseg import kernels
-from pcseg.energy import EnergyTerms
+from pcseg.crf.energy import EnergyTerms
 
 
 def _pad_even(a, fill=0):

@@ -41,12 +41,12 @@ import cv2
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
-from pcseg import models
-from pcseg.atomic import write_text
+from pcseg.crf import models
+from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
-from pcseg.features import lab_color
-from pcseg.geometry import organized_cloud
-from pcseg.io import COLOR_SUFFIXES, Frame, Intrinsics, load_frame, read_intrinsics
+from pcseg.crf.features import lab_color
+from pcseg.cloud.organized import organized_cloud
+from pcseg.io.frames import COLOR_SUFFIXES, Frame, Intrinsics, load_frame, read_intrinsics
 
 log = logging.getLogger(__name__)
 
@@ -351,7 +351,7 @@ def load_labeled_frame(color_path, depth_path, labels_path, kind, intrinsics,
     """
     label_kind(kind)
     if isinstance(intrinsics, tuple):
-        from pcseg.io import read_depth_raw
+        from pcseg.io.frames import read_depth_raw
         h, w = read_depth_raw(depth_path).shape
         intrinsics = Intrinsics(w, h, *intrinsics)
     frame = load_frame(color_path, depth_path, intrinsics, depth_scale, depth_max_m)
