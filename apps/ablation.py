@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from apps import common
+from pcseg.apps import common
 from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import signal
 import sys
 
-from apps import common
+from pcseg.apps import common
 from pcseg import batch
 
 EXAMPLES = """\

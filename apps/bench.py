@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from apps import common
+from pcseg.apps import common
 from pcseg.errors import InputError
 
 log = logging.getLogger("pcseg.bench")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from apps import common, labeled
+from pcseg.apps import common, labeled
 from pcseg.output import export
 from pcseg.evaluation import report
 from pcseg.evaluation import training

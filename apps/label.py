@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from apps import common
+from pcseg.apps import common
 from pcseg.output import export
 from pcseg.output.atomic import write_text
 from pcseg.errors import InputError

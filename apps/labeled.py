@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 
-from apps import common
+from pcseg.apps import common
 from pcseg.evaluation import training
 from pcseg.errors import InputError
 

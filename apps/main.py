@@ -4,14 +4,14 @@ import importlib
 import sys
 
 COMMANDS = {
-    "label": ("apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
-    "sequence": ("apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
-    "train": ("apps.train", "fit a class model (per-class Gaussians) from labeled frames"),
-    "eval": ("apps.eval", "score labelings against ground truth: CSV, markdown, chart"),
-    "ablation": ("apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
-    "synth": ("apps.synth", "write a synthetic RGB-D sequence with exact ground truth"),
-    "bench": ("apps.bench", "per-stage timings and baselines measured in the same run"),
-    "batch": ("apps.batch", "label a manifest of frames and sequences: resumable, local or Ray"),
+    "label": ("pcseg.apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
+    "sequence": ("pcseg.apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
+    "train": ("pcseg.apps.train", "fit a class model (per-class Gaussians) from labeled frames"),
+    "eval": ("pcseg.apps.eval", "score labelings against ground truth: CSV, markdown, chart"),
+    "ablation": ("pcseg.apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
+    "synth": ("pcseg.apps.synth", "write a synthetic RGB-D sequence with exact ground truth"),
+    "bench": ("pcseg.apps.bench", "per-stage timings and baselines measured in the same run"),
+    "batch": ("pcseg.apps.batch", "label a manifest of frames and sequences: resumable, local or Ray"),
 }
 
 USAGE = "usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n\ncommands:\n" + \

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from apps import common
-from apps.label import write_camera_render, write_frame_outputs
+from pcseg.apps import common
+from pcseg.apps.label import write_camera_render, write_frame_outputs
 from pcseg.output import export
 from pcseg.output.atomic import write_text
 from pcseg.io.datasets import FORMATS, open_sequence

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from apps import common
+from pcseg.apps import common
 from pcseg.errors import InputError
 
 EXAMPLES = """\

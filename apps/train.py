@@ -6,7 +6,7 @@ import logging
 import sys
 import time
 
-from apps import common, labeled
+from pcseg.apps import common, labeled
 from pcseg.evaluation import training
 
 log = logging.getLogger("pcseg.train")

@@ -178,7 +178,7 @@ def option_specs():
     specs : dict of str -> dict of str -> OptionSpec
         ``"frame"`` (``pcseg label``) and ``"sequence"`` (``pcseg sequence``).
     """
-    from apps import label, sequence
+    from pcseg.apps import label, sequence
     out = {}
     for kind, module in (("frame", label), ("sequence", sequence)):
         specs = {}
@@ -213,7 +213,7 @@ def _choices():
     choices = {"solver": tuple(SOLVERS), "edges": tuple(EDGE_MODES),
                "clique": tuple(CLIQUE_MODES), "format": ("auto", *FORMATS)}
     try:
-        from apps.label import LABEL_MODES
+        from pcseg.apps.label import LABEL_MODES
         choices["labels"] = tuple(LABEL_MODES)
     except ImportError:
         pass
@@ -854,7 +854,7 @@ def serve():
                 cv2.setNumThreads(threads)
             if req.get("fault"):
                 _inject_fault(req["fault"])
-            rc = importlib.import_module(f"apps.{req['app']}").main(req["argv"])
+            rc = importlib.import_module(f"pcseg.apps.{req['app']}").main(req["argv"])
             rc = 0 if rc is None else int(rc)
         except SystemExit as exc:  # argparse
             rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
@@ -900,7 +900,7 @@ class _ItemProcess:
         if threads:
             env.update({name: str(threads) for name in THREAD_ENV})
         # The item process must find pcseg and apps wherever this process found them.
-        root = str(Path(__file__).resolve().parents[1])
+        root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
         try:
             self.proc = subprocess.Popen(

@@ -6,7 +6,7 @@ from pcseg.errors import InputError
 from pcseg.io.frames import Intrinsics
 from pcseg.temporal.cliques import Motion, estimate_motion, flicker, previous_labels, warp_labels
 
-from conftest import SAMPLES
+from tests.helpers import SAMPLES
 
 INTR = Intrinsics(80, 60, 70.0, 70.0, 39.5, 29.5)
 

@@ -7,7 +7,7 @@ import pytest
 from pcseg.errors import InputError
 from pcseg.io.frames import Intrinsics, load_frame, read_color, read_depth, read_intrinsics
 
-from conftest import NYU
+from tests.helpers import NYU
 
 
 def test_nyu_frame_reads_in_metres(nyu_frame):

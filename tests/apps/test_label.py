@@ -8,15 +8,13 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import NYU, ROOT
+from tests.helpers import NYU, ROOT
+from tests.helpers import pcseg
 
 BASE = ["--color", str(NYU / "rgb.png"), "--depth", str(NYU / "depth_filled.png"),
         "--depth-scale", "10000", "--intrinsics", str(NYU / "intrinsics.json")]
 
 
-def pcseg(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "apps.main", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,8 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra import numpy as hnp  # noqa: E402
 
-from conftest import NYU, ROOT, SAMPLES  # noqa: E402
+from tests.helpers import NYU, ROOT, SAMPLES  # noqa: E402
+from tests import helpers
 from pcseg import batch  # noqa: E402
 from pcseg.io.datasets import FORMATS, open_sequence  # noqa: E402
 from pcseg.errors import InputError  # noqa: E402
@@ -369,7 +370,7 @@ manifest_rows = st.lists(st.dictionaries(st.sampled_from(KEYS), manifest_values,
 
 def check_items(items):
     specs = batch.option_specs()
-    from apps import label, sequence
+    from pcseg.apps import label, sequence
     parsers = {"frame": label.build_parser(), "sequence": sequence.build_parser()}
     assert len({i.id for i in items}) == len(items)
     for item in items:
@@ -421,8 +422,7 @@ def test_manifest_rows(rows, as_csv):
 # --------------------------------------------------------------------------- command line
 
 def pcseg(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "apps.main", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+    return helpers.pcseg(*args, timeout=timeout)
 
 
 def assert_clean_refusal(proc, out):

@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import NYU, ROOT
+from tests.helpers import NYU, ROOT
+from tests.helpers import pcseg
 from pcseg.errors import InputError
 from pcseg.output.export import label_palette
 from pcseg.cloud.gravity import angle_deg
@@ -18,7 +19,7 @@ from pcseg.pipeline.frame import LabelConfig, label_frame
 from pcseg.structure.planes import region_planes
 from pcseg.structure.model import (CLASS_IDS, StructureModel, frame_features, label_structure,
                              prepare_structure, wall_floor_check)
-from roomgen import FLOOR, make_room
+from tests.roomgen import FLOOR, make_room
 
 CORRIDOR = dict(half_x=1.5, camera_xy=(0.0, -2.0), pitch_down_deg=8)  # left, right, back walls
 
@@ -177,7 +178,7 @@ def test_plane_fits_of_structure_regions():
 RENDER = textwrap.dedent("""
     import sys
     sys.path.insert(0, sys.argv[2])
-    from roomgen import make_room
+    from tests.roomgen import make_room
     from pcseg.structure.model import label_structure, write_structure_outputs
     room = make_room(width=320, height=240)
     result, gravity = label_structure(room.frame)
@@ -256,9 +257,6 @@ def nyu_320(tmp_path_factory):
     return folder
 
 
-def pcseg(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "apps.main", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
 
 
 def test_cli_structure_labels_on_nyu(nyu_320, tmp_path):

@@ -11,7 +11,7 @@ pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not install
 
 
 def test_icm_fast_and_reference_agree_on_real_frame():
-    from conftest import _nyu_frame
+    from tests.helpers import nyu_frame as _nyu_frame
     from pcseg.crf.features import compute_features
     from pcseg.cloud.organized import organized_cloud
     from pcseg.pipeline.frame import LabelConfig, build_terms
@@ -47,7 +47,7 @@ def test_unaries_fast_and_reference_agree():
 
 @pytest.mark.parametrize("shape", [(15, 12), (14, 11), (16, 16)])
 def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch, shape):
-    from test_energy import random_terms
+    from tests.helpers import random_terms
     from pcseg.crf.energy import LabelTie
     from pcseg.crf.pyramid import coarsen
     t = random_terms(*shape, 4, seed=3)
@@ -64,7 +64,7 @@ def test_coarsen_and_argmin_fast_and_reference_agree(monkeypatch, shape):
 
 
 def test_energy_and_edge_strength_fast_and_reference_agree(monkeypatch):
-    from test_energy import random_terms
+    from tests.helpers import random_terms
     from pcseg.crf.energy import LabelTie, energy_parts
     from pcseg.crf.features import normal_edge_strength
     t = random_terms(15, 12, 4, seed=5)
@@ -111,7 +111,7 @@ def test_warp_fast_and_reference_agree(monkeypatch):
     from pcseg.io.datasets import open_sequence
     from pcseg.cloud.organized import organized_cloud
     from pcseg.temporal.cliques import estimate_motion, warp_labels
-    from conftest import SAMPLES
+    from tests.helpers import SAMPLES
     frames = list(open_sequence(SAMPLES / "sevenscenes_3"))
     cloud = organized_cloud(frames[0].depth_m, frames[0].intrinsics)
     labels = np.where(cloud.valid, (np.arange(640)[None, :] // 64) % 5, -1).astype(np.int32)
@@ -301,7 +301,7 @@ def test_edge_regions_fast_and_reference_agree(monkeypatch):
 def test_start_labels_fast_and_reference_agree(monkeypatch):
     """Holes in a warm start (-1, or labels the model does not have) take the tied
     unary minimum; the rest of the start is kept."""
-    from test_energy import random_terms
+    from tests.helpers import random_terms
     from pcseg.crf.energy import LabelTie
     from pcseg.crf.solvers import _start
     t = random_terms(17, 13, 4, seed=9)

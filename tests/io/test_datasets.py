@@ -14,7 +14,7 @@ from pcseg.io.datasets import (FORMATS, associate_timestamps, detect_format, lis
 from pcseg.errors import InputError
 from pcseg.io.frames import Intrinsics
 
-SAMPLES = Path(__file__).resolve().parents[1] / "data_samples"
+from tests.helpers import SAMPLES
 
 # folder, format, frames, (fx, fy, cx, cy), poses given
 CASES = [

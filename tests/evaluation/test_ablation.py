@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from tests.helpers import ROOT
+from tests.helpers import pcseg
 from pcseg.evaluation import ablation
 from pcseg.crf import baselines
 from pcseg.evaluation import report
@@ -184,9 +185,6 @@ def test_capped_hausdorff_counts_missed_classes():
     assert row["h95_px"] == pytest.approx((row["h95_1"] + row["h95_3"] + np.hypot(20, 20)) / 3)
 
 
-def pcseg(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "apps.main", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
 
 
 def test_cli_quick_run(tmp_path):

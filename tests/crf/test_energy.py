@@ -7,6 +7,7 @@ from pcseg.crf.energy import EnergyTerms, LabelTie, energy, energy_parts, potts_
 from pcseg.errors import InputError
 from pcseg.crf.pyramid import build_pyramid, coarsen, upsample_labels
 from pcseg.crf.solvers import alpha_expansion, icm, solve
+from tests.helpers import random_terms
 
 
 def tiny_terms():
@@ -74,15 +75,6 @@ def test_energy_parts_by_hand():
     for _ in range(20):
         lab = rng.integers(0, 2, (3, 3)).astype(np.int32)
         assert energy(lab, t.folded()) == pytest.approx(energy(lab, t))
-
-
-def random_terms(h, w, k, seed=0, invalid_frac=0.1):
-    rng = np.random.default_rng(seed)
-    valid = rng.random((h, w)) > invalid_frac
-    unary = rng.random((h, w, k)).astype(np.float32) * 4
-    wr = (rng.random((h, w - 1)) * (valid[:, :-1] & valid[:, 1:])).astype(np.float32)
-    wd = (rng.random((h - 1, w)) * (valid[:-1] & valid[1:])).astype(np.float32)
-    return EnergyTerms(unary, wr, wd, valid)
 
 
 @pytest.mark.parametrize("shape", [(16, 12), (15, 11), (9, 14)])

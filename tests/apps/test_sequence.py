@@ -6,8 +6,8 @@ import shutil
 import cv2
 import numpy as np
 
-from conftest import SAMPLES
-from test_cli_label import pcseg
+from tests.helpers import SAMPLES
+from tests.helpers import pcseg
 
 
 def test_sequence_end_to_end(tmp_path):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import NYU, ROOT, SAMPLES
+from tests.helpers import NYU, ROOT, SAMPLES
 from pcseg import batch
 from pcseg.errors import InputError
 
@@ -27,7 +27,7 @@ def write_jsonl(path, rows):
 
 
 def pcseg(*args, timeout=300, env=None):
-    return subprocess.run([sys.executable, "-m", "apps.main", *map(str, args)], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "pcseg", *map(str, args)], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout,
                           env=None if env is None else {**os.environ, **env})
 
@@ -304,7 +304,7 @@ def test_sigkill_and_resume(tmp_path):
     ids = [f"s{k}" for k in range(4)]
     m = write_jsonl(tmp_path / "m.jsonl", [{"id": i, **SEQ} for i in ids])
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "apps.main", "batch", str(m), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "pcseg", "batch", str(m), "--out",
                              str(out), "--workers", "1", "--no-progress"], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

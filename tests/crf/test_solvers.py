@@ -13,7 +13,7 @@ from pcseg.crf.solvers import alpha_expansion, icm, solve
 @pytest.fixture(scope="module")
 def real_terms():
     """Energy terms of the real NYU frame at 640x480 with a k-means model."""
-    from conftest import _nyu_frame
+    from tests.helpers import nyu_frame as _nyu_frame
     f = _nyu_frame()
     cloud = organized_cloud(f.depth_m, f.intrinsics)
     feats = compute_features(f.color, cloud)

@@ -9,7 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from tests.helpers import ROOT
+from tests.helpers import pcseg
 from pcseg import synth
 from pcseg.crf import models
 from pcseg.evaluation import training
@@ -17,9 +18,6 @@ from pcseg.errors import InputError
 from pcseg.pipeline.frame import LabelConfig, label_frame
 
 
-def pcseg(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "apps.main", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

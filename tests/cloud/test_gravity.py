@@ -8,7 +8,7 @@ import pytest
 from pcseg.errors import InputError
 from pcseg.cloud.organized import organized_cloud
 from pcseg.cloud.gravity import GravityEstimate, angle_deg, estimate_gravity, fit_plane
-from roomgen import make_room
+from tests.roomgen import make_room
 
 
 def cloud_of(room):
