@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from pcseg.apps import common
@@ -14,7 +15,7 @@ EXAMPLES = """\
 """
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     p = common.parser("pcseg synth", "Ray-cast a furnished room (Open3D RaycastingScene) along "
                       "a handheld camera trajectory and write colour, depth (uint16 mm), class "
                       "and instance labels, intrinsics.json and trajectory.log.", EXAMPLES)
@@ -28,7 +29,7 @@ def build_parser():
     return p
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from pcseg import synth
     if args.frames < 1:
         raise InputError(f"--frames is {args.frames}; expected >= 1")
@@ -38,7 +39,7 @@ def run(args):
     return common.EXIT_OK
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     common.setup_logging(args)
     return common.run("pcseg synth", run, args)

@@ -8,7 +8,7 @@ import pytest
 from pcseg.errors import InputError
 from pcseg.cloud.organized import organized_cloud
 from pcseg.cloud.gravity import GravityEstimate, angle_deg, estimate_gravity, fit_plane
-from tests.roomgen import make_room
+from pcseg.synth import box_room
 
 
 def cloud_of(room):
@@ -23,7 +23,7 @@ def cloud_of(room):
     dict(width=160, height=120, pitch_down_deg=25, roll_deg=-10),
 ])
 def test_up_and_floor_of_a_generated_room(pose):
-    room = make_room(**{"width": 320, "height": 240, **pose})
+    room = box_room(**{"width": 320, "height": 240, **pose})
     g = estimate_gravity(cloud_of(room))
     assert angle_deg(g.up, room.up_camera) < 2.0
     assert g.ok and "floor" in g.method and g.confidence > 0.5
@@ -37,7 +37,7 @@ def test_up_and_floor_of_a_generated_room(pose):
 
 
 def test_ceiling_and_room_height():
-    room = make_room(pitch_down_deg=0, box=None)          # level: ceiling and floor in view
+    room = box_room(pitch_down_deg=0, box=None)          # level: ceiling and floor in view
     g = estimate_gravity(cloud_of(room))
     assert angle_deg(g.up, room.up_camera) < 2.0
     assert g.ceiling_plane is not None and "ceiling" in g.method
@@ -47,8 +47,8 @@ def test_ceiling_and_room_height():
 
 def test_walls_alone_give_up_when_no_floor_is_visible():
     # No floor or ceiling in sight: walls of two directions (at right angles) fix up.
-    room = make_room(floor=False, ceiling=False, yaw_deg=60, roll_deg=6, pitch_down_deg=10,
-                     box=None)
+    room = box_room(floor=False, ceiling=False, yaw_deg=60, roll_deg=6, pitch_down_deg=10,
+                    box=None)
     g = estimate_gravity(cloud_of(room))
     assert g.floor_plane is None and g.ceiling_plane is None
     assert g.method == "walls" and g.ok
@@ -58,8 +58,8 @@ def test_walls_alone_give_up_when_no_floor_is_visible():
 
 def test_a_single_wall_direction_is_stated_not_guessed_silently():
     # Facing one wall of a very wide room, nothing else in view: roll is undetermined.
-    room = make_room(half_x=30.0, floor=False, ceiling=False, box=None, roll_deg=7,
-                     pitch_down_deg=0)
+    room = box_room(half_x=30.0, floor=False, ceiling=False, box=None, roll_deg=7,
+                    pitch_down_deg=0)
     g = estimate_gravity(cloud_of(room))
     assert not g.ok
     assert "single direction" in g.message
@@ -70,7 +70,7 @@ def test_a_single_wall_direction_is_stated_not_guessed_silently():
 
 
 def test_prior_keeps_a_sequence_stable_and_rejects_jumps():
-    room = make_room(pitch_down_deg=30, roll_deg=4)
+    room = box_room(pitch_down_deg=30, roll_deg=4)
     cloud = cloud_of(room)
     near = room.up_camera + np.array([0.03, 0.0, 0.03])   # about 2.5 deg off
     g = estimate_gravity(cloud, prior=near)
@@ -99,7 +99,7 @@ def test_nyu_frame_up_is_near_camera_y_with_a_floor(nyu_small):
 
 
 def test_to_json_round_trips():
-    g = estimate_gravity(cloud_of(make_room(width=160, height=120)))
+    g = estimate_gravity(cloud_of(box_room(width=160, height=120)))
     d = json.loads(json.dumps(g.to_json()))
     assert d["ok"] is True and len(d["up"]) == 3 and len(d["floor_plane"]) == 4
     assert d["camera_height_m"] == pytest.approx(1.4, abs=0.05)
@@ -126,7 +126,7 @@ def test_fit_plane_is_robust_and_repeatable():
 def test_bad_input_is_rejected():
     with pytest.raises(InputError, match="OrganizedCloud or Features"):
         estimate_gravity(np.zeros((4, 4, 3)))
-    cloud = cloud_of(make_room(width=160, height=120))
+    cloud = cloud_of(box_room(width=160, height=120))
     with pytest.raises(InputError, match="gravity prior"):
         estimate_gravity(cloud, prior=[0, 0, 0])
     with pytest.raises(InputError, match=r"shape \(2, 3\)"):
