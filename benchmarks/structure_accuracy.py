@@ -22,10 +22,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pcseg.io.frames import Intrinsics, load_frame
 from pcseg.evaluation.metrics import per_class_iou, pixel_accuracy
-from pcseg.pipeline.frame import LabelConfig
-from pcseg.structure.model import StructureParams, label_structure, wall_floor_check
+from pcseg.io import Intrinsics, load_frame
+from pcseg.pipeline import LabelConfig
+from pcseg.structure import StructureParams, label_structure, wall_floor_check
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "nyuv2_labeled"

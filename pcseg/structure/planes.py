@@ -1,38 +1,36 @@
-"""Plane fits of the connected structure regions, and planar patches for export.
+"""Plane fits of the connected structure regions of a labeling.
 
 Every connected region (4-connected pixels of one label) of a structure label (floor,
-ceiling, walls) with enough points gets a RANSAC plane refined by least squares
-(:func:`pcseg.gravity.fit_plane`). Its inliers are projected onto the plane and outlined
-by their 2-D convex hull, which is triangulated as a fan: one flat convex polygon per
-region. The patches are exported with trimesh:
-
-``structure.ply``
-    All patches as one mesh in the **camera frame** of the frame (like ``cloud.ply``:
-    x right, y down, z forward, metres), with vertex colours of the label palette.
-``structure.glb``
-    One mesh per patch (named ``"<label name>#<region>"``) in a **gravity-aligned
-    frame** (glTF's +Y up, floor at y = 0 below the camera, -Z the camera's levelled
-    viewing direction, see :func:`gravity_frame`), with a double-sided material of the
-    label colour, so that viewers show the room upright.
+ceiling, walls; :func:`is_structure_name`) with enough points gets a RANSAC plane refined
+by least squares (:func:`pcseg.cloud.gravity.fit_plane`). Its inliers are projected onto
+the plane and outlined by their 2-D convex hull (:func:`plane_patch`): one flat convex
+polygon per region, a :class:`PlaneFit`. :mod:`pcseg.structure.meshes` turns the
+outlines into meshes and writes structure.ply / structure.glb.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.output.atomic import write_bytes
+from pcseg.cloud.gravity import GravityEstimate, angle_deg, fit_plane
 from pcseg.errors import InputError
-from pcseg.cloud.gravity import angle_deg, fit_plane
+from pcseg.output.export import label_components
+
+if TYPE_CHECKING:
+    from pcseg.cloud.organized import OrganizedCloud
 
 log = logging.getLogger(__name__)
 
 STRUCTURE_NAMES = ("floor", "ceiling")
+"""Structure label names other than the walls (``wall``, ``wall-N``)."""
 
 
-def is_structure_name(name):
+def is_structure_name(name: str) -> bool:
     """True for ``floor``, ``ceiling``, ``wall`` and ``wall-N``."""
     name = str(name)
     return name in STRUCTURE_NAMES or name == "wall" or name.startswith("wall-")
@@ -47,7 +45,7 @@ class PlaneFit:
     label : int
     name : str
     region : int
-        Connected-component id (:func:`pcseg.export.label_components` numbering).
+        Connected-component id (:func:`pcseg.output.export.label_components` numbering).
     normal : (3,) float64
         Unit normal, camera frame, towards the camera.
     offset_m : float
@@ -85,7 +83,7 @@ class PlaneFit:
     angle_to_up_deg: float
     outline: np.ndarray
 
-    def to_json(self, outline=False):
+    def to_json(self, outline: bool = False) -> dict[str, Any]:
         """JSON-ready dict (the outline only if asked for)."""
         d = asdict(self)
         for key in ("normal", "centroid", "outline"):
@@ -95,8 +93,18 @@ class PlaneFit:
         return d
 
 
-def plane_basis(normal):
-    """Two unit vectors spanning the plane of ``normal``: (u, v) with u x v = normal."""
+def plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane of ``normal``: (u, v) with u x v = normal.
+
+    Parameters
+    ----------
+    normal : (3,) float
+        Need not be of unit length.
+
+    Returns
+    -------
+    u, v : (3,) float64
+    """
     n = np.asarray(normal, np.float64)
     n = n / np.linalg.norm(n)
     seed = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -105,7 +113,8 @@ def plane_basis(normal):
     return u, np.cross(n, u)
 
 
-def plane_patch(points, plane):
+def plane_patch(points: np.ndarray, plane: np.ndarray,
+                ) -> tuple[np.ndarray, np.ndarray, float]:
     """Convex outline of points projected onto a plane, and its fan triangulation.
 
     Parameters
@@ -122,6 +131,11 @@ def plane_patch(points, plane):
     faces : (M - 2, 3) int64
         Triangles whose normals point along ``n``.
     area_m2 : float
+
+    Raises
+    ------
+    InputError
+        Fewer than 3 points, or all on one line.
     """
     from scipy.spatial import ConvexHull, QhullError
 
@@ -141,8 +155,10 @@ def plane_patch(points, plane):
     return vertices, faces, float(hull.volume)
 
 
-def region_planes(labels, names, cloud, gravity=None, min_fraction=0.005, min_points=50,
-                  threshold_m=0.02, threshold_per_m2=0.003):
+def region_planes(labels: np.ndarray, names: Sequence[str], cloud: OrganizedCloud,
+                  gravity: GravityEstimate | None = None, min_fraction: float = 0.005,
+                  min_points: int = 50, threshold_m: float = 0.02,
+                  threshold_per_m2: float = 0.003) -> list[PlaneFit]:
     """Plane fits of every connected floor / ceiling / wall region.
 
     Parameters
@@ -151,8 +167,8 @@ def region_planes(labels, names, cloud, gravity=None, min_fraction=0.005, min_po
         Label indices, -1 where invalid.
     names : sequence of str
         Label names; the structure ones are selected by :func:`is_structure_name`.
-    cloud : pcseg.geometry.OrganizedCloud
-    gravity : pcseg.gravity.GravityEstimate, optional
+    cloud : pcseg.cloud.organized.OrganizedCloud
+    gravity : pcseg.cloud.gravity.GravityEstimate, optional
         For each plane's angle to up.
     min_fraction, min_points : float, int
         Regions smaller than ``max(min_points, min_fraction * valid pixels)`` are skipped.
@@ -164,9 +180,12 @@ def region_planes(labels, names, cloud, gravity=None, min_fraction=0.005, min_po
     -------
     list of PlaneFit
         By region id (largest region first).
-    """
-    from pcseg.output.export import label_components
 
+    Raises
+    ------
+    InputError
+        Labels not of the cloud's shape.
+    """
     labels = np.asarray(labels)
     if labels.shape != cloud.valid.shape:
         raise InputError(f"labels have shape {labels.shape}; expected {cloud.valid.shape} "
@@ -195,111 +214,3 @@ def region_planes(labels, names, cloud, gravity=None, min_fraction=0.005, min_po
                              int(sel.sum()), int(inliers.sum()), thr,
                              pts[inliers].mean(axis=0), area, up_angle, outline))
     return fits
-
-
-def gravity_frame(gravity):
-    """Camera-to-world transform of a gravity-aligned, glTF-style world frame.
-
-    World +Y is up, -Z the camera's viewing direction levelled, +X to the camera's right;
-    the origin is on the floor below the camera (or at the camera without a floor).
-
-    Parameters
-    ----------
-    gravity : pcseg.gravity.GravityEstimate
-
-    Returns
-    -------
-    (4, 4) float64
-        ``p_world = T @ [p_camera, 1]``.
-    """
-    from pcseg.output.render import view_axes
-
-    up = np.asarray(gravity.up, np.float64)
-    _, forward = view_axes("top", up)  # the levelled viewing direction
-    right = np.cross(forward, up)
-    t = np.eye(4)
-    t[:3, :3] = np.stack([right, up, -forward])
-    height = gravity.camera_height_m
-    t[1, 3] = height if height is not None else 0.0
-    return t
-
-
-def _meshes(fits, palette):
-    import trimesh
-
-    meshes = []
-    for fit in fits:
-        m = len(fit.outline)
-        faces = np.stack([np.zeros(m - 2, np.int64), np.arange(1, m - 1), np.arange(2, m)], 1)
-        rgba = np.concatenate([palette[fit.label], [255]]).astype(np.uint8)
-        mesh = trimesh.Trimesh(fit.outline.copy(), faces, process=False,
-                               vertex_colors=np.tile(rgba, (m, 1)))
-        meshes.append((f"{fit.name}#{fit.region}", mesh, rgba))
-    return meshes
-
-
-def structure_meshes(fits, n_labels):
-    """The patches as trimesh objects.
-
-    Parameters
-    ----------
-    fits : list of PlaneFit
-    n_labels : int
-        For the label palette.
-
-    Returns
-    -------
-    list of (name, trimesh.Trimesh, rgba (4,) uint8)
-        Camera-frame vertices, vertex colours set.
-    """
-    from pcseg.output.export import label_palette
-
-    if not fits:
-        return []
-    return _meshes(fits, label_palette(max(n_labels, max(f.label for f in fits) + 1)))
-
-
-def write_structure_ply(path, fits, n_labels):
-    """All patches as one camera-frame PLY mesh with vertex colours, atomically.
-
-    Returns
-    -------
-    int
-        Number of faces written.
-    """
-    import trimesh
-
-    meshes = [m for _, m, _ in structure_meshes(fits, n_labels)]
-    mesh = trimesh.util.concatenate(meshes) if meshes else trimesh.Trimesh()
-    write_bytes(path, mesh.export(file_type="ply"))
-    log.info("wrote %s (%d patches)", path, len(meshes))
-    return int(len(mesh.faces))
-
-
-def write_structure_glb(path, fits, n_labels, gravity):
-    """One mesh per patch in the gravity-aligned frame (:func:`gravity_frame`), atomically.
-
-    Returns
-    -------
-    int
-        Number of patches written (0: nothing to write, no file).
-    """
-    import trimesh
-    from trimesh.visual.material import PBRMaterial
-    from trimesh.visual.texture import TextureVisuals
-
-    scene = trimesh.Scene()
-    transform = gravity_frame(gravity)
-    for name, mesh, rgba in structure_meshes(fits, n_labels):
-        mesh = mesh.copy()
-        mesh.apply_transform(transform)
-        mesh.visual = TextureVisuals(material=PBRMaterial(
-            name=name, baseColorFactor=rgba, doubleSided=True, metallicFactor=0.0,
-            roughnessFactor=1.0))
-        scene.add_geometry(mesh, node_name=name, geom_name=name)
-    if not scene.geometry:
-        log.warning("%s not written: no structure patch", path)
-        return 0
-    write_bytes(path, scene.export(file_type="glb"))
-    log.info("wrote %s (%d patches)", path, len(scene.geometry))
-    return len(scene.geometry)

@@ -1,0 +1,328 @@
+"""Wall directions of one frame and the wall planes along each.
+
+Wall directions (:func:`find_walls`) are peaks of the azimuth of the horizontal normals,
+weighted by the surface area each pixel covers (:func:`pixel_area_m2`), at least
+``min_wall_separation_deg`` apart: walls at right angles, and opposite walls facing each
+other, get separate labels. Along each direction, planes are extracted by RANSAC; the
+reference wall is the farthest one with a good share of the area (the room's boundary),
+and nearer planes that reach up to the ceiling (a soffit) are walls too; parallel planes
+in front (cupboard fronts, a sofa back) are left to "other". A reference plane with floor
+visible behind it is furniture standing in the room and is dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pcseg.cloud.gravity import GravityEstimate, angle_deg, fit_plane
+from pcseg.errors import InputError
+
+if TYPE_CHECKING:
+    from pcseg.cloud.organized import OrganizedCloud
+    from pcseg.crf.features import Features
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Wall:
+    """One wall direction and its planes.
+
+    Attributes
+    ----------
+    name : str
+        ``"wall-1"``, ``"wall-2"``, ...
+    direction : (3,) float64
+        Horizontal unit normal in camera coordinates, pointing into the room.
+    planes : (P, 4) float64
+        Wall planes ``(n, d)`` of this direction (``n . p + d = 0``, ``n`` into the room),
+        fitted in this frame; empty when the direction is not seen in this frame.
+    area_m2 : float
+        Surface area of the direction's wall pixels in this frame.
+    """
+
+    name: str
+    direction: np.ndarray
+    planes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    area_m2: float = 0.0
+
+    @property
+    def seen(self) -> bool:
+        """True when the direction has a plane in this frame."""
+        return len(self.planes) > 0
+
+    def to_json(self) -> dict[str, Any]:
+        """Name, direction, planes and area as a JSON-ready dict."""
+        return {"name": self.name, "direction": [float(v) for v in self.direction],
+                "planes": [[float(v) for v in p] for p in self.planes],
+                "area_m2": float(self.area_m2)}
+
+
+# ---------------------------------------------------------------------------------------
+# Geometry helpers
+
+
+def cloud_arrays(
+    cloud: Features | OrganizedCloud,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points, normals and valid mask of a cloud or features object, as arrays.
+
+    Parameters
+    ----------
+    cloud : pcseg.crf.features.Features or pcseg.cloud.organized.OrganizedCloud
+        Anything with ``points``, ``normals`` and ``valid``.
+
+    Returns
+    -------
+    points, normals : (H, W, 3) float32
+    valid : (H, W) bool
+
+    Raises
+    ------
+    InputError
+        ``cloud`` lacks one of the three attributes.
+    """
+    try:
+        return (np.asarray(cloud.points), np.asarray(cloud.normals),
+                np.asarray(cloud.valid, bool))
+    except AttributeError:
+        raise InputError(f"expected pcseg.crf.features.Features; got a "
+                         f"{type(cloud).__name__}") from None
+
+
+def _focal_inverse(points, valid):
+    """1/fx and 1/fy from an organized cloud: x/z and y/z grow by 1/f per pixel."""
+    z = np.where(valid, points[..., 2], np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xz, yz = points[..., 0] / z, points[..., 1] / z
+    dx = (xz[:, 1:] - xz[:, :-1])[valid[:, 1:] & valid[:, :-1]]
+    dy = (yz[1:] - yz[:-1])[valid[1:] & valid[:-1]]
+    if dx.size < 10 or dy.size < 10:
+        raise InputError("too few neighbouring valid pixels to measure the pixel size; "
+                         "expected an organized cloud with valid neighbours")
+    return float(np.median(dx)), float(np.median(dy))
+
+
+def pixel_area_m2(points: np.ndarray, normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Surface area each pixel covers, ``z^3 / (fx fy |n . p|)`` (grazing angles clipped).
+
+    Parameters
+    ----------
+    points, normals : (H, W, 3) float32
+    valid : (H, W) bool
+
+    Returns
+    -------
+    (H, W) float32
+        Square metres, 0 where invalid.
+
+    Raises
+    ------
+    InputError
+        Too few neighbouring valid pixels to measure the pixel size.
+    """
+    fxi, fyi = _focal_inverse(points, valid)
+    z = points[..., 2]
+    r = np.linalg.norm(points, axis=2)
+    cos = np.abs(np.einsum("hwc,hwc->hw", normals, points)) / np.maximum(r, 1e-6)
+    area = z ** 3 * abs(fxi * fyi) / np.maximum(r * np.maximum(cos, 0.2), 1e-9)
+    return np.where(valid, area, 0.0).astype(np.float32)
+
+
+def horizontal_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two horizontal unit vectors: the camera's forward axis levelled, and up x it.
+
+    Parameters
+    ----------
+    up : (3,) float64
+        Unit up vector, camera frame.
+
+    Returns
+    -------
+    e1, e2 : (3,) float64
+        Azimuths of horizontal directions are measured from ``e1`` towards ``e2``.
+    """
+    e1 = np.array([0.0, 0.0, 1.0]) - up[2] * up
+    if np.linalg.norm(e1) < 1e-6:
+        e1 = np.array([1.0, 0.0, 0.0]) - up[0] * up
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(up, e1)
+
+
+def _circular_peaks(angles_deg, weights, bin_deg=2.0, smooth_deg=4.0):
+    """Weighted histogram of angles on the circle, Gaussian-smoothed, and its bin size."""
+    n = int(round(360 / bin_deg))
+    idx = (np.floor(angles_deg % 360 / bin_deg).astype(np.int64)) % n
+    hist = np.bincount(idx, weights=weights, minlength=n)
+    k = np.arange(-3 * int(smooth_deg / bin_deg + 1), 3 * int(smooth_deg / bin_deg + 1) + 1)
+    kernel = np.exp(-0.5 * (k * bin_deg / smooth_deg) ** 2)
+    padded = np.concatenate([hist[-len(k):], hist, hist[:len(k)]])
+    smooth = np.convolve(padded, kernel / kernel.sum(), mode="same")[len(k):-len(k)]
+    return smooth, bin_deg
+
+
+# ---------------------------------------------------------------------------------------
+# Wall directions and planes
+
+
+def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
+               max_walls: int = 4, min_wall_separation_deg: float = 25.0,
+               max_tilt_deg: float = 15.0, min_support: float = 0.04,
+               min_area_m2: float = 0.15, max_planes: int = 3) -> list[Wall]:
+    """Wall directions and their planes in one frame.
+
+    Parameters
+    ----------
+    features : pcseg.crf.features.Features
+        (or anything with ``points``, ``normals``, ``valid``).
+    gravity : pcseg.cloud.gravity.GravityEstimate
+    max_walls : int
+        At most this many directions (the best supported).
+    min_wall_separation_deg : float
+        Peaks of the normal azimuth closer than this are one direction.
+    max_tilt_deg : float
+        Normals within this of the horizontal plane are candidates.
+    min_support : float
+        Smallest direction, as a share of the area of all vertical surfaces.
+    min_area_m2 : float
+        Smallest direction (and wall plane), in square metres.
+    max_planes : int
+        Planes examined per direction.
+
+    Returns
+    -------
+    list of Wall
+        Named ``wall-1`` ... by decreasing area.
+    """
+    points, normals, valid = cloud_arrays(features)
+    up = np.asarray(gravity.up, np.float64)
+    area = pixel_area_m2(points, normals, valid)
+    c = normals @ up.astype(np.float32)
+    vertical = valid & (np.abs(c) < np.sin(np.radians(max_tilt_deg)))
+    if vertical.sum() < 50:
+        return []
+    nv = normals[vertical].astype(np.float64)
+    av = area[vertical].astype(np.float64)
+    hv = nv - np.outer(nv @ up, up)
+    hv /= np.linalg.norm(hv, axis=1, keepdims=True)
+    e1, e2 = horizontal_basis(up)
+    az = np.degrees(np.arctan2(hv @ e2, hv @ e1)) % 360
+    smooth, bin_deg = _circular_peaks(az, av)
+    total = av.sum()
+    pa, na = points[valid].astype(np.float64), normals[valid].astype(np.float64)
+    aa = area[valid].astype(np.float64)
+    ha = gravity.height_m(pa)
+    floor_points = None
+    if gravity.floor_plane is not None:
+        on_floor = (np.abs(ha) < 0.05) & (na @ up > np.cos(np.radians(20.0)))
+        floor_points = pa[on_floor]
+    ceiling_h = None
+    if gravity.ceiling_plane is not None:
+        ceiling_h = float(gravity.height_m(-gravity.ceiling_plane[3] * gravity.ceiling_plane[:3]))
+    walls = []
+    taken = np.zeros(len(smooth), bool)
+    n_bins = len(smooth)
+    sep_bins = int(math.ceil(min_wall_separation_deg / bin_deg))
+    while len(walls) < max_walls:
+        s = np.where(taken, -1.0, smooth)
+        i = int(np.argmax(s))
+        if s[i] <= 0:
+            break
+        lo = np.arange(i - sep_bins, i + sep_bins + 1) % n_bins
+        taken[lo] = True
+        if smooth[lo].max() > smooth[i]:
+            continue  # the shoulder of a stronger direction, not a peak of its own
+        centre = (i + 0.5) * bin_deg
+        d_az = (az - centre + 180) % 360 - 180
+        near = np.abs(d_az) < min(12.0, min_wall_separation_deg / 2)
+        if av[near].sum() < max(min_support * total, min_area_m2):
+            continue
+        direction = (hv[near] * av[near, None]).sum(axis=0)
+        direction -= (direction @ up) * up
+        direction /= np.linalg.norm(direction)
+        planes, plane_area = _wall_planes(pa, na, aa, ha, direction, up, ceiling_h,
+                                          min_area_m2, max_planes, floor_points)
+        if not len(planes):
+            continue
+        # The reference plane's normal, levelled, is the better direction: the azimuth
+        # histogram of noisy far normals is broad and skewed.
+        refined = planes[0][:3] - (planes[0][:3] @ up) * up
+        if np.linalg.norm(refined) > 0.5:
+            direction = refined / np.linalg.norm(refined)
+        if any(angle_deg(direction, w.direction) < min_wall_separation_deg for w in walls):
+            continue
+        walls.append(Wall("", direction, planes, plane_area))
+    walls.sort(key=lambda w: -w.area_m2)
+    for k, w in enumerate(walls):
+        w.name = f"wall-{k + 1}"
+    return walls
+
+
+def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max_planes,
+                 floor_points=None, max_floor_behind=0.1, max_angle_deg=25.0, inlier_m=0.04):
+    """Planes of one wall direction.
+
+    Planes are extracted one after the other by RANSAC from the points whose normals are
+    within ``max_angle_deg`` of the direction. The reference wall is the farthest plane
+    with at least a third of the best-supported plane's area (a window recess or a
+    doorway behind the wall plane is smaller); nearer planes that reach up to the ceiling
+    (a soffit) are walls too. A reference plane with more than ``max_floor_behind`` of
+    the ``floor_points`` more than 15 cm behind it is furniture, not a wall, and the
+    direction gets no plane.
+
+    Returns
+    -------
+    planes : (P, 4) float64
+        Reference plane first.
+    area_m2 : float
+        Area of the direction's facing points.
+    """
+    facing = (nv @ direction) > np.cos(np.radians(max_angle_deg))
+    if facing.sum() < 30:
+        return np.zeros((0, 4)), 0.0
+    p, a, h = pv[facing], av[facing], heights[facing]
+    total = float(a.sum())
+    left = np.ones(len(p), bool)
+    found = []  # (plane, area, inlier mask)
+    for attempt in range(max_planes + 2):
+        if left.sum() < 30 or len(found) >= max_planes:
+            break
+        idx = np.flatnonzero(left)
+        plane, inliers, _ = fit_plane(p[idx], inlier_m, 300, seed=attempt)
+        mask = np.zeros(len(p), bool)
+        mask[idx[inliers]] = True
+        left &= ~mask
+        area = float(a[mask].sum())
+        if area < max(0.1 * total, min_area_m2) or mask.sum() < 30:
+            continue
+        if plane[:3] @ direction < 0:
+            plane = -plane
+        if angle_deg(plane[:3], direction) > max_angle_deg:
+            continue
+        found.append((plane, area, mask))
+    if not found:
+        return np.zeros((0, 4)), 0.0
+    best = max(f[1] for f in found)
+    supported = [f for f in found if f[1] >= best / 3.0]
+    reference = max(supported, key=lambda f: f[0][3])  # farthest: largest offset d
+    if floor_points is not None and len(floor_points) >= 50:
+        # A wall bounds the room: no floor is seen behind it. A large piece of furniture
+        # with nothing visible behind it has floor going on past its side. (Parallel
+        # nearer planes would have even more floor behind them.)
+        behind = float((floor_points @ reference[0][:3] + reference[0][3] < -0.15).mean())
+        if behind > max_floor_behind:
+            log.debug("plane %s rejected as a wall: %.0f%% of the floor lies behind it",
+                      np.round(reference[0], 2).tolist(), 100 * behind)
+            return np.zeros((0, 4)), 0.0
+    planes = [reference[0]]
+    if ceiling_h is not None:
+        for plane, _, mask in found:
+            if plane[3] < reference[0][3] and np.percentile(h[mask], 98) > ceiling_h - 0.3:
+                planes.append(plane)
+    return np.array(planes), total
+
