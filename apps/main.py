@@ -1,6 +1,9 @@
-"""``pcseg`` command: one subcommand per user job, each in its own module of ``apps``."""
+"""``pcseg`` command: one subcommand per user job, each in its own module of ``pcseg.apps``."""
+
+from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 COMMANDS = {
@@ -11,18 +14,23 @@ COMMANDS = {
     "ablation": ("pcseg.apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
     "synth": ("pcseg.apps.synth", "write a synthetic RGB-D sequence with exact ground truth"),
     "bench": ("pcseg.apps.bench", "per-stage timings and baselines measured in the same run"),
-    "batch": ("pcseg.apps.batch", "label a manifest of frames and sequences: resumable, local or Ray"),
+    "batch": ("pcseg.apps.batch",
+              "label a manifest of frames and sequences: resumable, local or Ray"),
 }
 
-USAGE = "usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n\ncommands:\n" + \
-    "\n".join(f"  {name:<10} {doc}" for name, (_, doc) in COMMANDS.items())
+USAGE = ("usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n"
+         "       pcseg --version\n\ncommands:\n"
+         + "\n".join(f"  {name:<10} {doc}" for name, (_, doc) in COMMANDS.items()))
 
 
-def main(argv=None):
-    argv = sys.argv[1:] if argv is None else list(argv)
+def _dispatch(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(USAGE)
         return 0 if argv else 2
+    if argv[0] in ("-V", "--version"):
+        from pcseg import __version__
+        print(f"pcseg {__version__}")
+        return 0
     name = argv[0]
     if name not in COMMANDS:
         print(f"pcseg: unknown command {name!r}; valid commands: {', '.join(COMMANDS)}",
@@ -30,6 +38,21 @@ def main(argv=None):
         return 2
     module = importlib.import_module(COMMANDS[name][0])
     return module.main(argv[1:])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``pcseg COMMAND ...``; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        status = _dispatch(argv)
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        # The reader of stdout went away (`pcseg --help | head -1`): not an error of ours.
+        # Point stdout at /dev/null so the interpreter's final flush does not fail again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a command its pipe closed on
 
 
 if __name__ == "__main__":

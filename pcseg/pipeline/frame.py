@@ -1,114 +1,57 @@
 """One frame end to end: depth -> organized cloud -> features -> energy -> multi-scale solve.
 
-:func:`label_frame` is what the ``pcseg label`` application and the sequence runner call.
-It returns arrays only; writing files is :mod:`pcseg.export`'s and :mod:`pcseg.render`'s.
+:func:`label_frame` is what ``pcseg.label``, the ``pcseg label`` command and the sequence
+runner call. It returns arrays only; writing files is :mod:`pcseg.output`'s.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict, dataclass, field
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from pcseg.cloud.organized import OrganizedCloud, organized_cloud
 from pcseg.crf import models
-from pcseg.crf.energy import EnergyTerms, LabelTie, potts_weights
-from pcseg.errors import InputError, check_choice
-from pcseg import kernels
-from pcseg.crf.baselines import PAIRWISE_BASELINES
-from pcseg.crf.features import EDGE_MODES, POPCOUNT, compute_features, lbp_distance
-from pcseg.cloud.organized import organized_cloud
-from pcseg.crf.solvers import SOLVERS, solve
+from pcseg.crf.energy import EnergyTerms, LabelTie
+from pcseg.crf.features import Features, compute_features
+from pcseg.crf.pairwise import pairwise_weights
+from pcseg.crf.solvers import solve
+from pcseg.errors import InputError
+from pcseg.io import Frame
+from pcseg.pipeline.config import LabelConfig
 
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class LabelConfig:
-    """Parameters of the labeling (paper defaults).
+class LabelModel(Protocol):
+    """What :func:`label_frame` needs of a label model.
 
-    Attributes
-    ----------
-    beta : float
-        Region Potts weight (C2, eq. 8).
-    beta2 : float
-        Inter-scale weight (C3, eq. 6).
-    beta3 : float
-        Inter-frame weight (C4, eq. 10).
-    eps : float
-        Relative Potts weight across an edge-region boundary.
-    segments : int
-        K, the number of unsupervised segments.
-    levels : int
-        Pyramid levels (1 = single scale).
-    solver : {"icm", "expansion"}
-    rounds : int
-        Unsupervised rounds: solve, re-estimate the Gaussians, solve again.
-    band_px : int or None
-        Expansion only: below the coarsest level only pixels near a parent-label
-        boundary (within this many pixels) or whose unaries disagree with the parent are
-        re-solved; None re-solves every pixel (see :func:`pcseg.solvers.solve`). ICM
-        finds those pixels by itself.
-    warm_levels : int or None
-        Pyramid levels for a frame that has the previous frame's labels (sequences);
-        None uses ``levels``. 1 skips the coarse levels where the carried labeling has
-        settled them already (faster; the inter-scale cliques then only act on the
-        first frame).
-    edges : {"both", "color", "normal", "none"}
-        Which edge maps bound the regions.
-    pairwise : str
-        Name of the pairwise model in :data:`PAIRWISE` ("region": eq. 8, "potts": the
-        plain Potts model of eq. 5).
-    use_regions, use_lbp : bool
-        Switch the two factors of eq. 8 (both off: the plain Potts CRF of eq. 5).
-    bilateral_kernel_px : int
-        Depth bilateral filter window (0 = off).
-    normal_smooth_px : int
-        Normal averaging window (0 = off).
-    seed : int
-        Seed of the k-means initialisation.
+    :class:`pcseg.crf.models.ClassModel` (Gaussian class models, unsupervised or trained)
+    and :class:`pcseg.structure.StructureModel` are the two kinds.
     """
 
-    beta: float = 0.5
-    beta2: float = 1.0
-    beta3: float = 3.0
-    eps: float = 0.05
-    segments: int = 5
-    levels: int = 3
-    solver: str = "icm"
-    rounds: int = 3
-    band_px: int | None = 1
-    warm_levels: int | None = None
-    edges: str = "both"
-    pairwise: str = "region"
-    use_regions: bool = True
-    use_lbp: bool = True
-    bilateral_kernel_px: int = 5
-    normal_smooth_px: int = 9
-    seed: int = 0
+    n_labels: int
+    names: list[str]
+    ids: list[int]
+    supervised: bool
 
-    def __post_init__(self):
-        check_choice("solver", self.solver, SOLVERS)
-        check_choice("edge mode", self.edges, EDGE_MODES)
-        check_choice("pairwise model", self.pairwise, PAIRWISE)
-        for name in ("beta", "beta2", "beta3", "eps"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise InputError(f"{name} is {v}; expected a finite number >= 0")
-        if not 1 <= self.segments <= 64:
-            raise InputError(f"segments is {self.segments}; expected 1..64")
-        if not 1 <= self.levels <= 8:
-            raise InputError(f"levels is {self.levels}; expected 1..8")
-        if self.band_px is not None and self.band_px < 0:
-            raise InputError(f"band_px is {self.band_px}; expected None or >= 0")
-        if self.warm_levels is not None and not 1 <= self.warm_levels <= 8:
-            raise InputError(f"warm_levels is {self.warm_levels}; expected None or 1..8")
-        if self.rounds < 1:
-            raise InputError(f"rounds is {self.rounds}; expected at least 1")
+    def unaries(self, features: Features) -> np.ndarray:
+        """(H, W, K) float32 unary costs."""
 
-    def to_dict(self):
-        return asdict(self)
+    def refit(self, features: Features, labels: np.ndarray) -> LabelModel:
+        """The model re-estimated from a labeling."""
+
+
+class FrameInputs(NamedTuple):
+    """The organized cloud and features of a frame, as :func:`label_frame` uses them."""
+
+    cloud: OrganizedCloud
+    features: Features
+    timings_ms: dict[str, float]
 
 
 @dataclass
@@ -119,12 +62,10 @@ class FrameResult:
     ----------
     labels : (H, W) int32
         Label index 0..K-1, -1 where depth is invalid.
-    cloud : pcseg.geometry.OrganizedCloud
-    features : pcseg.features.Features
-    model : pcseg.models.ClassModel or another label model
-        The model after the last round. A label model has ``n_labels``, ``names``,
-        ``ids``, ``supervised``, ``unaries(features) -> (H, W, K)`` and
-        ``refit(features, labels) -> model``.
+    cloud : pcseg.cloud.organized.OrganizedCloud
+    features : pcseg.crf.features.Features
+    model : LabelModel
+        The model after the last round.
     energy : float
     parts : dict
         Energy split into unary, pairwise and ties.
@@ -136,20 +77,21 @@ class FrameResult:
     """
 
     labels: np.ndarray
-    cloud: object
-    features: object
-    model: object
+    cloud: OrganizedCloud
+    features: Features
+    model: LabelModel
     energy: float
-    parts: dict
-    trace: list
-    timings_ms: dict = field(default_factory=dict)
-    level_ms: dict = field(default_factory=dict)
+    parts: dict[str, float]
+    trace: list[tuple[int, int, float]]
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    level_ms: dict[int, float] = field(default_factory=dict)
 
     @property
-    def names(self):
+    def names(self) -> list[str]:
+        """The model's label names."""
         return self.model.names
 
-    def output_labels(self):
+    def output_labels(self) -> tuple[np.ndarray, list[str]]:
         """Labels and names as written to files.
 
         A trained model may hold several Gaussians (components) of one class, sharing the
@@ -169,47 +111,20 @@ class FrameResult:
         names = [self.names[ids.index(c)].split("#")[0] for c in classes]
         return np.where(self.labels >= 0, lut[np.maximum(self.labels, 0)], -1), names
 
-    def label_counts(self):
+    def label_counts(self) -> dict[str, int]:
         """Pixels per label, as {name: count}."""
         counts = np.bincount(self.labels[self.labels >= 0], minlength=self.model.n_labels)
         return {self.model.names[k]: int(c) for k, c in enumerate(counts)}
 
 
-def _region_weights(features, config, use_regions=True, use_lbp=True):
-    use_regions, use_lbp = use_regions and config.use_regions, use_lbp and config.use_lbp
-    if kernels.AVAILABLE:
-        h, w = features.valid.shape
-        w_right = np.empty((h, w - 1), np.float32)
-        w_down = np.empty((h - 1, w), np.float32)
-        kernels.region_potts(features.regions, features.lbp, features.valid, config.beta,
-                             config.eps, use_regions, use_lbp, POPCOUNT, w_right, w_down)
-        return w_right, w_down
-    d_right, d_down = lbp_distance(features.lbp)
-    return potts_weights(features.regions, d_right, d_down, features.valid, config.beta,
-                         config.eps, use_regions, use_lbp)
-
-
-# Pairwise models by name: each maps (features, config) to (w_right, w_down) with beta in.
-PAIRWISE = {
-    "region": _region_weights,                                              # eq. 8
-    "potts": lambda f, c: _region_weights(f, c, use_regions=False, use_lbp=False),  # eq. 5
-    **PAIRWISE_BASELINES,                       # Lai's convexity, Guan's plane (Table I)
-}
-
-
-def pairwise_weights(features, config):
-    """Edge weights of the pairwise model named by ``config.pairwise``."""
-    return PAIRWISE[config.pairwise](features, config)
-
-
-def build_terms(features, model, config, prev_labels=None):
+def build_terms(features: Features, model: LabelModel, config: LabelConfig,
+                prev_labels: np.ndarray | None = None) -> EnergyTerms:
     """The finest-level energy terms of one frame.
 
     Parameters
     ----------
-    features : pcseg.features.Features
-    model : label model
-        See :class:`FrameResult`.
+    features : pcseg.crf.features.Features
+    model : LabelModel
     config : LabelConfig
     prev_labels : (H, W) int32, optional
         Previous frame's labels (warped or not), -1 where there is no clique.
@@ -235,23 +150,21 @@ def build_terms(features, model, config, prev_labels=None):
 
 
 class _Timer:
-    def __init__(self):
-        self.ms = {}
+    """Milliseconds per named stage, summed over repeated stages."""
 
-    def __call__(self, name):
-        timer = self
+    def __init__(self, ms: dict[str, float] | None = None):
+        self.ms = dict(ms or {})
 
-        class _Stage:
-            def __enter__(self):
-                self.t0 = time.perf_counter()
-
-            def __exit__(self, *exc):
-                timer.ms[name] = timer.ms.get(name, 0.0) + (time.perf_counter() - self.t0) * 1e3
-
-        return _Stage()
+    @contextmanager
+    def __call__(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.ms[name] = self.ms.get(name, 0.0) + (time.perf_counter() - t0) * 1e3
 
 
-def frame_inputs(frame, config=None):
+def frame_inputs(frame: Frame, config: LabelConfig | None = None) -> FrameInputs:
     """The organized cloud and features of a frame, as :func:`label_frame` computes them.
 
     Parameters
@@ -261,9 +174,8 @@ def frame_inputs(frame, config=None):
 
     Returns
     -------
-    cloud : pcseg.geometry.OrganizedCloud
-    features : pcseg.features.Features
-    timings_ms : dict
+    FrameInputs
+        ``(cloud, features, timings_ms)``.
     """
     config = config or LabelConfig()
     timer = _Timer()
@@ -274,25 +186,27 @@ def frame_inputs(frame, config=None):
         raise InputError(f"{frame.name}: no pixel has both a depth and a normal")
     with timer("features+regions"):
         feats = compute_features(frame.color, cloud, config.edges)
-    return cloud, feats, timer.ms
+    return FrameInputs(cloud, feats, timer.ms)
 
 
-def label_frame(frame, config=None, model=None, prev_labels=None, init=None, inputs=None):
+def label_frame(frame: Frame, config: LabelConfig | None = None,
+                model: LabelModel | None = None, prev_labels: np.ndarray | None = None,
+                init: np.ndarray | None = None,
+                inputs: FrameInputs | None = None) -> FrameResult:
     """Label one RGB-D frame.
 
     Parameters
     ----------
     frame : pcseg.io.Frame
     config : LabelConfig, optional
-    model : label model, optional
+    model : LabelModel, optional
         A supervised model (kept fixed), or the previous frame's unsupervised model to
-        carry label identities along a sequence (re-estimated); see :class:`FrameResult`.
-        Default: k-means.
+        carry label identities along a sequence (re-estimated). Default: k-means.
     prev_labels : (H, W) int32, optional
         Previous frame's labels for the inter-frame term.
     init : (H, W) int32, optional
         Warm start for the solver.
-    inputs : tuple, optional
+    inputs : FrameInputs, optional
         ``frame_inputs(frame, config)`` when the caller already computed them (for
         example to build a structure model from the features).
 
@@ -302,8 +216,7 @@ def label_frame(frame, config=None, model=None, prev_labels=None, init=None, inp
     """
     config = config or LabelConfig()
     cloud, feats, ms = inputs if inputs is not None else frame_inputs(frame, config)
-    timer = _Timer()
-    timer.ms.update(ms)
+    timer = _Timer(ms)
     supervised = model is not None and model.supervised
     with timer("class models"):
         if model is None:

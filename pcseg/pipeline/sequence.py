@@ -1,6 +1,6 @@
 """Labeling a sequence frame by frame, carrying the labels and the class model forward.
 
-Frames are consumed one at a time from any iterable (a :class:`pcseg.datasets.Sequence`
+Frames are consumed one at a time from any iterable (a :class:`pcseg.io.Sequence`
 streams from disk), and only the previous frame is held, so memory does not grow with
 the sequence length. For each frame:
 
@@ -18,14 +18,23 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
-from pcseg.pipeline.frame import LabelConfig, frame_inputs, label_frame
-from pcseg.temporal.cliques import (CLIQUE_MODES, Motion, estimate_motion, flicker, previous_labels,
-                            warp_labels)
 from pcseg.errors import check_choice
+from pcseg.io import Frame
+from pcseg.pipeline.config import LabelConfig
+from pcseg.pipeline.frame import FrameInputs, FrameResult, LabelModel, frame_inputs, label_frame
+from pcseg.temporal import (
+    CLIQUE_MODES,
+    Motion,
+    estimate_motion,
+    flicker,
+    previous_labels,
+    warp_labels,
+)
 
 log = logging.getLogger(__name__)
 
@@ -55,8 +64,8 @@ class FrameStep:
     """
 
     index: int
-    frame: object
-    result: object
+    frame: Frame
+    result: FrameResult
     motion: Motion | None
     clique: str
     flicker: float
@@ -64,8 +73,20 @@ class FrameStep:
     ms: float
 
 
-def label_sequence(frames, config=None, clique_mode="warped", model=None, later_rounds=1,
-                   use_poses=True, measure_flicker=True, make_model=None):
+@dataclass
+class _Previous:
+    """What a frame keeps of the frame before it."""
+
+    frame: Frame
+    labels: np.ndarray      # (H, W) int32
+    points: np.ndarray      # (H, W, 3) float32, metres, camera frame
+
+
+def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
+                   clique_mode: str = "warped", model: LabelModel | None = None,
+                   later_rounds: int = 1, use_poses: bool = True, measure_flicker: bool = True,
+                   make_model: Callable[[Frame, FrameInputs], LabelModel] | None = None,
+                   ) -> Iterator[FrameStep]:
     """Label frames in order.
 
     Parameters
@@ -74,7 +95,7 @@ def label_sequence(frames, config=None, clique_mode="warped", model=None, later_
     config : pcseg.pipeline.LabelConfig, optional
         ``rounds`` applies to the first frame; later frames use ``later_rounds``.
     clique_mode : {"warped", "same-pixel", "none"}
-    model : label model, optional
+    model : LabelModel, optional
         A supervised model, or None for unsupervised segments (k-means on the first
         frame, then carried and re-estimated). A model with a ``for_frame(features)``
         method (the structure model) is carried by it to each new frame, so that it
@@ -103,18 +124,18 @@ def label_sequence(frames, config=None, clique_mode="warped", model=None, later_
 
 
 def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker, make_model):
-    prev = None  # (frame, labels, points)
+    prev: _Previous | None = None
     for index, frame in enumerate(frames):
         t0 = time.perf_counter()
         motion = None
         if prev is not None and (clique_mode == "warped" or measure_flicker):
-            motion = estimate_motion(prev[0], frame, use_poses)
-        if prev is not None and prev[1].shape != frame.shape and clique_mode == "same-pixel":
+            motion = estimate_motion(prev.frame, frame, use_poses)
+        if prev is not None and prev.labels.shape != frame.shape and clique_mode == "same-pixel":
             log.warning("%s: size changed; no inter-frame cliques", frame.name)
         ref = None
         if prev is not None:
-            ref = previous_labels(clique_mode, prev[1], prev[2], motion, frame.intrinsics,
-                                  frame.depth_m)
+            ref = previous_labels(clique_mode, prev.labels, prev.points, motion,
+                                  frame.intrinsics, frame.depth_m)
         used = clique_mode
         if clique_mode == "warped" and motion is not None and not motion.ok:
             used = "same-pixel"
@@ -125,13 +146,13 @@ def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker
             model = make_model(frame, inputs)
         elif prev is not None and hasattr(model, "for_frame"):
             inputs = frame_inputs(frame, cfg)
-            model = model.for_frame(inputs[1])
+            model = model.for_frame(inputs.features)
         result = label_frame(frame, cfg, model=model, prev_labels=ref, init=ref, inputs=inputs)
         labels = result.labels
         fl = float("nan")
         if measure_flicker and motion is not None and motion.ok:
             warped = ref if used == "warped" else warp_labels(
-                prev[1], prev[2], motion.transform, frame.intrinsics, frame.depth_m)
+                prev.labels, prev.points, motion.transform, frame.intrinsics, frame.depth_m)
             fl = flicker(labels, warped)
         valid = result.cloud.valid
         tied = float(((ref >= 0) & valid).sum() / max(valid.sum(), 1)) if ref is not None else 0.0
@@ -140,10 +161,10 @@ def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker
         ms = (time.perf_counter() - t0) * 1e3
         yield FrameStep(index, frame, result, motion, used if prev is not None else "none",
                         fl, tied, ms)
-        prev = (frame, labels, result.cloud.points)
+        prev = _Previous(frame, labels, result.cloud.points)
 
 
-def summarize_flicker(values):
+def summarize_flicker(values: Iterable[float]) -> dict:
     """Mean and median of per-frame flicker values, ignoring NaN."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=np.float64)
     if not v.size:
