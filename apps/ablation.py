@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 import time
 from pathlib import Path
 
 from pcseg.apps import common
-from pcseg.output.atomic import write_text
 from pcseg.errors import InputError, check_choice
+from pcseg.output.atomic import write_text
 
 log = logging.getLogger("pcseg.ablation")
 
@@ -30,7 +31,7 @@ EXAMPLES = """\
 """
 
 
-def _floats(text, what):
+def _floats(text: str, what: str) -> list[float]:
     try:
         vals = [float(v) for v in str(text).split(",") if v.strip()]
     except ValueError:
@@ -40,8 +41,9 @@ def _floats(text, what):
     return vals
 
 
-def build_parser():
-    from pcseg.pipeline.frame import LabelConfig
+def build_parser() -> argparse.ArgumentParser:
+    """The ``pcseg ablation`` parser."""
+    from pcseg.pipeline import LabelConfig
     d = LabelConfig()
     p = common.parser("pcseg ablation", "Run the seven configurations of Table I of Hamedani & "
                       "Harati (2014) -- CRF, multi-scale CRF, Lai (convexity), Guan (plane), "
@@ -95,10 +97,11 @@ Produced by `pcseg ablation {argv}` in {minutes:.1f} minutes.
 """
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
+    """Run the ablation and write its outputs; the exit code."""
     t_start = time.perf_counter()
     from pcseg.evaluation import ablation
-    from pcseg.pipeline.frame import LabelConfig
+    from pcseg.pipeline import LabelConfig
     check_choice("data set", args.data, DATA_CHOICES)
     rows = ablation.select_rows(
         [k.strip() for k in args.rows.split(",") if k.strip()] if args.rows else None)
@@ -154,7 +157,8 @@ def run(args):
     return common.EXIT_OK
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
+    """``pcseg ablation`` with ``argv`` (default ``sys.argv[1:]``); the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     args.argv = argv

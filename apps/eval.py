@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 import time
@@ -10,11 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from pcseg.apps import common, labeled
-from pcseg.output import export
-from pcseg.evaluation import report
-from pcseg.evaluation import training
-from pcseg.output.atomic import write_text
+from pcseg.crf.models import ClassModel
 from pcseg.errors import InputError, check_choice
+from pcseg.evaluation import report, training
+from pcseg.evaluation.training import LabelMap
+from pcseg.output import export
+from pcseg.output.atomic import write_text
 
 log = logging.getLogger("pcseg.eval")
 
@@ -42,7 +44,8 @@ EXAMPLES = """\
 """
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
+    """The ``pcseg eval`` parser."""
     p = common.parser("pcseg eval", "Score labelings against ground-truth label images: pixel "
                       "accuracy, mean IoU, boundary F and Hausdorff distances (per class, 95th "
                       "percentile and maximum). Writes eval.csv, eval.md and eval.png into --out.",
@@ -65,7 +68,8 @@ def build_parser():
     return p
 
 
-def read_pred(path, fmt, shape, gt_path):
+def read_pred(path: str | Path, fmt: str, shape: tuple[int, int],
+              gt_path: str | Path) -> np.ndarray:
     """A prediction PNG as (H, W) int: label index (pcseg) or class id (classes), -1 = none."""
     raw = training.read_label_image(path, what="prediction")
     if raw.shape != tuple(shape):
@@ -74,7 +78,8 @@ def read_pred(path, fmt, shape, gt_path):
     return raw - 1 if fmt == "pcseg" else np.where(raw == 0, -1, raw)
 
 
-def _model_for(args, kind, label_map):
+def _model_for(args: argparse.Namespace, kind: str,
+               label_map: LabelMap | None) -> tuple[ClassModel | None, LabelMap | None]:
     """(model, map of its class ids onto the scored kind or None); (None, None) without."""
     model = common.load_model_arg(args)
     if model is None:
@@ -94,7 +99,8 @@ def _model_for(args, kind, label_map):
     return model, pred_map
 
 
-def _model_classes(labels, model, pred_map):
+def _model_classes(labels: np.ndarray, model: ClassModel,
+                   pred_map: LabelMap | None) -> np.ndarray:
     """Label indices of a supervised labeling -> class ids of the scored kind (-1 = none)."""
     ids = training.class_ids(labels, model)
     if pred_map is not None:
@@ -102,7 +108,9 @@ def _model_classes(labels, model, pred_map):
     return ids
 
 
-def _score_given(args, kind, label_map, model, pred_map, match):
+def _score_given(args: argparse.Namespace, kind: str, label_map: LabelMap | None,
+                 model: ClassModel | None, pred_map: LabelMap | None,
+                 match: bool) -> list[dict]:
     if len(args.gt) != len(args.pred):
         raise InputError(f"{len(args.gt)} --gt files but {len(args.pred)} --pred files; "
                          "expected one prediction per ground truth")
@@ -129,8 +137,10 @@ def _score_given(args, kind, label_map, model, pred_map, match):
     return rows
 
 
-def _label_and_score(args, kind, label_map, model, pred_map, match):
-    from pcseg.pipeline.frame import label_frame
+def _label_and_score(args: argparse.Namespace, kind: str, label_map: LabelMap | None,
+                     model: ClassModel | None, pred_map: LabelMap | None,
+                     match: bool) -> tuple[list[dict], list[tuple[str, np.ndarray]]]:
+    from pcseg.pipeline import label_frame
     config = common.config_from_args(args)
     names = training.label_kind(kind)
     rows, preds = [], []
@@ -151,7 +161,8 @@ def _label_and_score(args, kind, label_map, model, pred_map, match):
     return rows, preds
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
+    """Score (labeling first if frames are given) and write the outputs; the exit code."""
     check_choice("match mode", args.match, MATCH_MODES)
     check_choice("prediction format", args.pred_format, PRED_FORMATS)
     label_map = labeled.label_map_from_args(args)
@@ -206,7 +217,8 @@ def run(args):
     return common.EXIT_OK
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
+    """``pcseg eval`` with ``argv`` (default ``sys.argv[1:]``); the exit code."""
     args = build_parser().parse_args(argv)
     common.setup_logging(args)
     return common.run("pcseg eval", run, args)

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Iterator
 
 from pcseg.apps import common
-from pcseg.evaluation import training
 from pcseg.errors import InputError
+from pcseg.evaluation import training
 
 FRAME_FORMS = """\
 Frames are given as folders (positional) and/or --frame COLOR DEPTH LABELS triples:
@@ -18,7 +20,8 @@ Label images hold class ids of --labels-kind (0 = unlabeled): """ + ", ".join(
     f"{k} ({len(v) - 1} classes)" for k, v in training.LABEL_KINDS.items()) + "."
 
 
-def add_frame_args(p, positional=True):
+def add_frame_args(p: argparse.ArgumentParser,
+                   positional: bool = True) -> argparse._ArgumentGroup:
     """Frame inputs, depth encoding, intrinsics, label kind and class merge."""
     g = p.add_argument_group("labeled frames")
     if positional:
@@ -42,7 +45,7 @@ def add_frame_args(p, positional=True):
     return g
 
 
-def label_map_from_args(args):
+def label_map_from_args(args: argparse.Namespace) -> training.LabelMap | None:
     """The --merge label map (checked against --labels-kind), or None."""
     training.label_kind(args.labels_kind)
     if not args.merge:
@@ -54,8 +57,8 @@ def label_map_from_args(args):
     return lm
 
 
-def frames_from_args(args):
-    """Iterator of :class:`pcseg.training.LabeledFrame` from the frame options."""
+def frames_from_args(args: argparse.Namespace) -> Iterator[training.LabeledFrame]:
+    """Iterator of :class:`pcseg.evaluation.training.LabeledFrame` from the frame options."""
     training.label_kind(args.labels_kind)
     return training.labeled_frames(getattr(args, "frames", ()), args.frame, args.labels_kind,
                                    common.intrinsics_from_args(args, required=False),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 import time
@@ -31,7 +32,8 @@ EXAMPLES = """\
 """
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
+    """The ``pcseg train`` parser."""
     p = common.parser("pcseg train", "Fit per-class Gaussians over the features the energy's "
                       "unaries use (Lab colour, camera-frame normals) from labeled frames and "
                       "write a model file for pcseg label --model.",
@@ -48,7 +50,8 @@ def build_parser():
     return p
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
+    """Train and write the model; the exit code."""
     t0 = time.perf_counter()
     label_map = labeled.label_map_from_args(args)
     frames = labeled.frames_from_args(args)
@@ -62,7 +65,8 @@ def run(args):
     return common.EXIT_OK
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
+    """``pcseg train`` with ``argv`` (default ``sys.argv[1:]``); the exit code."""
     args = build_parser().parse_args(argv)
     common.setup_logging(args)
     return common.run("pcseg train", run, args)
