@@ -66,8 +66,8 @@ def median_ms(func, repeats):
 def bench_frames(quick):
     """(name, Frame, read function or None) for the real and synthetic frames."""
     from pcseg import synth
-    from pcseg.io.datasets import open_sequence
-    from pcseg.io.frames import load_frame
+    from pcseg.io import open_sequence
+    from pcseg.io import load_frame
     nyu = SAMPLES / "nyu_0001"
 
     def read_nyu():
@@ -149,7 +149,7 @@ def sequence_times(n_frames, config):
     """
     import numpy as np
 
-    from pcseg.io.datasets import open_sequence
+    from pcseg.io import open_sequence
     from pcseg.pipeline.sequence import label_sequence
     kitchen = SHARED / "sevenscenes_redkitchen"
     seq = open_sequence(kitchen if kitchen.is_dir() else SAMPLES / "sevenscenes_3")
@@ -335,13 +335,13 @@ def run(args):
 
     import cv2
 
-    from pcseg import kernels
+    from pcseg import compiled
     from pcseg.output.atomic import write_text
     from pcseg.pipeline.frame import LabelConfig
     cv2.setNumThreads(args.threads)
     repeats = min(args.repeats, 3) if args.quick else args.repeats
     config = LabelConfig()
-    results = {"threads": args.threads, "repeats": repeats, "numba": kernels.AVAILABLE,
+    results = {"threads": args.threads, "repeats": repeats, "numba": compiled.AVAILABLE,
                "frames": {}}
     # First, while the process is fresh, as ``pcseg sequence`` runs.
     log.info("bench: sequence mode")

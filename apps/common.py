@@ -100,7 +100,7 @@ def check_labels_args(args):
 def intrinsics_from_args(args, required=True):
     """--intrinsics JSON as Intrinsics, or all four of --fx --fy --cx --cy as a tuple
     (the image size is the caller's), or None when neither is given and not required."""
-    from pcseg.io.frames import read_intrinsics
+    from pcseg.io import read_intrinsics
     names = ("fx", "fy", "cx", "cy")
     given = [n for n in names if getattr(args, n) is not None]
     if args.intrinsics and given:

@@ -15,7 +15,7 @@ from pcseg.apps import common
 from pcseg.output import export
 from pcseg.output.atomic import write_text
 from pcseg.errors import InputError
-from pcseg.io.frames import Intrinsics, load_frame
+from pcseg.io import Intrinsics, load_frame
 from pcseg.pipeline.frame import frame_inputs, label_frame
 
 log = logging.getLogger("pcseg.label")
@@ -77,7 +77,7 @@ def build_parser():
 
 def read_prev_labels(path, shape, n_labels):
     """labels.png (label + 1, 0 = none) -> (H, W) int32 with -1 for none."""
-    from pcseg.io.frames import read_depth_raw
+    from pcseg.io import read_depth_raw
     raw = read_depth_raw(path) if str(path).lower().endswith(".png") else None
     if raw is None or raw.dtype != np.uint16:
         raise InputError(f"previous labels {str(path)!r} must be a 16-bit labels.png written "
@@ -100,7 +100,7 @@ def run(args):
     common.check_labels_args(args)
     intr = common.intrinsics_from_args(args)
     if isinstance(intr, tuple):  # --fx --fy --cx --cy: the size is the depth image's
-        from pcseg.io.frames import read_depth_raw
+        from pcseg.io import read_depth_raw
         h, w = read_depth_raw(args.depth).shape
         intr = Intrinsics(w, h, *intr)
     t0 = time.perf_counter()

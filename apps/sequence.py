@@ -17,7 +17,7 @@ from pcseg.apps import common
 from pcseg.apps.label import write_camera_render, write_frame_outputs
 from pcseg.output import export
 from pcseg.output.atomic import write_text
-from pcseg.io.datasets import FORMATS, open_sequence
+from pcseg.io import FORMATS, open_sequence
 from pcseg.errors import InputError
 from pcseg.pipeline.sequence import label_sequence, summarize_flicker
 from pcseg.temporal.cliques import CLIQUE_MODES

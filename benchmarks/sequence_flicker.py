@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 from apps.sequence import rss_mb
-from pcseg.io.datasets import open_sequence
+from pcseg.io import open_sequence
 from pcseg.pipeline.frame import LabelConfig
 from pcseg.pipeline.sequence import label_sequence, summarize_flicker
-from pcseg.temporal.cliques import CLIQUE_MODES
+from pcseg.temporal import CLIQUE_MODES
 
 
 def run(path, mode, max_frames, solver):

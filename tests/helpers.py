@@ -26,7 +26,7 @@ def pcseg(*args, timeout=300, cwd=ROOT):
 @functools.lru_cache(maxsize=None)
 def nyu_frame():
     """NYU labeled frame 0001 at 640x480 (read once per test session)."""
-    from pcseg.io.frames import load_frame
+    from pcseg.io import load_frame
     return load_frame(NYU / "rgb.png", NYU / "depth_filled.png", NYU / "intrinsics.json",
                       depth_scale=10000)
 

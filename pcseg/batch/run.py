@@ -206,10 +206,10 @@ def option_specs():
 @functools.lru_cache(maxsize=None)
 def _choices():
     """Manifest keys with a closed set of values -> the valid values."""
-    from pcseg.io.datasets import FORMATS
+    from pcseg.io import FORMATS
     from pcseg.crf.features import EDGE_MODES
     from pcseg.crf.solvers import SOLVERS
-    from pcseg.temporal.cliques import CLIQUE_MODES
+    from pcseg.temporal import CLIQUE_MODES
     choices = {"solver": tuple(SOLVERS), "edges": tuple(EDGE_MODES),
                "clique": tuple(CLIQUE_MODES), "format": ("auto", *FORMATS)}
     try:

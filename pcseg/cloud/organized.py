@@ -3,18 +3,25 @@
 Uses Open3D's tensor image API (``filter_bilateral``, ``create_vertex_map``,
 ``create_normal_map``), which keeps the pixel grid: invalid pixels stay in place with a
 False validity flag, so that labels computed on the grid map straight back onto points.
+
+Orienting and masking the normals, and the fused orient-smooth-orient pass, have a numba
+kernel beside their numpy reference; :mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 import open3d as o3d
 
-from pcseg import kernels
+from pcseg.compiled import dispatch, kernel
 from pcseg.errors import InputError
+
+if TYPE_CHECKING:
+    from pcseg.io import Intrinsics
 
 
 @dataclass
@@ -36,12 +43,14 @@ class OrganizedCloud:
     valid: np.ndarray
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         return self.valid.shape
 
 
-def organized_cloud(depth_m, intrinsics, bilateral_kernel_px=5, bilateral_sigma_depth_m=0.05,
-                    bilateral_sigma_space_px=3.0, normal_smooth_px=9):
+def organized_cloud(depth_m: np.ndarray, intrinsics: Intrinsics, bilateral_kernel_px: int = 5,
+                    bilateral_sigma_depth_m: float = 0.05,
+                    bilateral_sigma_space_px: float = 3.0,
+                    normal_smooth_px: int = 9) -> OrganizedCloud:
     """Back-project a depth image into an organized cloud with normals.
 
     Parameters
@@ -78,7 +87,8 @@ def organized_cloud(depth_m, intrinsics, bilateral_kernel_px=5, bilateral_sigma_
     image = o3d.t.geometry.Image(o3d.core.Tensor.from_numpy(depth_m))
     if bilateral_kernel_px:
         if bilateral_kernel_px not in (3, 5, 7):
-            raise InputError(f"bilateral_kernel_px is {bilateral_kernel_px}; valid choices: 0, 3, 5, 7")
+            raise InputError(f"bilateral_kernel_px is {bilateral_kernel_px}; valid choices: "
+                             "0, 3, 5, 7")
         image = image.filter_bilateral(int(bilateral_kernel_px), float(bilateral_sigma_depth_m),
                                        float(bilateral_sigma_space_px))
     K = o3d.core.Tensor(intrinsics.matrix, dtype=o3d.core.float64)
@@ -88,22 +98,52 @@ def organized_cloud(depth_m, intrinsics, bilateral_kernel_px=5, bilateral_sigma_
     normals = normal_map.as_tensor().numpy()
     points = np.ascontiguousarray(points.reshape(h, w, 3), dtype=np.float32)
     normals = np.ascontiguousarray(normals.reshape(h, w, 3), dtype=np.float32)
-    smooth = bool(normal_smooth_px and normal_smooth_px > 1)
-    if kernels.AVAILABLE and smooth:
-        # The maps are this call's own buffers (the arrays keep their tensors alive): the
-        # kernel overwrites them in place, so the cloud allocates no further (H, W, 3)
-        # arrays, whose first touch costs about as much as the arithmetic.
-        valid = np.empty((h, w), dtype=bool)
-        kernels.smoothed_cloud(points, normals, depth_m, int(normal_smooth_px), valid)
-        return OrganizedCloud(points, normals, valid)
+    # The maps are this call's own buffers (the arrays keep their tensors alive): the
+    # compiled path overwrites them in place.
+    return cloud_from_maps(points, normals, depth_m, normal_smooth_px)
+
+
+def _cloud_from_maps_numba(points: np.ndarray, normals: np.ndarray, depth_m: np.ndarray,
+                           normal_smooth_px: int) -> OrganizedCloud:
+    if not (normal_smooth_px and normal_smooth_px > 1):
+        return orient_and_mask(points, normals, depth_m > 0)
+    # In place, so the cloud allocates no further (H, W, 3) arrays, whose first touch
+    # costs about as much as the arithmetic.
+    valid = np.empty(depth_m.shape, dtype=bool)
+    _smoothed_cloud_kernel(points, normals, depth_m, int(normal_smooth_px), valid)
+    return OrganizedCloud(points, normals, valid)
+
+
+@dispatch(_cloud_from_maps_numba)
+def cloud_from_maps(points: np.ndarray, normals: np.ndarray, depth_m: np.ndarray,
+                    normal_smooth_px: int) -> OrganizedCloud:
+    """The cloud of a vertex map and its raw normal map: oriented, normalised and masked
+    normals (:func:`orient_and_mask`), averaged over a window (:func:`smooth_normals`),
+    then oriented, normalised and masked again.
+
+    Parameters
+    ----------
+    points : (H, W, 3) float32, C-contiguous
+    normals : (H, W, 3) float32, C-contiguous
+        Any length or sign; zero or non-finite where undefined.
+    depth_m : (H, W) float32
+        0 where there is no measurement.
+    normal_smooth_px : int
+        Side of the averaging window (0 or 1: no averaging).
+
+    Returns
+    -------
+    OrganizedCloud
+        The compiled path overwrites ``points`` and ``normals`` and returns them.
+    """
     cloud = orient_and_mask(points, normals, depth_m > 0)
-    if smooth:
+    if normal_smooth_px and normal_smooth_px > 1:
         cloud = orient_and_mask(cloud.points, smooth_normals(cloud.normals, normal_smooth_px),
                                 cloud.valid)
     return cloud
 
 
-def smooth_normals(normals, window_px):
+def smooth_normals(normals: np.ndarray, window_px: int) -> np.ndarray:
     """Average oriented normals over a square window (invalid pixels hold 0 and add nothing).
 
     Parameters
@@ -121,7 +161,56 @@ def smooth_normals(normals, window_px):
                          borderType=cv2.BORDER_CONSTANT)
 
 
-def orient_and_mask(points, normals, depth_valid):
+@kernel
+def _orient_normalize_kernel(points, normals, depth_valid, out_points, out_normals, out_valid):
+    """Normalise normals, flip those facing away from the camera, zero invalid pixels.
+
+    ``points``, ``normals`` and the outputs are (H, W, 3) float32 C-contiguous.
+    """
+    h, w = depth_valid.shape
+    p = points.reshape(h, 3 * w)
+    n = normals.reshape(h, 3 * w)
+    op = out_points.reshape(h, 3 * w)
+    on = out_normals.reshape(h, 3 * w)
+    inf = np.float32(np.inf)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for r in range(h):
+        # Branch-free, flat indices, and np.divide rather than `/` (numba checks every `/`
+        # for a zero divisor, a branch that stops the loop vectorising). n / -norm equals
+        # -(n / norm) exactly, so the sign is applied after the division.
+        for c in range(w):
+            j = 3 * c
+            px, py, pz = p[r, j], p[r, j + 1], p[r, j + 2]
+            nx, ny, nz = n[r, j], n[r, j + 1], n[r, j + 2]
+            norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+            ok = (depth_valid[r, c] & (norm > 1e-6) & (norm < inf) & (abs(px) < inf)
+                  & (abs(py) < inf) & (abs(pz) < inf))
+            out_valid[r, c] = ok
+            norm = norm if ok else one
+            sign = -one if nx * px + ny * py + nz * pz > 0 else one
+            op[r, j] = px if ok else zero
+            op[r, j + 1] = py if ok else zero
+            op[r, j + 2] = pz if ok else zero
+            on[r, j] = sign * np.divide(nx, norm) if ok else zero
+            on[r, j + 1] = sign * np.divide(ny, norm) if ok else zero
+            on[r, j + 2] = sign * np.divide(nz, norm) if ok else zero
+
+
+def _orient_and_mask_numba(points: np.ndarray, normals: np.ndarray,
+                           depth_valid: np.ndarray) -> OrganizedCloud:
+    out_p = np.empty(points.shape, np.float32)
+    out_n = np.empty(points.shape, np.float32)
+    out_v = np.empty(depth_valid.shape, bool)
+    _orient_normalize_kernel(np.ascontiguousarray(points, np.float32),
+                             np.ascontiguousarray(normals, np.float32),
+                             np.ascontiguousarray(depth_valid), out_p, out_n, out_v)
+    return OrganizedCloud(out_p, out_n, out_v)
+
+
+@dispatch(_orient_and_mask_numba)
+def orient_and_mask(points: np.ndarray, normals: np.ndarray,
+                    depth_valid: np.ndarray) -> OrganizedCloud:
     """Orient normals towards the camera, normalise them and build the validity mask.
 
     Parameters
@@ -135,14 +224,6 @@ def orient_and_mask(points, normals, depth_valid):
     -------
     OrganizedCloud
     """
-    if kernels.AVAILABLE:
-        out_p = np.empty(points.shape, np.float32)
-        out_n = np.empty(points.shape, np.float32)
-        out_v = np.empty(depth_valid.shape, bool)
-        kernels.orient_normalize(np.ascontiguousarray(points, np.float32),
-                                 np.ascontiguousarray(normals, np.float32),
-                                 np.ascontiguousarray(depth_valid), out_p, out_n, out_v)
-        return OrganizedCloud(out_p, out_n, out_v)
     norm = np.linalg.norm(normals, axis=2)
     valid = depth_valid & np.isfinite(norm) & (norm > 1e-6) & np.isfinite(points).all(axis=2)
     normals = np.where(valid[..., None], normals / np.where(valid, norm, 1.0)[..., None], 0.0)
@@ -152,3 +233,122 @@ def orient_and_mask(points, normals, depth_valid):
     normals[facing_away] *= -1
     points = np.where(valid[..., None], points, 0.0).astype(np.float32)
     return OrganizedCloud(points, normals.astype(np.float32), valid)
+
+
+@kernel
+def _orient_row_kernel(points, normals, valid, out_normals):
+    """One row of :func:`_orient_normalize_kernel`, in place: ``valid`` (W,) bool goes in as the
+    depth mask and comes out as the final mask, ``points`` (3W,) is zeroed where invalid,
+    ``normals`` (3W,) float32 in, ``out_normals`` (3W,) float32 out.
+
+    Same arithmetic as :func:`_orient_normalize_kernel`. Rows are flat (an (W, 3) view would not
+    vectorise), and each array is read and written through a single argument, so that
+    no runtime overlap check sends the loop to its scalar version.
+    """
+    inf = np.float32(np.inf)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for c in range(valid.shape[0]):
+        j = 3 * c
+        px, py, pz = points[j], points[j + 1], points[j + 2]
+        nx, ny, nz = normals[j], normals[j + 1], normals[j + 2]
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        ok = (valid[c] & (norm > 1e-6) & (norm < inf) & (abs(px) < inf) & (abs(py) < inf)
+              & (abs(pz) < inf))
+        valid[c] = ok
+        norm = norm if ok else one
+        sign = -one if nx * px + ny * py + nz * pz > 0 else one
+        points[j] = px if ok else zero
+        points[j + 1] = py if ok else zero
+        points[j + 2] = pz if ok else zero
+        out_normals[j] = sign * np.divide(nx, norm) if ok else zero
+        out_normals[j + 1] = sign * np.divide(ny, norm) if ok else zero
+        out_normals[j + 2] = sign * np.divide(nz, norm) if ok else zero
+
+
+@kernel
+def _box_row_kernel(padded, window, out):
+    """``out[c] = sum_{k < window} padded[c + k]`` per channel, rounded to float32.
+
+    ``padded`` is (N + window, 3) float64 (the row with its zero borders and one spare
+    zero pixel), ``out`` (N, 3) float32.
+    """
+    n = out.shape[0]
+    half = n // 2
+    # A running sum is one long chain of dependent additions; the two halves of the row
+    # run side by side so that two chains per channel overlap.
+    a, a_ahead = padded, padded[window:]
+    b, b_ahead = padded[half:], padded[half + window:]
+    out_b = out[half:]
+    a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+    for k in range(window):
+        a0 += a[k, 0]
+        a1 += a[k, 1]
+        a2 += a[k, 2]
+        b0 += b[k, 0]
+        b1 += b[k, 1]
+        b2 += b[k, 2]
+    for c in range(half):
+        out[c, 0] = a0
+        out[c, 1] = a1
+        out[c, 2] = a2
+        out_b[c, 0] = b0
+        out_b[c, 1] = b1
+        out_b[c, 2] = b2
+        a0 += a_ahead[c, 0] - a[c, 0]
+        a1 += a_ahead[c, 1] - a[c, 1]
+        a2 += a_ahead[c, 2] - a[c, 2]
+        b0 += b_ahead[c, 0] - b[c, 0]
+        b1 += b_ahead[c, 1] - b[c, 1]
+        b2 += b_ahead[c, 2] - b[c, 2]
+    if n - half > half:
+        out_b[half, 0] = b0
+        out_b[half, 1] = b1
+        out_b[half, 2] = b2
+
+
+@kernel
+def _smoothed_cloud_kernel(points, normals, depth, window, valid):
+    """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``
+    box, then orient, normalise and mask the sums; in place.
+
+    Equals :func:`_orient_normalize_kernel` (mask ``depth > 0``), ``cv2.boxFilter(...,
+    normalize=False, borderType=cv2.BORDER_CONSTANT)`` on its normals, then
+    :func:`_orient_normalize_kernel` again, in one pass over the rows. ``points`` (H, W, 3)
+    float32 is zeroed where invalid; ``normals`` (H, W, 3) float32 holds the raw normals
+    and receives the smoothed unit normals; ``valid`` (H, W) bool receives the mask.
+    """
+    h, w = depth.shape
+    w3 = 3 * w
+    before = window // 2
+    after = window - 1 - before
+    p = points.reshape(h, w3)
+    n = normals.reshape(h, w3)
+    # The oriented normals of the last window + 1 rows; row i - window leaves the
+    # vertical sum when row i enters, so both must still be held.
+    slots = window + 1
+    ring = np.zeros((slots, w3), dtype=np.float32)
+    # Vertical sums with their zero borders. Float64 like OpenCV's box filter on float32:
+    # adding and removing rows leaves drift far below float32 resolution.
+    padded = np.zeros((w + window, 3), dtype=np.float64)
+    vsum = padded[before:before + w].reshape(-1)
+    box = np.empty((w, 3), dtype=np.float32)
+    box_flat = box.reshape(-1)
+    for i in range(h + after):
+        old = ring[(i - window) % slots]
+        if i < h:
+            new = ring[i % slots]
+            for c in range(w):
+                valid[i, c] = depth[i, c] > 0
+            _orient_row_kernel(p[i], n[i], valid[i], new)
+            for j in range(w3):
+                vsum[j] += np.float64(new[j]) - np.float64(old[j])
+        else:
+            for j in range(w3):
+                vsum[j] -= old[j]
+        # Raw row i has been read, so output row r = i - after (all of whose window is
+        # now summed) may overwrite its normals.
+        r = i - after
+        if r >= 0:
+            _box_row_kernel(padded, window, box)
+            _orient_row_kernel(p[r], box_flat, valid[r], n[r])

@@ -16,15 +16,20 @@ reference label -1 at a pixel adds nothing there. Invalid pixels take no part: t
 edges have weight 0 and their unaries are ignored.
 
 Every solver is scored with :func:`energy`, so results of different solvers compare.
+
+The per-pixel loops (tied argmin, starting labels, energy parts) have a numba kernel
+beside their numpy reference; :mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
-from pcseg import kernels
+from pcseg.compiled import dispatch, kernel
 from pcseg.errors import InputError
 
 
@@ -46,9 +51,13 @@ class LabelTie:
     name: str = "tie"
 
 
-@dataclass
+@dataclass(frozen=True)
 class EnergyTerms:
     """All terms of the energy on one grid.
+
+    Frozen, and its arrays are never changed in place: the terms of one solve are read
+    many times, so what is derived from them (the stacked ties, the unary argmin) is
+    computed once per instance. :meth:`with_ties` makes new terms.
 
     Attributes
     ----------
@@ -60,7 +69,8 @@ class EnergyTerms:
         Weight of the Potts clique between (r, c) and (r+1, c).
     valid : (H, W) bool
         Pixels that are labeled.
-    ties : list of LabelTie
+    ties : tuple of LabelTie
+        Any sequence is accepted and kept as a tuple.
     best : (H, W) int32, optional
         The label of least unary (ties not included), -1 on invalid pixels, when the
         producer of the unaries computed it on the way; see :meth:`unary_argmin`.
@@ -70,10 +80,12 @@ class EnergyTerms:
     w_right: np.ndarray
     w_down: np.ndarray
     valid: np.ndarray
-    ties: list = field(default_factory=list)
+    ties: Sequence[LabelTie] = ()
     best: np.ndarray | None = field(default=None, repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
+        # A tuple, so that the cached tie stack cannot go stale.
+        object.__setattr__(self, "ties", tuple(self.ties))
         if self.unary.ndim != 3:
             raise InputError(f"unary has shape {self.unary.shape}; expected (H, W, K)")
         h, w, _ = self.unary.shape
@@ -90,27 +102,26 @@ class EnergyTerms:
                                  f"expected {(h, w)}")
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         return self.unary.shape[:2]
 
     @property
-    def n_labels(self):
+    def n_labels(self) -> int:
         return self.unary.shape[2]
 
-    def with_ties(self, ties):
+    def with_ties(self, ties: Sequence[LabelTie]) -> EnergyTerms:
         """The same terms with another list of ties."""
-        return replace(self, ties=list(ties))
+        return replace(self, ties=tuple(ties))
 
-    def tie_arrays(self):
+    def tie_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """The ties stacked: labels (T, H, W) int32 and weights (T, H, W) float32.
 
-        Cached: the terms of one solve are read many times and never changed in place
-        (:meth:`with_ties` makes new terms).
+        Computed once per terms (see the class docstring).
         """
-        key = tuple(id(t) for t in self.ties)
-        cached = self.__dict__.get("_tie_cache")
-        if cached is not None and cached[0] == key:
-            return cached[1]
+        return self._tie_stack
+
+    @cached_property
+    def _tie_stack(self) -> tuple[np.ndarray, np.ndarray]:
         h, w = self.shape
         if len(self.ties) == 1:
             # One tie (the usual case on all but the finest level): a view, no copy.
@@ -128,25 +139,22 @@ class EnergyTerms:
             weights = np.empty((len(self.ties), h, w), dtype=np.float32)
             for i, tie in enumerate(self.ties):
                 weights[i] = tie.weight
-        self.__dict__["_tie_cache"] = (key, (labels, weights))
         return labels, weights
 
-    def unary_argmin(self):
+    def unary_argmin(self) -> np.ndarray:
         """(H, W) int32: the label of least unary without the ties, -1 on invalid pixels
         (``best`` when given, else computed once)."""
-        if self.best is None:
-            self.best = self.with_ties([]).argmin()
-        return self.best
+        return self._untied_argmin if self.best is None else self.best
 
-    def argmin(self):
+    @cached_property
+    def _untied_argmin(self) -> np.ndarray:
+        return self.with_ties([]).argmin()
+
+    def argmin(self) -> np.ndarray:
         """(H, W) int32: the label of least unary (ties included), -1 on invalid pixels."""
-        if kernels.AVAILABLE:
-            out = np.empty(self.shape, dtype=np.int32)
-            kernels.tied_argmin(self.unary, self.valid, *self.tie_arrays(), out)
-            return out
-        return np.where(self.valid, self.folded().unary.argmin(axis=2), -1).astype(np.int32)
+        return tied_argmin(self)
 
-    def folded(self):
+    def folded(self) -> EnergyTerms:
         """Unaries with every tie folded in, and no ties.
 
         A tie is a unary in disguise: ``weight [k != P_s]`` is added to ``U[s, k]`` for
@@ -160,7 +168,7 @@ class EnergyTerms:
         return EnergyTerms(unary, self.w_right, self.w_down, self.valid, [])
 
 
-def tie_unary(tie, n_labels):
+def tie_unary(tie: LabelTie, n_labels: int) -> np.ndarray:
     """The tie as a unary term: (H, W, K) float32 with ``weight [k != P_s]``."""
     ref = tie.labels
     weight = np.broadcast_to(np.asarray(tie.weight, dtype=np.float32), ref.shape)
@@ -171,47 +179,133 @@ def tie_unary(tie, n_labels):
     return out
 
 
-def potts_weights(regions, lbp_right, lbp_down, valid, beta=0.5, eps=0.05, use_regions=True,
-                  use_lbp=True):
-    """Region/LBP-weighted Potts edge weights (eq. 8), beta included.
+@kernel(inline=True)
+def _tied_best(unary, tie_labels, tie_weight, r, c, cost):
+    """The label of least unary at pixel (r, c) with the ties folded in (``cost`` (K,)
+    float64 is scratch); inlined into the kernels below."""
+    k = unary.shape[2]
+    for j in range(k):
+        cost[j] = unary[r, c, j]
+    for t in range(tie_labels.shape[0]):
+        ref = tie_labels[t, r, c]
+        if ref >= 0:
+            cost[ref] -= tie_weight[t, r, c]
+    best = 0
+    for j in range(1, k):
+        if cost[j] < cost[best]:
+            best = j
+    return best
 
-    ``w_rs = beta * ([R_r == R_s] (1 - D_LBP(r, s)) + eps [R_r != R_s])``; with
-    ``use_regions=False`` every pair counts as same-region, with ``use_lbp=False``
-    D_LBP = 0 (so both off gives the plain Potts model of eq. 5: ``w_rs = beta``).
+
+@kernel
+def _tied_argmin_kernel(unary, valid, tie_labels, tie_weight, out):
+    """Per-pixel label of least unary with the ties folded in (-1 on invalid pixels)."""
+    h, w, k = unary.shape
+    cost = np.empty(k, dtype=np.float64)
+    for r in range(h):
+        for c in range(w):
+            out[r, c] = _tied_best(unary, tie_labels, tie_weight, r, c, cost) if valid[r, c] \
+                else -1
+
+
+def _tied_argmin_numba(terms: EnergyTerms) -> np.ndarray:
+    out = np.empty(terms.shape, dtype=np.int32)
+    _tied_argmin_kernel(terms.unary, terms.valid, *terms.tie_arrays(), out)
+    return out
+
+
+@dispatch(_tied_argmin_numba)
+def tied_argmin(terms: EnergyTerms) -> np.ndarray:
+    """The label of least unary with the ties folded in.
 
     Parameters
     ----------
-    regions : (H, W) int32
-        Edge-region ids, -1 where invalid.
-    lbp_right : (H, W-1) float32
-        D_LBP between horizontal neighbours, in [0, 1].
-    lbp_down : (H-1, W) float32
-        D_LBP between vertical neighbours.
-    valid : (H, W) bool
-    beta : float
-    eps : float
-        Weight (relative to beta) of a clique that crosses a region boundary.
+    terms : EnergyTerms
 
     Returns
     -------
-    w_right : (H, W-1) float32
-    w_down : (H-1, W) float32
+    (H, W) int32
+        -1 on invalid pixels.
     """
-    out = []
-    for sl_a, sl_b, d in (((slice(None), slice(None, -1)), (slice(None), slice(1, None)), lbp_right),
-                          ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), lbp_down)):
-        both = valid[sl_a] & valid[sl_b]
-        inside = 1.0 - d if use_lbp else np.ones_like(d)
-        if use_regions:
-            same = regions[sl_a] == regions[sl_b]
-            w = np.where(same, inside, eps)
-        else:
-            w = inside
-        out.append(np.where(both, beta * w, 0.0).astype(np.float32))
-    return out[0], out[1]
+    return np.where(terms.valid, terms.folded().unary.argmin(axis=2), -1).astype(np.int32)
 
 
-def energy_parts(labels, terms):
+@kernel
+def _start_labels_kernel(init, unary, valid, tie_labels, tie_weight, out):
+    """Starting labels in one pass: ``init`` where it is a label (0..K-1), the label of
+    least unary with the ties folded in on valid pixels where it is not, 0 on invalid
+    pixels."""
+    h, w, k = unary.shape
+    cost = np.empty(k, dtype=np.float64)
+    for r in range(h):
+        for c in range(w):
+            lab = init[r, c]
+            if not valid[r, c]:
+                out[r, c] = 0
+            elif 0 <= lab < k:
+                out[r, c] = lab
+            else:
+                out[r, c] = _tied_best(unary, tie_labels, tie_weight, r, c, cost)
+
+
+def _start_labels_numba(terms: EnergyTerms, init: np.ndarray) -> np.ndarray:
+    # Unusable starting labels (a warped previous frame's holes) are filled where they
+    # are: the argmin of the whole frame is not needed.
+    lab = np.empty(terms.shape, dtype=np.int32)
+    _start_labels_kernel(np.ascontiguousarray(init, dtype=np.int32), terms.unary,
+                         terms.valid, *terms.tie_arrays(), lab)
+    return lab
+
+
+@dispatch(_start_labels_numba)
+def start_labels(terms: EnergyTerms, init: np.ndarray) -> np.ndarray:
+    """A solver's starting labels from a warm start that may have holes.
+
+    Parameters
+    ----------
+    terms : EnergyTerms
+    init : (H, W) int
+        Starting labels; values outside 0..K-1 (such as -1) are holes.
+
+    Returns
+    -------
+    (H, W) int32
+        ``init`` where it is a label, :func:`tied_argmin` in the holes, 0 on invalid
+        pixels.
+    """
+    lab = np.where(terms.valid, init, 0).astype(np.int32, copy=False)
+    bad = (lab < 0) | (lab >= terms.n_labels)
+    if bad.any():
+        lab[bad] = terms.argmin()[bad]
+    lab[~terms.valid] = 0
+    return lab
+
+
+@kernel
+def _energy_parts_kernel(unary, w_right, w_down, valid, labels, tie_labels, tie_weight, out):
+    """out[0] = unary sum, out[1] = Potts sum, out[2 + t] = tie t's sum (labels on valid
+    pixels must be in range; invalid pixels are skipped, their edges have weight 0)."""
+    h, w, k = unary.shape
+    n_ties = tie_labels.shape[0]
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                continue
+            lab = labels[r, c]
+            out[0] += unary[r, c, lab]
+            if c < w - 1 and labels[r, c + 1] != lab and valid[r, c + 1]:
+                out[1] += w_right[r, c]
+            if r < h - 1 and labels[r + 1, c] != lab and valid[r + 1, c]:
+                out[1] += w_down[r, c]
+            for t in range(n_ties):
+                ref = tie_labels[t, r, c]
+                if ref >= 0 and ref != lab:
+                    out[2 + t] += tie_weight[t, r, c]
+
+
+def energy_parts(labels: np.ndarray, terms: EnergyTerms) -> dict[str, float]:
     """The energy split into its terms.
 
     Parameters
@@ -227,17 +321,25 @@ def energy_parts(labels, terms):
     """
     if labels.shape != terms.shape:
         raise InputError(f"labels have shape {labels.shape}; expected {terms.shape}")
-    valid = terms.valid
     k = terms.n_labels
-    lab = np.where(valid, labels, 0)
+    lab = np.where(terms.valid, labels, 0)
     if (lab < 0).any() or (lab >= k).any():
         raise InputError(f"labels on valid pixels must be in 0..{k - 1}; found "
                          f"{int(lab.min())}..{int(lab.max())}")
-    if kernels.AVAILABLE:
-        out = np.zeros(2 + len(terms.ties))
-        kernels.energy_parts(terms.unary, terms.w_right, terms.w_down, valid,
-                             lab.astype(np.int32, copy=False), *terms.tie_arrays(), out)
-        return named_parts(out, terms.ties)
+    return _checked_energy_parts(lab, terms)
+
+
+def _checked_energy_parts_numba(lab: np.ndarray, terms: EnergyTerms) -> dict[str, float]:
+    out = np.zeros(2 + len(terms.ties))
+    _energy_parts_kernel(terms.unary, terms.w_right, terms.w_down, terms.valid,
+                         lab.astype(np.int32, copy=False), *terms.tie_arrays(), out)
+    return named_parts(out, terms.ties)
+
+
+@dispatch(_checked_energy_parts_numba)
+def _checked_energy_parts(lab: np.ndarray, terms: EnergyTerms) -> dict[str, float]:
+    """:func:`energy_parts` of labels already checked, 0..K-1 everywhere."""
+    valid = terms.valid
     u = np.take_along_axis(terms.unary, lab[:, :, None], axis=2)[:, :, 0]
     parts = {"unary": float(u[valid].sum(dtype=np.float64))}
     pw = (terms.w_right * (lab[:, :-1] != lab[:, 1:])).sum(dtype=np.float64)
@@ -251,14 +353,14 @@ def energy_parts(labels, terms):
     return parts
 
 
-def named_parts(values, ties):
+def named_parts(values: np.ndarray, ties: Sequence[LabelTie]) -> dict[str, float]:
     """The energy parts as a dict from their values in kernel order.
 
     Parameters
     ----------
     values : (2 + T,) float
         Unary, pairwise, then one value per tie.
-    ties : list of LabelTie
+    ties : sequence of LabelTie
         The T ties, in order (ties of one name are summed).
 
     Returns
@@ -273,7 +375,7 @@ def named_parts(values, ties):
     return parts
 
 
-def energy(labels, terms):
+def energy(labels: np.ndarray, terms: EnergyTerms) -> float:
     """Total energy of a labeling (see the module docstring for the formula).
 
     Parameters

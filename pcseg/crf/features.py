@@ -6,17 +6,24 @@
   ``1 - cos`` of the angle to the 4 neighbours, in [0, 2]) thresholded by Otsu.
 - Edge regions: connected components of the non-edge pixels; edge pixels then join the
   nearest region, so every valid pixel has a region id.
+
+LBP codes, the edge strength, the Otsu threshold over a mask and the region mapping have
+a numba kernel beside their numpy reference; :mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from pcseg import kernels
+from pcseg.compiled import dispatch, kernel
 from pcseg.errors import check_choice
+
+if TYPE_CHECKING:
+    from pcseg.cloud.organized import OrganizedCloud
 
 EDGE_MODES = ("both", "color", "normal", "none")
 
@@ -57,11 +64,11 @@ class Features:
     regions: np.ndarray
 
     @property
-    def n_regions(self):
+    def n_regions(self) -> int:
         return int(self.regions.max()) + 1 if self.regions.size else 0
 
 
-def lab_color(color):
+def lab_color(color: np.ndarray) -> np.ndarray:
     """RGB uint8 -> CIE Lab float32.
 
     Parameters
@@ -80,7 +87,49 @@ def lab_color(color):
     return cv2.cvtColor(scaled, cv2.COLOR_RGB2Lab, dst=scaled)
 
 
-def lbp_codes(gray):
+@kernel
+def _lbp_kernel(gray, out):
+    """8-neighbour LBP codes of ``gray`` (H, W), bit i set where the i-th neighbour
+    (clockwise from the top-left) is >= the centre, borders against their replicated
+    edge; ``out`` (H, W) uint8."""
+    h, w = gray.shape
+    one, two, three, four = np.uint8(1), np.uint8(2), np.uint8(3), np.uint8(4)
+    five, six, seven = np.uint8(5), np.uint8(6), np.uint8(7)
+    for r in range(h):
+        up, mid, down = gray[max(r - 1, 0)], gray[r], gray[min(r + 1, h - 1)]
+        o = out[r]
+        for c in (0, w - 1):
+            cm, cp = max(c - 1, 0), min(c + 1, w - 1)
+            g = mid[c]
+            o[c] = (np.uint8(up[cm] >= g) | (np.uint8(up[c] >= g) << one)
+                    | (np.uint8(up[cp] >= g) << two) | (np.uint8(mid[cp] >= g) << three)
+                    | (np.uint8(down[cp] >= g) << four) | (np.uint8(down[c] >= g) << five)
+                    | (np.uint8(down[cm] >= g) << six) | (np.uint8(mid[cm] >= g) << seven))
+        # Interior columns through shifted views: no clamping, so the loop vectorises.
+        ul, uc, ur = up[:w - 2], up[1:w - 1], up[2:]
+        ml, mc, mr = mid[:w - 2], mid[1:w - 1], mid[2:]
+        dl, dc, dr = down[:w - 2], down[1:w - 1], down[2:]
+        oc = o[1:w - 1]
+        for c in range(w - 2):
+            g = mc[c]
+            oc[c] = (np.uint8(ul[c] >= g) | (np.uint8(uc[c] >= g) << one)
+                     | (np.uint8(ur[c] >= g) << two) | (np.uint8(mr[c] >= g) << three)
+                     | (np.uint8(dr[c] >= g) << four) | (np.uint8(dc[c] >= g) << five)
+                     | (np.uint8(dl[c] >= g) << six) | (np.uint8(ml[c] >= g) << seven))
+
+
+def _lbp_codes_numba(gray: np.ndarray) -> np.ndarray:
+    gray = np.asarray(gray)
+    # uint8 compares as it is; anything else as float32, like the numpy path.
+    gray = np.ascontiguousarray(gray, dtype=np.uint8 if gray.dtype == np.uint8
+                                else np.float32)
+    codes = np.empty(gray.shape, dtype=np.uint8)
+    _lbp_kernel(gray, codes)
+    return codes
+
+
+@dispatch(_lbp_codes_numba)
+def lbp_codes(gray: np.ndarray) -> np.ndarray:
     """8-neighbour local binary pattern codes.
 
     Bit ``i`` is set where the ``i``-th neighbour (clockwise from the top-left) is at least
@@ -94,14 +143,6 @@ def lbp_codes(gray):
     -------
     codes : (H, W) uint8
     """
-    if kernels.AVAILABLE:
-        gray = np.asarray(gray)
-        # uint8 compares as it is; anything else as float32, like the numpy path.
-        gray = np.ascontiguousarray(gray, dtype=np.uint8 if gray.dtype == np.uint8
-                                    else np.float32)
-        codes = np.empty(gray.shape, dtype=np.uint8)
-        kernels.lbp_codes(gray, codes)
-        return codes
     g = np.pad(np.asarray(gray, dtype=np.float32), 1, mode="edge")
     h, w = gray.shape
     centre = g[1:-1, 1:-1]
@@ -112,7 +153,7 @@ def lbp_codes(gray):
     return codes
 
 
-def lbp_distance(codes):
+def lbp_distance(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Normalised Hamming distance of adjacent pixels' LBP codes, D_LBP in [0, 1].
 
     Parameters
@@ -131,7 +172,82 @@ def lbp_distance(codes):
     return d_right, d_down
 
 
-def normal_edge_strength(normals, valid):
+@kernel
+def _edge_strength_kernel(normals, valid, out):
+    """Mean ``1 - n_s . n_q`` over the valid 4-neighbours q of each valid pixel s.
+
+    ``normals`` is (H, W, 3) float32 C-contiguous. Summed in float64 in the order left,
+    right, up, down.
+    """
+    h, w, _ = normals.shape
+    nf = normals.reshape(h, 3 * w)
+    # Rows are split into x, y, z planes once (a strided load would be a gather in every
+    # loop below). Each neighbour pair's term is computed once for both pixels (the
+    # products commute, so it is bit-identical either way). A missing or invalid
+    # neighbour adds +0.0 and no count, which leaves the sum bit-identical to skipping
+    # it and keeps the loops free of branches, so that they vectorise.
+    planes = np.empty((2, 3, w), dtype=np.float32)
+    horiz = np.zeros(w + 1)
+    horiz_n = np.zeros(w + 1)
+    vert = np.zeros((2, w))
+    vert_n = np.zeros((2, w))
+    left, right, pair = horiz[:w], horiz[1:], horiz[1:w]
+    left_n, right_n, pair_n = horiz_n[:w], horiz_n[1:], horiz_n[1:w]
+    for r in range(h):
+        # planes[r % 2] holds row r, the other one row r + 1.
+        cur, below = planes[r % 2], planes[(r + 1) % 2]
+        if r == 0:
+            row = nf[0]
+            for c in range(w):
+                cur[0, c], cur[1, c], cur[2, c] = row[3 * c], row[3 * c + 1], row[3 * c + 2]
+        if r < h - 1:
+            row = nf[r + 1]
+            for c in range(w):
+                below[0, c], below[1, c], below[2, c] = (row[3 * c], row[3 * c + 1],
+                                                         row[3 * c + 2])
+        ax, ay, az = cur[0], cur[1], cur[2]
+        bx, by, bz = cur[0][1:], cur[1][1:], cur[2][1:]
+        va, vb = valid[r], valid[r][1:]
+        for c in range(w - 1):
+            ok = va[c] & vb[c]
+            pair[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
+            pair_n[c] = 1.0 if ok else 0.0
+        # vert[r % 2] pairs row r with row r + 1; the other one, row r - 1 with row r.
+        up, up_n = vert[(r + 1) % 2], vert_n[(r + 1) % 2]
+        down, down_n = vert[r % 2], vert_n[r % 2]
+        if r == 0:
+            up[:] = 0.0
+            up_n[:] = 0.0
+        if r < h - 1:
+            bx, by, bz = below[0], below[1], below[2]
+            vb = valid[r + 1]
+            for c in range(w):
+                ok = va[c] & vb[c]
+                down[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
+                down_n[c] = 1.0 if ok else 0.0
+        else:
+            down[:] = 0.0
+            down_n[:] = 0.0
+        o = out[r]
+        for c in range(w):
+            acc = left[c] + right[c] + up[c] + down[c]
+            n = left_n[c] + right_n[c] + up_n[c] + down_n[c]
+            # np.divide: `/` would add numba's zero-divisor branch. No neighbour: 0 / 1.
+            mean = np.divide(acc, max(n, 1.0))
+            # Clamped as min(max(mean, 0), 2) would, NaN included.
+            mean = 0.0 if 0.0 > mean else mean
+            o[c] = 2.0 if mean > 2.0 else mean
+
+
+def _normal_edge_strength_numba(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    out = np.empty(valid.shape, dtype=np.float32)
+    _edge_strength_kernel(np.ascontiguousarray(normals, np.float32),
+                          np.ascontiguousarray(valid, dtype=bool), out)
+    return out
+
+
+@dispatch(_normal_edge_strength_numba)
+def normal_edge_strength(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Mean ``1 - cos(angle)`` between a pixel's normal and its valid 4-neighbours' normals.
 
     Parameters
@@ -145,11 +261,6 @@ def normal_edge_strength(normals, valid):
         In [0, 2]: 0 on a flat surface, 1 across a right-angle crease, 2 for opposite
         normals. 0 where the pixel or all its neighbours are invalid.
     """
-    if kernels.AVAILABLE:
-        out = np.empty(valid.shape, dtype=np.float32)
-        kernels.normal_edge_strength(np.ascontiguousarray(normals, np.float32),
-                                     np.ascontiguousarray(valid, dtype=bool), out)
-        return out
     h, w = valid.shape
     total = np.zeros((h, w), dtype=np.float32)
     count = np.zeros((h, w), dtype=np.float32)
@@ -168,7 +279,7 @@ def normal_edge_strength(normals, valid):
     return np.clip(total / np.maximum(count, 1.0), 0.0, 2.0)
 
 
-def otsu_threshold(values):
+def otsu_threshold(values: np.ndarray) -> float:
     """Otsu's threshold of a set of values (computed on a 256-bin histogram).
 
     Parameters
@@ -188,7 +299,92 @@ def otsu_threshold(values):
     return float(lo + t / 255.0 * (hi - lo))
 
 
-def masked_otsu_threshold(values, mask):
+@kernel
+def _otsu_kernel(values, valid):
+    """Otsu threshold of ``values[valid]``, as :func:`otsu_threshold`
+    computes it: the values rescaled to 0..255 and rounded (half to even), then OpenCV's
+    ``THRESH_OTSU`` arithmetic on their histogram.
+
+    ``values`` (H, W) float32, finite where valid; ``valid`` (H, W) bool.
+    """
+    h, w = valid.shape
+    # Min and max over integer keys that sort like the (finite) float32 values: integer
+    # reductions vectorise, floating-point ones (NaN order) do not.
+    bits = values.view(np.int32)
+    sign_free = np.int32(0x7fffffff)
+    top, bottom = np.int32(0x7fffffff), np.int32(-0x80000000)
+    count = 0
+    lo_key, hi_key = top, bottom
+    for r in range(h):
+        br, mr = bits[r], valid[r]
+        for c in range(w):
+            b = br[c]
+            key = b ^ ((b >> 31) & sign_free)
+            ok = mr[c]
+            lo_key = min(lo_key, key if ok else top)
+            hi_key = max(hi_key, key if ok else bottom)
+            count += ok
+    if count == 0:
+        return 0.0
+    # The key map is its own inverse.
+    ends = np.array([lo_key, hi_key], dtype=np.int32)
+    ends ^= (ends >> 31) & sign_free
+    lo = np.float64(ends.view(np.float32)[0])
+    hi = np.float64(ends.view(np.float32)[1])
+    if hi <= lo:
+        return hi
+    span = hi - lo
+    # Bins first (vectorised; invalid pixels go to a spare bin 256), then the counts
+    # into four interleaved histograms: most values share a few bins, and a single
+    # histogram would chain every increment on the previous one.
+    hist4 = np.zeros((4, 257), dtype=np.int64)
+    bins = np.empty(w, dtype=np.int64)
+    for r in range(h):
+        vr, mr = values[r], valid[r]
+        for c in range(w):
+            b = np.rint(np.divide(np.float64(vr[c]) - lo, span) * 255.0)
+            bins[c] = np.int64(b) if mr[c] else 256
+        for c in range(w):
+            hist4[c & 3, bins[c]] += 1
+    hist = hist4[0, :256] + hist4[1, :256] + hist4[2, :256] + hist4[3, :256]
+    # OpenCV's getThreshVal_Otsu_8u, operation for operation (ties keep the first bin).
+    scale = np.divide(1.0, count)
+    mu = 0.0
+    for i in range(256):
+        mu += i * np.float64(hist[i])
+    mu *= scale
+    mu1 = 0.0
+    q1 = 0.0
+    max_sigma = 0.0
+    max_val = 0.0
+    flt_epsilon = 1.1920928955078125e-07
+    for i in range(256):
+        p_i = hist[i] * scale
+        mu1 *= q1
+        q1 += p_i
+        q2 = 1.0 - q1
+        if min(q1, q2) < flt_epsilon or max(q1, q2) > 1.0 - flt_epsilon:
+            continue
+        mu1 = np.divide(mu1 + i * p_i, q1)
+        mu2 = np.divide(mu - q1 * mu1, q2)
+        sigma = q1 * q2 * (mu1 - mu2) * (mu1 - mu2)
+        if sigma > max_sigma:
+            max_sigma = sigma
+            max_val = np.float64(i)
+    return lo + max_val / 255.0 * span
+
+
+def _masked_otsu_threshold_numba(values: np.ndarray, mask: np.ndarray) -> float:
+    values = np.asarray(values)
+    # The kernel reads float32 (the edge strength); other types take the numpy path.
+    if values.dtype != np.float32:
+        return otsu_threshold(values[mask])
+    return float(_otsu_kernel(np.ascontiguousarray(values),
+                              np.ascontiguousarray(mask, dtype=bool)))
+
+
+@dispatch(_masked_otsu_threshold_numba)
+def masked_otsu_threshold(values: np.ndarray, mask: np.ndarray) -> float:
     """``otsu_threshold(values[mask])``, without gathering the masked values.
 
     Parameters
@@ -202,14 +398,10 @@ def masked_otsu_threshold(values, mask):
     float
     """
     values = np.asarray(values)
-    # The kernel reads float32 (the edge strength); other types take the numpy path.
-    if kernels.AVAILABLE and values.dtype == np.float32:
-        return float(kernels.otsu_valid(np.ascontiguousarray(values),
-                                        np.ascontiguousarray(mask, dtype=bool)))
     return otsu_threshold(values[mask])
 
 
-def median_u8(image):
+def median_u8(image: np.ndarray) -> float:
     """``np.median`` of a uint8 image, read off its histogram instead of sorting.
 
     Parameters
@@ -233,7 +425,8 @@ def median_u8(image):
     return (low + high) / 2.0
 
 
-def color_edges(color, low=None, high=None):
+def color_edges(color: np.ndarray, low: float | None = None,
+                high: float | None = None) -> np.ndarray:
     """Canny edges of the colour image's grey level.
 
     Parameters
@@ -250,7 +443,8 @@ def color_edges(color, low=None, high=None):
     return _gray_edges(cv2.cvtColor(color, cv2.COLOR_RGB2GRAY), low, high)
 
 
-def _gray_edges(gray, low=None, high=None):
+def _gray_edges(gray: np.ndarray, low: float | None = None,
+                high: float | None = None) -> np.ndarray:
     """:func:`color_edges` from the grey image, (H, W) uint8."""
     gray = cv2.GaussianBlur(gray, (5, 5), 1.0)
     med = median_u8(gray)
@@ -259,7 +453,89 @@ def _gray_edges(gray, low=None, high=None):
     return cv2.Canny(gray, low, high) > 0
 
 
-def edge_regions(edges, valid):
+@kernel
+def _nearest_region_kernel(comp, nearest, valid, out, sizes):
+    """Region of every valid pixel from its nearest inner pixel, and region sizes.
+
+    ``comp`` (H, W) int32: component ids (1..R) of the inner pixels, 0 elsewhere.
+    ``nearest`` (H, W) int32: 1-based index, in raster order, of each pixel's nearest
+    inner pixel (``cv2.distanceTransformWithLabels`` with ``DIST_LABEL_PIXEL`` on the
+    non-inner mask). ``out`` (H, W) int32 receives ``comp - 1`` of that pixel, -1 where
+    not valid; ``sizes`` (R,) int64 is incremented by the valid pixels of each region.
+    """
+    h, w = comp.shape
+    # ids[k] = component of the k-th inner pixel. Written for every pixel and advanced
+    # only past inner ones: no branch.
+    ids = np.empty(h * w + 1, dtype=np.int32)
+    k = 0
+    for r in range(h):
+        cr = comp[r]
+        for c in range(w):
+            ids[k] = cr[c] - 1
+            k += cr[c] > 0
+    if w == 0:
+        return
+    for r in range(h):
+        nr, vr, o = nearest[r], valid[r], out[r]
+        for c in range(w):
+            o[c] = ids[nr[c] - 1] if vr[c] else -1
+        # Sizes by runs: regions are contiguous, and one increment per pixel would chain
+        # on the same counter.
+        prev = o[0]
+        run = 0
+        for c in range(w):
+            j = o[c]
+            if j != prev:
+                if prev >= 0:
+                    sizes[prev] += run
+                prev = j
+                run = 0
+            run += 1
+        if prev >= 0:
+            sizes[prev] += run
+
+
+@kernel
+def _remap_kernel(labels, table):
+    """``labels = table[labels]`` in place where ``labels >= 0``; ``labels`` (H, W)."""
+    h, w = labels.shape
+    for r in range(h):
+        lr = labels[r]
+        for c in range(w):
+            k = lr[c]
+            lr[c] = table[k] if k >= 0 else k
+
+
+def _nearest_regions_numba(comp: np.ndarray, inner: np.ndarray, nearest: np.ndarray,
+                           valid: np.ndarray, n: int) -> np.ndarray:
+    regions = np.empty(valid.shape, dtype=np.int32)
+    sizes = np.zeros(n - 1, dtype=np.int64)
+    _nearest_region_kernel(comp, nearest, valid, regions, sizes)
+    order = np.argsort(-sizes, kind="stable")
+    rank = np.empty(order.size, dtype=np.int32)
+    rank[order] = np.arange(order.size, dtype=np.int32)
+    _remap_kernel(regions, rank)
+    return regions
+
+
+@dispatch(_nearest_regions_numba)
+def _nearest_regions(comp: np.ndarray, inner: np.ndarray, nearest: np.ndarray,
+                     valid: np.ndarray, n: int) -> np.ndarray:
+    """Every valid pixel's region from its nearest inner pixel, ids by decreasing size.
+
+    ``comp`` (H, W) int32 holds the component ids 1..n-1 of the ``inner`` pixels (H, W)
+    bool, ``nearest`` (H, W) int32 the 1-based raster index of each pixel's nearest
+    inner pixel; returns (H, W) int32 region ids 0..n-2, -1 where not ``valid``.
+    """
+    regions = (comp[inner] - 1)[nearest - 1]
+    sizes = np.bincount(regions[valid], minlength=n - 1)
+    order = np.argsort(-sizes, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return np.where(valid, rank[regions], -1).astype(np.int32)
+
+
+def edge_regions(edges: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Connected components of the non-edge valid pixels; edge pixels join the nearest one.
 
     Parameters
@@ -284,30 +560,17 @@ def edge_regions(edges, valid):
     # raster order, and every other pixel the label of its nearest zero pixel.
     _, nearest = cv2.distanceTransformWithLabels((~inner).view(np.uint8), cv2.DIST_L2, 3,
                                                  labelType=cv2.DIST_LABEL_PIXEL)
-    if kernels.AVAILABLE:
-        regions = np.empty(valid.shape, dtype=np.int32)
-        sizes = np.zeros(n - 1, dtype=np.int64)
-        kernels.nearest_region(comp, nearest, valid, regions, sizes)
-        order = np.argsort(-sizes, kind="stable")
-        rank = np.empty(order.size, dtype=np.int32)
-        rank[order] = np.arange(order.size, dtype=np.int32)
-        kernels.remap_labels(regions, rank)
-        return regions
-    regions = (comp[inner] - 1)[nearest - 1]
-    sizes = np.bincount(regions[valid], minlength=n - 1)
-    order = np.argsort(-sizes, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    return np.where(valid, rank[regions], -1).astype(np.int32)
+    return _nearest_regions(comp, inner, nearest, valid, n)
 
 
-def compute_features(color, cloud, edge_mode="both"):
+def compute_features(color: np.ndarray, cloud: OrganizedCloud,
+                     edge_mode: str = "both") -> Features:
     """All features of one frame.
 
     Parameters
     ----------
     color : (H, W, 3) uint8, RGB
-    cloud : pcseg.geometry.OrganizedCloud
+    cloud : pcseg.cloud.organized.OrganizedCloud
     edge_mode : {"both", "color", "normal", "none"}
         Which edge maps bound the regions ("none": one region, the plain LBP-weighted Potts).
 
@@ -326,4 +589,5 @@ def compute_features(color, cloud, edge_mode="both"):
     if edge_mode in ("both", "color"):
         edges |= _gray_edges(gray)
     regions = edge_regions(edges, valid)
-    return Features(lab, cloud.points, cloud.normals, valid, lbp_codes(gray), strength, edges, regions)
+    return Features(lab, cloud.points, cloud.normals, valid, lbp_codes(gray), strength, edges,
+                    regions)

@@ -20,6 +20,9 @@ labeling) or loaded from a JSON model file:
 
 ``id`` is the class id written to outputs (for example the NYU class number), the
 position in ``classes`` the label index used by the solver.
+
+The unaries and the per-label moments have a numba kernel beside their numpy reference;
+:mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
@@ -28,13 +31,17 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
-from pcseg import kernels
-from pcseg.output.atomic import write_text
+from pcseg.compiled import dispatch, kernel
 from pcseg.errors import InputError
+from pcseg.output.atomic import write_text
+
+if TYPE_CHECKING:
+    from pcseg.crf.features import Features
 
 MODEL_FORMAT = "pcseg-class-model"
 MODEL_VERSION = 1
@@ -92,24 +99,24 @@ class ClassModel:
                              f"{len(self.ids)} ids")
 
     @property
-    def n_labels(self):
+    def n_labels(self) -> int:
         return len(self.color_mean)
 
-    def unaries(self, features):
-        """(H, W, K) float32 unaries of a frame's :class:`pcseg.features.Features`."""
+    def unaries(self, features: Features) -> np.ndarray:
+        """(H, W, K) float32 unaries of a frame's :class:`pcseg.crf.features.Features`."""
         return unaries(self, features.lab, features.normals, features.valid)
 
-    def unaries_and_argmin(self, features):
+    def unaries_and_argmin(self, features: Features) -> tuple[np.ndarray, np.ndarray]:
         """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid), which
-        the unary kernel finds on the way (see :attr:`pcseg.energy.EnergyTerms.best`)."""
+        the unary kernel finds on the way (see :attr:`pcseg.crf.energy.EnergyTerms.best`)."""
         best = np.empty(features.valid.shape, np.int32)
         return unaries(self, features.lab, features.normals, features.valid, best), best
 
-    def refit(self, features, labels):
+    def refit(self, features: Features, labels: np.ndarray) -> ClassModel:
         """The model re-estimated from a labeling (unsupervised rounds, sequences)."""
         return fit(features.lab, features.normals, labels, self.n_labels, previous=self)
 
-    def to_json(self):
+    def to_json(self) -> dict:
         """The model file contents (see the module docstring)."""
         classes = [{"id": int(self.ids[k]), "name": self.names[k],
                     "color_mean": self.color_mean[k].tolist(),
@@ -120,14 +127,14 @@ class ClassModel:
                 "classes": classes}
 
 
-def _gaussian_constants(std):
+def _gaussian_constants(std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """1 / (2 sigma^2) per channel and the log-normaliser per label, float32."""
     inv = (1.0 / (2.0 * std ** 2)).astype(np.float32)
     const = (np.log(std).sum(axis=1) + std.shape[1] * _LOG_SQRT_2PI).astype(np.float32)
     return inv, const
 
 
-def gaussian_cost(x, mean, std):
+def gaussian_cost(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """Sum over channels of the negative Gaussian log-likelihood, per label.
 
     ``sum_c log(sqrt(2 pi) std_kc) + (x_sc - mean_kc)^2 / (2 std_kc^2)``
@@ -151,7 +158,62 @@ def gaussian_cost(x, mean, std):
     return out
 
 
-def unaries(model, lab, normals, valid, best=None):
+@kernel
+def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best):
+    """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
+    with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``best[s]``
+    receives the label of least unary (-1 on invalid pixels)."""
+    h, w, _ = x.shape
+    k = mean.shape[0]
+    # Row by row through planar buffers: the loop over a row's pixels is then contiguous
+    # and compiles to SIMD, which the interleaved (H, W, 3) layout prevents.
+    z = np.empty((6, w), dtype=np.float32)
+    row = np.empty((k, w), dtype=np.float32)
+    for r in range(h):
+        for q in range(w):
+            z[0, q], z[1, q], z[2, q] = x[r, q, 0], x[r, q, 1], x[r, q, 2]
+            z[3, q], z[4, q], z[5, q] = y[r, q, 0], y[r, q, 1], y[r, q, 2]
+        for j in range(k):
+            m0, m1, m2 = mean[j, 0], mean[j, 1], mean[j, 2]
+            m3, m4, m5 = mean[j, 3], mean[j, 4], mean[j, 5]
+            i0, i1, i2 = inv2var[j, 0], inv2var[j, 1], inv2var[j, 2]
+            i3, i4, i5 = inv2var[j, 3], inv2var[j, 4], inv2var[j, 5]
+            cj = const[j]
+            for q in range(w):
+                d0, d1, d2 = z[0, q] - m0, z[1, q] - m1, z[2, q] - m2
+                d3, d4, d5 = z[3, q] - m3, z[4, q] - m4, z[5, q] - m5
+                row[j, q] = (cj + d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + d3 * d3 * i3
+                             + d4 * d4 * i4 + d5 * d5 * i5)
+        for q in range(w):
+            if not valid[r, q]:
+                for j in range(k):
+                    out[r, q, j] = 0.0
+                best[r, q] = -1
+                continue
+            b = 0
+            for j in range(k):
+                out[r, q, j] = row[j, q]
+                if row[j, q] < row[b, q]:
+                    b = j
+            best[r, q] = b
+
+
+def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
+                   valid: np.ndarray, best: np.ndarray | None = None) -> np.ndarray:
+    u = np.empty(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
+    std = np.concatenate([model.color_std, model.normal_std], axis=1)
+    mean = np.concatenate([model.color_mean, model.normal_mean], axis=1)
+    inv, const = _gaussian_constants(std)
+    _gaussian_unaries_kernel(np.ascontiguousarray(lab, dtype=np.float32),
+                             np.ascontiguousarray(normals, dtype=np.float32), valid,
+                             mean.astype(np.float32), inv, const, u,
+                             np.empty(valid.shape, np.int32) if best is None else best)
+    return u
+
+
+@dispatch(_unaries_numba)
+def unaries(model: ClassModel, lab: np.ndarray, normals: np.ndarray, valid: np.ndarray,
+            best: np.ndarray | None = None) -> np.ndarray:
     """D_color + D_normal for every pixel and label (formula in the module docstring).
 
     Parameters
@@ -168,16 +230,6 @@ def unaries(model, lab, normals, valid, best=None):
     (H, W, K) float32
         0 on invalid pixels.
     """
-    if kernels.AVAILABLE:
-        u = np.empty(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
-        std = np.concatenate([model.color_std, model.normal_std], axis=1)
-        mean = np.concatenate([model.color_mean, model.normal_mean], axis=1)
-        inv, const = _gaussian_constants(std)
-        kernels.gaussian_unaries(np.ascontiguousarray(lab, dtype=np.float32),
-                                 np.ascontiguousarray(normals, dtype=np.float32), valid,
-                                 mean.astype(np.float32), inv, const, u,
-                                 np.empty(valid.shape, np.int32) if best is None else best)
-        return u
     u = gaussian_cost(lab, model.color_mean, model.color_std)
     u += gaussian_cost(normals, model.normal_mean, model.normal_std)
     u[~valid] = 0.0
@@ -186,19 +238,43 @@ def unaries(model, lab, normals, valid, best=None):
     return u
 
 
-def _stack(lab, normals, valid):
+def _stack(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return np.concatenate([lab[valid], normals[valid]], axis=1).astype(np.float64)
 
 
-def _moments(lab, normals, labels, n_labels):
+@kernel
+def _label_moments_kernel(lab, normals, labels, counts, sums, sq):
+    """Pixel count, sum and sum of squares of the 6 features (Lab, normal) per label."""
+    h, w = labels.shape
+    for r in range(h):
+        for c in range(w):
+            k = labels[r, c]
+            if k < 0 or k >= counts.shape[0]:
+                continue
+            counts[k] += 1
+            for d in range(3):
+                a = np.float64(lab[r, c, d])
+                b = np.float64(normals[r, c, d])
+                sums[k, d] += a
+                sq[k, d] += a * a
+                sums[k, 3 + d] += b
+                sq[k, 3 + d] += b * b
+
+
+def _moments_numba(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray,
+                   n_labels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    counts = np.zeros(n_labels, np.int64)
+    sums, sq = np.zeros((n_labels, 6)), np.zeros((n_labels, 6))
+    _label_moments_kernel(np.ascontiguousarray(lab, np.float32),
+                          np.ascontiguousarray(normals, np.float32),
+                          np.ascontiguousarray(labels, np.int32), counts, sums, sq)
+    return counts, sums, sq
+
+
+@dispatch(_moments_numba)
+def _moments(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray,
+             n_labels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-label pixel counts (K,), feature sums (K, 6) and sums of squares (K, 6)."""
-    if kernels.AVAILABLE:
-        counts = np.zeros(n_labels, np.int64)
-        sums, sq = np.zeros((n_labels, 6)), np.zeros((n_labels, 6))
-        kernels.label_moments(np.ascontiguousarray(lab, np.float32),
-                              np.ascontiguousarray(normals, np.float32),
-                              np.ascontiguousarray(labels, np.int32), counts, sums, sq)
-        return counts, sums, sq
     valid = (labels >= 0) & (labels < n_labels)
     x = _stack(lab, normals, valid)
     y = labels[valid]
@@ -208,7 +284,9 @@ def _moments(lab, normals, labels, n_labels):
     return counts, sums, sq
 
 
-def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
+def fit(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray, n_labels: int,
+        previous: ClassModel | None = None, names: list[str] | None = None,
+        ids: list[int] | None = None) -> ClassModel:
     """Maximum-likelihood Gaussians of each label's pixels.
 
     Parameters
@@ -232,8 +310,10 @@ def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
     small = counts < 10
     if small.any():
         if previous is not None:
-            mean[small, :3], std[small, :3] = previous.color_mean[small], previous.color_std[small]
-            mean[small, 3:], std[small, 3:] = previous.normal_mean[small], previous.normal_std[small]
+            mean[small, :3] = previous.color_mean[small]
+            std[small, :3] = previous.color_std[small]
+            mean[small, 3:] = previous.normal_mean[small]
+            std[small, 3:] = previous.normal_std[small]
         else:
             x = _stack(lab, normals, labels >= 0)
             mean[small], std[small] = x.mean(axis=0), x.std(axis=0)
@@ -246,7 +326,8 @@ def fit(lab, normals, labels, n_labels, previous=None, names=None, ids=None):
                       supervised=previous is not None and previous.supervised)
 
 
-def kmeans_init(lab, normals, valid, n_labels, seed=0, max_samples=20000):
+def kmeans_init(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray, n_labels: int,
+                seed: int = 0, max_samples: int = 20000) -> tuple[ClassModel, np.ndarray]:
     """Unsupervised start: k-means on standardised (Lab, normal) features.
 
     Parameters
@@ -278,12 +359,12 @@ def kmeans_init(lab, normals, valid, n_labels, seed=0, max_samples=20000):
     return fit(lab, normals, labels, n_labels), labels
 
 
-def save_model(path, model):
+def save_model(path: str | Path, model: ClassModel) -> None:
     """Write a model file atomically."""
     write_text(path, json.dumps(model.to_json(), indent=1) + "\n")
 
 
-def load_model(path, n_labels=None):
+def load_model(path: str | Path, n_labels: int | None = None) -> ClassModel:
     """Read and validate a model file.
 
     Parameters

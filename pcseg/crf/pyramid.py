@@ -13,17 +13,20 @@ Edges inside a block cost nothing for a block-constant labeling, so a coarse lab
 exactly the energy of the block-constant fine labeling it stands for (ties, such as the
 inter-frame term, are folded into the coarse unaries). Odd sizes are padded with
 invalid pixels.
+
+Coarsening and block majority have a numba kernel beside their numpy reference;
+:mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pcseg import kernels
+from pcseg.compiled import dispatch, kernel
 from pcseg.crf.energy import EnergyTerms
 
 
-def _pad_even(a, fill=0):
+def _pad_even(a: np.ndarray, fill: float = 0) -> np.ndarray:
     h, w = a.shape[:2]
     ph, pw = h % 2, w % 2
     if not (ph or pw):
@@ -32,7 +35,88 @@ def _pad_even(a, fill=0):
     return np.pad(a, pad, constant_values=fill)
 
 
-def coarsen(terms):
+@kernel
+def _coarsen_kernel(unary, valid, tie_labels, tie_weight, w_right, w_down, out_unary,
+                    out_valid, out_right, out_down, out_best):
+    """One Haar pyramid level up (see :func:`coarsen`):
+    ``out_unary[B, k] = sum_{s in B, valid} (U[s, k] + sum_t w_t(s) [k != P_t(s)])``,
+    ``out_valid[B]`` = any pixel of B valid, the coarse edges the sums of the fine edges
+    crossing between adjacent blocks, and ``out_best[B]`` the label of least coarse
+    unary (-1 for empty blocks). Outputs have the coarse shapes."""
+    h, w, k = unary.shape
+    h2, w2 = out_valid.shape
+    n_ties = tie_labels.shape[0]
+    for br in range(h2):
+        r0 = 2 * br
+        for bc in range(w2):
+            c0 = 2 * bc
+            if (r0 + 1 < h and c0 + 1 < w and valid[r0, c0] and valid[r0, c0 + 1]
+                    and valid[r0 + 1, c0] and valid[r0 + 1, c0 + 1]):
+                # The common case, a full block: one write per label.
+                for j in range(k):
+                    out_unary[br, bc, j] = (unary[r0, c0, j] + unary[r0, c0 + 1, j]
+                                            + unary[r0 + 1, c0, j] + unary[r0 + 1, c0 + 1, j])
+                any_valid = True
+            else:
+                for j in range(k):
+                    out_unary[br, bc, j] = 0.0
+                any_valid = False
+                for r in range(r0, min(r0 + 2, h)):
+                    for c in range(c0, min(c0 + 2, w)):
+                        if valid[r, c]:
+                            any_valid = True
+                            for j in range(k):
+                                out_unary[br, bc, j] += unary[r, c, j]
+            out_valid[br, bc] = any_valid
+            # A tie adds its weight to every label but the reference: the block's total
+            # tie weight once per label, and one subtraction per pixel.
+            spread = 0.0
+            for r in range(r0, min(r0 + 2, h)):
+                for c in range(c0, min(c0 + 2, w)):
+                    if valid[r, c]:
+                        for t in range(n_ties):
+                            ref = tie_labels[t, r, c]
+                            if ref >= 0:
+                                spread += tie_weight[t, r, c]
+                                out_unary[br, bc, ref] -= tie_weight[t, r, c]
+            if spread != 0.0:
+                for j in range(k):
+                    out_unary[br, bc, j] += spread
+            if bc < w2 - 1:
+                acc = w_right[r0, c0 + 1]
+                if r0 + 1 < h:
+                    acc += w_right[r0 + 1, c0 + 1]
+                out_right[br, bc] = acc
+            if br < h2 - 1:
+                acc = w_down[r0 + 1, c0]
+                if c0 + 1 < w:
+                    acc += w_down[r0 + 1, c0 + 1]
+                out_down[br, bc] = acc
+            b = -1
+            if any_valid:
+                b = 0
+                for j in range(1, k):
+                    if out_unary[br, bc, j] < out_unary[br, bc, b]:
+                        b = j
+            out_best[br, bc] = b
+
+
+def _coarsen_numba(terms: EnergyTerms) -> EnergyTerms:
+    h, w = terms.shape
+    H2, W2 = (h + 1) // 2, (w + 1) // 2
+    k = terms.n_labels
+    cu = np.empty((H2, W2, k), dtype=np.float32)
+    cv = np.empty((H2, W2), dtype=bool)
+    cwr = np.empty((H2, W2 - 1), dtype=np.float32)
+    cwd = np.empty((H2 - 1, W2), dtype=np.float32)
+    best = np.empty((H2, W2), dtype=np.int32)
+    _coarsen_kernel(terms.unary, terms.valid, *terms.tie_arrays(), terms.w_right,
+                    terms.w_down, cu, cv, cwr, cwd, best)
+    return EnergyTerms(cu, cwr, cwd, cv, best=best)
+
+
+@dispatch(_coarsen_numba)
+def coarsen(terms: EnergyTerms) -> EnergyTerms:
     """One level up: 2x2 blocks of ``terms``, ties folded into the coarse unaries.
 
     Parameters
@@ -48,15 +132,6 @@ def coarsen(terms):
     h, w = terms.shape
     H2, W2 = (h + 1) // 2, (w + 1) // 2
     k = terms.n_labels
-    if kernels.AVAILABLE:
-        cu = np.empty((H2, W2, k), dtype=np.float32)
-        cv = np.empty((H2, W2), dtype=bool)
-        cwr = np.empty((H2, W2 - 1), dtype=np.float32)
-        cwd = np.empty((H2 - 1, W2), dtype=np.float32)
-        best = np.empty((H2, W2), dtype=np.int32)
-        kernels.coarsen(terms.unary, terms.valid, *terms.tie_arrays(), terms.w_right,
-                        terms.w_down, cu, cv, cwr, cwd, best)
-        return EnergyTerms(cu, cwr, cwd, cv, best=best)
     valid = _pad_even(terms.valid, False)
     t = terms.folded()
     unary = _pad_even(np.where(t.valid[..., None], t.unary, 0.0).astype(np.float32))
@@ -73,7 +148,7 @@ def coarsen(terms):
     return EnergyTerms(cu, np.ascontiguousarray(cwr), np.ascontiguousarray(cwd), cv)
 
 
-def build_pyramid(terms, levels):
+def build_pyramid(terms: EnergyTerms, levels: int) -> list[EnergyTerms]:
     """Terms at levels 0 (finest, ``terms`` itself) .. levels-1 (coarsest, no ties).
 
     Parameters
@@ -92,7 +167,7 @@ def build_pyramid(terms, levels):
     return pyramid
 
 
-def upsample_labels(labels, shape):
+def upsample_labels(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Project labels one level down: each coarse label covers its 2x2 block.
 
     Parameters
@@ -109,7 +184,43 @@ def upsample_labels(labels, shape):
     return np.ascontiguousarray(up[:shape[0], :shape[1]])
 
 
-def downsample_labels(labels, valid, n_labels):
+@kernel
+def _block_majority_kernel(labels, valid, n_labels, out):
+    """Majority valid label of each 2x2 block (lowest label on ties), -1 for empty blocks."""
+    h, w = labels.shape
+    h2, w2 = out.shape
+    for br in range(h2):
+        r0, r1 = 2 * br, min(2 * br + 1, h - 1)
+        for bc in range(w2):
+            c0, c1 = 2 * bc, min(2 * bc + 1, w - 1)
+            # The four labels, -1 where invalid or out of range; a block cut by the
+            # image border repeats its pixels, so each must count once.
+            a = labels[r0, c0] if valid[r0, c0] and 0 <= labels[r0, c0] < n_labels else -1
+            b = labels[r0, c1] if c1 > c0 and valid[r0, c1] and 0 <= labels[r0, c1] < n_labels \
+                else -1
+            c = labels[r1, c0] if r1 > r0 and valid[r1, c0] and 0 <= labels[r1, c0] < n_labels \
+                else -1
+            d = labels[r1, c1] if (r1 > r0 and c1 > c0 and valid[r1, c1]
+                                   and 0 <= labels[r1, c1] < n_labels) else -1
+            best, best_count = -1, 0
+            for x in (a, b, c, d):
+                if x < 0:
+                    continue
+                n = (a == x) + (b == x) + (c == x) + (d == x)
+                if n > best_count or (n == best_count and x < best):
+                    best, best_count = x, n
+            out[br, bc] = best
+
+
+def _downsample_labels_numba(labels: np.ndarray, valid: np.ndarray,
+                             n_labels: int) -> np.ndarray:
+    out = np.empty(((labels.shape[0] + 1) // 2, (labels.shape[1] + 1) // 2), np.int32)
+    _block_majority_kernel(np.ascontiguousarray(labels, np.int32), valid, n_labels, out)
+    return out
+
+
+@dispatch(_downsample_labels_numba)
+def downsample_labels(labels: np.ndarray, valid: np.ndarray, n_labels: int) -> np.ndarray:
     """Majority label of each 2x2 block (ignoring invalid pixels), -1 for empty blocks.
 
     Parameters
@@ -122,10 +233,6 @@ def downsample_labels(labels, valid, n_labels):
     -------
     (ceil(H/2), ceil(W/2)) int32
     """
-    if kernels.AVAILABLE:
-        out = np.empty(((labels.shape[0] + 1) // 2, (labels.shape[1] + 1) // 2), np.int32)
-        kernels.block_majority(np.ascontiguousarray(labels, np.int32), valid, n_labels, out)
-        return out
     lab = _pad_even(np.where(valid, labels, -1), -1)
     H2, W2 = lab.shape[0] // 2, lab.shape[1] // 2
     blocks = lab.reshape(H2, 2, W2, 2).transpose(0, 2, 1, 3).reshape(H2, W2, 4)

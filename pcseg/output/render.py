@@ -31,7 +31,7 @@ import numpy as np
 
 from pcseg.errors import InputError, check_choice
 from pcseg.output.export import check_array, legend_panel, write_image
-from pcseg.io.frames import Intrinsics
+from pcseg.io import Intrinsics
 
 log = logging.getLogger(__name__)
 

@@ -6,101 +6,81 @@ The previous frame's labels P enter the current frame's energy as
 - ``"none"``: no inter-frame term;
 - ``"same-pixel"``: P_s is the previous label at the same pixel (the paper);
 - ``"warped"``: the previous frame's labeled points are moved by the camera motion
-  (the layout's poses, or Open3D RGB-D odometry), projected into the current frame, and
-  P_s is the label of the nearest projected point at s, kept only where its depth agrees
-  with the current depth at s (occluded and newly seen pixels get no clique).
+  (:mod:`pcseg.temporal.motion`), projected into the current frame, and P_s is the label
+  of the nearest projected point at s, kept only where its depth agrees with the current
+  depth at s (occluded and newly seen pixels get no clique).
 
-:func:`flicker` measures temporal consistency: the fraction of pixels whose label differs
-from the warped previous label.
+The projection's z-buffer has a numba kernel beside its numpy reference;
+:mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
 
-import logging
-from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import open3d as o3d
 
-from pcseg import kernels
+from pcseg.compiled import dispatch, kernel
 from pcseg.errors import check_choice
+from pcseg.temporal.motion import Motion
 
-log = logging.getLogger(__name__)
+if TYPE_CHECKING:
+    from pcseg.io import Intrinsics
 
+#: Clique modes, for :func:`previous_labels` and the ``--clique`` option.
 CLIQUE_MODES = ("warped", "same-pixel", "none")
 
 
-@dataclass
-class Motion:
-    """Camera motion from the previous frame to the current one.
-
-    Attributes
-    ----------
-    transform : (4, 4) float64
-        Maps previous-camera coordinates to current-camera coordinates.
-    method : str
-        ``"poses"``, ``"odometry"`` or ``"identity"`` (odometry failed).
-    ok : bool
-        False when the motion could not be estimated (the caller falls back to
-        same-pixel cliques for this frame).
-    fitness : float
-        Odometry inlier fraction (1 for poses).
-    """
-
-    transform: np.ndarray
-    method: str
-    ok: bool
-    fitness: float = 1.0
-
-
-def _rgbd(frame):
-    color = o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(frame.color)))
-    depth = o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(frame.depth_m)))
-    return o3d.t.geometry.RGBDImage(color, depth)
-
-
-def estimate_motion(prev, cur, use_poses=True, depth_max_m=5.0, min_fitness=0.3):
-    """Camera motion between two frames.
-
-    Parameters
-    ----------
-    prev, cur : pcseg.io.Frame
-    use_poses : bool
-        Use the frames' camera-to-world poses when both have one.
-    depth_max_m : float
-        Farther depths are ignored by odometry.
-    min_fitness : float
-        Odometry with a smaller inlier fraction counts as failed.
-
-    Returns
-    -------
-    Motion
-    """
-    if use_poses and prev.pose is not None and cur.pose is not None:
-        return Motion(np.linalg.inv(cur.pose) @ prev.pose, "poses", True)
-    if prev.shape != cur.shape or prev.intrinsics != cur.intrinsics:
-        return Motion(np.eye(4), "identity", False, 0.0)
-    odo = o3d.t.pipelines.odometry
-    K = o3d.core.Tensor(cur.intrinsics.matrix, dtype=o3d.core.float64)
-    criteria = [odo.OdometryConvergenceCriteria(n) for n in (10, 5, 3)]
-    try:
-        res = odo.rgbd_odometry_multi_scale(_rgbd(prev), _rgbd(cur), K,
-                                            o3d.core.Tensor(np.eye(4)), 1.0, depth_max_m,
-                                            criteria, odo.Method.Hybrid)
-    except RuntimeError as exc:  # Open3D raises when too few correspondences are found
-        log.warning("odometry %s -> %s failed: %s", prev.name, cur.name, exc)
-        return Motion(np.eye(4), "identity", False, 0.0)
-    T = res.transformation.numpy().astype(np.float64)
-    ok = bool(np.isfinite(T).all() and res.fitness >= min_fitness)
-    if not ok:
-        log.warning("odometry %s -> %s did not converge (fitness %.2f); using same-pixel "
-                    "cliques for this frame", prev.name, cur.name, res.fitness)
-        T = np.eye(4)
-    return Motion(T, "odometry" if ok else "identity", ok, float(res.fitness))
+@kernel
+def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_m, tol_rel, out):
+    """Project labeled points into another camera, keep the nearest per pixel, and keep it
+    only where its depth agrees with ``depth`` (see :func:`warp_labels`)."""
+    h, w = labels.shape
+    h2, w2 = depth.shape
+    zbuf = np.full((h2, w2), np.inf)
+    out[:, :] = -1
+    for r in range(h):
+        for c in range(w):
+            lab = labels[r, c]
+            if lab < 0:
+                continue
+            px, py, pz = points[r, c, 0], points[r, c, 1], points[r, c, 2]
+            x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + trans[0]
+            y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + trans[1]
+            z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + trans[2]
+            if z <= 1e-6:
+                continue
+            u = int(np.rint(fx * x / z + cx))
+            v = int(np.rint(fy * y / z + cy))
+            if 0 <= u < w2 and 0 <= v < h2 and z < zbuf[v, u]:
+                zbuf[v, u] = z
+                out[v, u] = lab
+    for v in range(h2):
+        for u in range(w2):
+            d = depth[v, u]
+            if out[v, u] >= 0 and not (d > 0 and abs(zbuf[v, u] - d) <= max(tol_m, tol_rel * d)):
+                out[v, u] = -1
 
 
-def warp_labels(labels, points, transform, intrinsics, depth_m, depth_tol_m=0.05,
-                depth_tol_rel=0.03):
+def _warp_labels_numba(labels: np.ndarray, points: np.ndarray, transform: np.ndarray,
+                       intrinsics: Intrinsics, depth_m: np.ndarray, depth_tol_m: float = 0.05,
+                       depth_tol_rel: float = 0.03) -> np.ndarray:
+    h2, w2 = depth_m.shape
+    out = np.empty((h2, w2), dtype=np.int32)
+    _warp_zbuffer_kernel(np.ascontiguousarray(labels, np.int32),
+                         np.ascontiguousarray(points, np.float32),
+                         np.ascontiguousarray(transform[:3, :3], np.float64),
+                         np.ascontiguousarray(transform[:3, 3], np.float64),
+                         float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+                         float(intrinsics.cy), np.ascontiguousarray(depth_m, np.float32),
+                         float(depth_tol_m), float(depth_tol_rel), out)
+    return out
+
+
+@dispatch(_warp_labels_numba)
+def warp_labels(labels: np.ndarray, points: np.ndarray, transform: np.ndarray,
+                intrinsics: Intrinsics, depth_m: np.ndarray, depth_tol_m: float = 0.05,
+                depth_tol_rel: float = 0.03) -> np.ndarray:
     """Move the previous frame's labeled points into the current frame.
 
     Parameters
@@ -125,16 +105,6 @@ def warp_labels(labels, points, transform, intrinsics, depth_m, depth_tol_m=0.05
         Previous label seen at each current pixel, -1 for no clique.
     """
     h2, w2 = depth_m.shape
-    if kernels.AVAILABLE:
-        out = np.empty((h2, w2), dtype=np.int32)
-        kernels.warp_zbuffer(np.ascontiguousarray(labels, np.int32),
-                             np.ascontiguousarray(points, np.float32),
-                             np.ascontiguousarray(transform[:3, :3], np.float64),
-                             np.ascontiguousarray(transform[:3, 3], np.float64),
-                             float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
-                             float(intrinsics.cy), np.ascontiguousarray(depth_m, np.float32),
-                             float(depth_tol_m), float(depth_tol_rel), out)
-        return out
     sel = labels >= 0
     p = points[sel].astype(np.float64) @ transform[:3, :3].T + transform[:3, 3]
     lab = labels[sel]
@@ -158,7 +128,9 @@ def warp_labels(labels, points, transform, intrinsics, depth_m, depth_tol_m=0.05
     return warped.reshape(h2, w2)
 
 
-def previous_labels(mode, prev_labels, prev_points, motion, intrinsics, depth_m):
+def previous_labels(mode: str, prev_labels: np.ndarray | None, prev_points: np.ndarray | None,
+                    motion: Motion | None, intrinsics: Intrinsics,
+                    depth_m: np.ndarray) -> np.ndarray | None:
     """The reference labels P of the inter-frame term for a clique mode.
 
     Parameters
@@ -182,22 +154,3 @@ def previous_labels(mode, prev_labels, prev_points, motion, intrinsics, depth_m)
     if mode == "same-pixel" or motion is None or not motion.ok:
         return prev_labels if prev_labels.shape == depth_m.shape else None
     return warp_labels(prev_labels, prev_points, motion.transform, intrinsics, depth_m)
-
-
-def flicker(labels, reference):
-    """Fraction of pixels with a label in both maps whose labels differ.
-
-    Parameters
-    ----------
-    labels : (H, W) int
-    reference : (H, W) int
-        -1 where there is nothing to compare with (e.g. the warped previous labels).
-
-    Returns
-    -------
-    float
-        NaN when no pixel can be compared.
-    """
-    both = (labels >= 0) & (reference >= 0)
-    n = np.count_nonzero(both)
-    return float(np.count_nonzero(both & (labels != reference)) / n) if n else float("nan")

@@ -35,9 +35,9 @@ from hypothesis.extra import numpy as hnp  # noqa: E402
 from tests.helpers import NYU, ROOT, SAMPLES  # noqa: E402
 from tests import helpers
 from pcseg import batch  # noqa: E402
-from pcseg.io.datasets import FORMATS, open_sequence  # noqa: E402
+from pcseg.io import FORMATS, open_sequence  # noqa: E402
 from pcseg.errors import InputError  # noqa: E402
-from pcseg.io.frames import (COLOR_SUFFIXES, DEPTH_SUFFIXES, Intrinsics, load_frame,  # noqa: E402
+from pcseg.io import (COLOR_SUFFIXES, DEPTH_SUFFIXES, Intrinsics, load_frame,  # noqa: E402
                       read_color, read_depth, read_depth_raw, read_intrinsics)
 
 EXAMPLE_TIMEOUT_S = 10

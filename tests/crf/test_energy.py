@@ -3,10 +3,12 @@ import itertools
 import numpy as np
 import pytest
 
-from pcseg.crf.energy import EnergyTerms, LabelTie, energy, energy_parts, potts_weights
-from pcseg.errors import InputError
+from pcseg.compiled import use_backend
+from pcseg.crf.energy import EnergyTerms, LabelTie, energy, energy_parts
+from pcseg.crf.pairwise import potts_weights
 from pcseg.crf.pyramid import build_pyramid, coarsen, upsample_labels
-from pcseg.crf.solvers import alpha_expansion, icm, solve
+from pcseg.crf.solvers import alpha_expansion, icm, initial_labels, solve
+from pcseg.errors import InputError
 from tests.helpers import random_terms
 
 
@@ -47,7 +49,7 @@ def test_tiny_crf_known_optimum():
     assert (res.labels == 0).all()
 
 
-def test_tiny_crf_weak_potts_optimum_follows_unaries():
+def test_tiny_crf_weak_potts_optimum_follows_unaries(backend):
     t = tiny_terms()
     t = EnergyTerms(t.unary, t.w_right * 0.2, t.w_down * 0.2, t.valid)
     e_opt, lab_opt = brute_force(t)
@@ -58,7 +60,7 @@ def test_tiny_crf_weak_potts_optimum_follows_unaries():
     assert icm(t).energy == pytest.approx(e_opt)
 
 
-def test_energy_parts_by_hand():
+def test_energy_parts_by_hand(backend):
     t = tiny_terms()
     lab = np.zeros((3, 3), np.int32)
     lab[1, 1] = 1
@@ -78,7 +80,7 @@ def test_energy_parts_by_hand():
 
 
 @pytest.mark.parametrize("shape", [(16, 12), (15, 11), (9, 14)])
-def test_coarse_energy_equals_fine_energy_of_block_constant_labeling(shape):
+def test_coarse_energy_equals_fine_energy_of_block_constant_labeling(backend, shape):
     fine = random_terms(*shape, k=4, seed=shape[0])
     prev = np.random.default_rng(1).integers(-1, 4, shape).astype(np.int32)
     fine = fine.with_ties([LabelTie(prev, 3.0, "inter-frame")])
@@ -108,7 +110,7 @@ def test_potts_weights_eq8():
     assert (wr == 0.5).all() and (wd == 0.5).all()
 
 
-def test_energy_rejects_bad_labels():
+def test_energy_rejects_bad_labels(backend):
     t = tiny_terms()
     with pytest.raises(InputError, match="expected"):
         energy(np.zeros((2, 2), np.int32), t)
@@ -118,9 +120,53 @@ def test_energy_rejects_bad_labels():
         EnergyTerms(t.unary, t.w_down, t.w_down, t.valid)
 
 
-def test_multiscale_levels_one_is_single_scale():
+def test_multiscale_levels_one_is_single_scale(backend):
     t = random_terms(12, 12, 3, seed=5)
     a = solve(t, "icm", levels=1)
     b = icm(t)
     assert a.energy == pytest.approx(b.energy)
     assert (a.labels == b.labels).all()
+
+
+def test_energy_fast_and_reference_agree(numba_backend):
+    t = random_terms(15, 12, 4, seed=5)
+    rng = np.random.default_rng(6)
+    t = t.with_ties([LabelTie(rng.integers(-1, 4, t.shape).astype(np.int32), 2.0, "inter-frame"),
+                     LabelTie(rng.integers(0, 4, t.shape).astype(np.int32), 1.0, "inter-scale")])
+    lab = rng.integers(0, 4, t.shape).astype(np.int32)
+    fast_e = energy_parts(lab, t)
+    with use_backend("numpy"):
+        ref_e = energy_parts(lab, t)
+    assert fast_e == pytest.approx(ref_e, rel=1e-6)
+
+
+def test_start_labels_fast_and_reference_agree(numba_backend):
+    """Holes in a warm start (-1, or labels the model does not have) take the tied
+    unary minimum; the rest of the start is kept."""
+    t = random_terms(17, 13, 4, seed=9)
+    rng = np.random.default_rng(10)
+    t = t.with_ties([LabelTie(rng.integers(-1, 4, t.shape).astype(np.int32), 2.0, "inter-frame")])
+    init = rng.integers(-1, 6, t.shape).astype(np.int32)
+    fast = initial_labels(t, init)
+    with use_backend("numpy"):
+        ref = initial_labels(t, init)
+    assert (fast == ref).all()
+    keep = t.valid & (init >= 0) & (init < 4)
+    assert (fast[keep] == init[keep]).all() and (fast[~t.valid] == 0).all()
+    holes = t.valid & ~keep
+    assert holes.any() and (fast[holes] == t.argmin()[holes]).all()
+
+
+def test_terms_are_frozen_and_their_tie_stack_is_computed_once():
+    t = random_terms(6, 5, 3, seed=1)
+    prev = np.random.default_rng(2).integers(-1, 3, t.shape).astype(np.int32)
+    tied = t.with_ties([LabelTie(prev, 2.0, "inter-frame")])
+    assert isinstance(tied.ties, tuple) and t.ties == ()
+    assert tied.tie_arrays() is tied.tie_arrays()
+    labels, weights = tied.tie_arrays()
+    assert (labels[0] == prev).all() and (weights == 2.0).all()
+    # New ties make new terms with their own stack.
+    other = tied.with_ties([*tied.ties, LabelTie(prev, 1.0, "inter-scale")])
+    assert other.tie_arrays()[0].shape == (2, 6, 5) and tied.tie_arrays()[0].shape == (1, 6, 5)
+    with pytest.raises(AttributeError):
+        tied.ties = ()

@@ -74,3 +74,30 @@ def test_model_with_wrong_number_of_classes(tmp_path):
     models.save_model(tmp_path / "m.json", model)
     with pytest.raises(InputError, match="2 classes but 5"):
         models.load_model(tmp_path / "m.json", n_labels=5)
+
+
+def test_unaries_equal_the_gaussian_costs(backend):
+    rng = np.random.default_rng(1)
+    lab = rng.normal(50, 20, (30, 40, 3)).astype(np.float32)
+    normals = rng.normal(0, 1, (30, 40, 3)).astype(np.float32)
+    valid = rng.random((30, 40)) > 0.2
+    labels = np.where(valid, rng.integers(0, 4, (30, 40)), -1)
+    model = models.fit(lab, normals, labels, 4)
+    fast = models.unaries(model, lab, normals, valid)
+    ref = models.gaussian_cost(lab, model.color_mean, model.color_std) + \
+        models.gaussian_cost(normals, model.normal_mean, model.normal_std)
+    ref[~valid] = 0
+    np.testing.assert_allclose(fast, ref, rtol=1e-5, atol=1e-4)
+
+
+def test_fit_fast_and_reference_agree(numba_backend):
+    from pcseg.compiled import use_backend
+    rng = np.random.default_rng(8)
+    lab = rng.normal(50, 20, (30, 40, 3)).astype(np.float32)
+    normals = rng.normal(0, 1, (30, 40, 3)).astype(np.float32)
+    labels = rng.integers(-1, 4, (30, 40)).astype(np.int32)
+    fast = models.fit(lab, normals, labels, 5)
+    with use_backend("numpy"):
+        ref = models.fit(lab, normals, labels, 5)
+    for name in ("color_mean", "color_std", "normal_mean", "normal_std"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-5)

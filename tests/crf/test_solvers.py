@@ -1,13 +1,13 @@
 import numpy as np
 import pytest
 
+from pcseg.cloud.organized import organized_cloud
 from pcseg.crf import models
 from pcseg.crf.energy import EnergyTerms, energy
-from pcseg.errors import InputError
 from pcseg.crf.features import compute_features
-from pcseg.cloud.organized import organized_cloud
-from pcseg.pipeline.frame import LabelConfig, build_terms
 from pcseg.crf.solvers import alpha_expansion, icm, solve
+from pcseg.errors import InputError
+from pcseg.pipeline.frame import LabelConfig, build_terms
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +95,7 @@ def test_uncertain_band_matches_full_top_down_solve(real_terms):
         assert band.energy == pytest.approx(energy(band.labels, terms))
 
 
-def test_free_mask_keeps_fixed_pixels(real_terms):
+def test_free_mask_keeps_fixed_pixels(backend, real_terms):
     terms, init = real_terms
     free = np.zeros(terms.shape, bool)
     free[100:200, 100:300] = True
@@ -107,7 +107,7 @@ def test_free_mask_keeps_fixed_pixels(real_terms):
 
 
 @pytest.mark.parametrize("levels", [1, 3])
-def test_icm_reports_the_parts_of_the_shared_energy(real_terms, levels):
+def test_icm_reports_the_parts_of_the_shared_energy(backend, real_terms, levels):
     """ICM counts the energy while it sweeps; the counts must be the energy function's."""
     from pcseg.crf.energy import LabelTie, energy_parts
     terms, init = real_terms
@@ -124,3 +124,23 @@ def test_icm_reports_the_parts_of_the_shared_energy(real_terms, levels):
         assert res.trace[0][1] >= res.trace[-1][1]
     first = icm(tied, init, free=free)
     assert first.trace[0][1] == pytest.approx(energy(init, tied), rel=1e-6)
+
+
+def test_icm_fast_and_reference_agree_on_real_frame(numba_backend):
+    from pcseg.compiled import use_backend
+    from pcseg.crf.energy import LabelTie
+    from tests.helpers import nyu_frame as _nyu_frame
+    f = _nyu_frame()
+    cloud = organized_cloud(f.depth_m, f.intrinsics)
+    feats = compute_features(f.color, cloud)
+    model, init = models.kmeans_init(feats.lab, feats.normals, feats.valid, 5, seed=0)
+    terms = build_terms(feats, model, LabelConfig())
+    rng = np.random.default_rng(0)
+    prev = np.where(rng.random(init.shape) < 0.5, init, -1).astype(np.int32)
+    terms = terms.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    fast = icm(terms, init)
+    with use_backend("numpy"):
+        ref = icm(terms, init)
+    assert fast.energy == pytest.approx(ref.energy, rel=1e-6)
+    assert (fast.labels != ref.labels).mean() < 1e-3
+    assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)

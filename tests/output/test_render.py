@@ -25,7 +25,7 @@ SCRIPT = textwrap.dedent("""
     import json, sys, time
     import numpy as np
     from pcseg.output.export import label_palette
-    from pcseg.io.frames import Intrinsics
+    from pcseg.io import Intrinsics
     from pcseg.output.render import CloudRenderer, write_render
 
     K = Intrinsics(640, 480, 518.8579, 519.4696, 325.5824, 253.7362)

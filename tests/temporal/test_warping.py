@@ -1,11 +1,13 @@
+"""Warping the previous labels into the current frame, and the clique modes."""
+
 import numpy as np
 import pytest
 
-from pcseg.io.datasets import open_sequence
+from pcseg.cloud.organized import organized_cloud
+from pcseg.compiled import use_backend
 from pcseg.errors import InputError
-from pcseg.io.frames import Intrinsics
-from pcseg.temporal.cliques import Motion, estimate_motion, flicker, previous_labels, warp_labels
-
+from pcseg.io import Intrinsics, open_sequence
+from pcseg.temporal import Motion, estimate_motion, previous_labels, warp_labels
 from tests.helpers import SAMPLES
 
 INTR = Intrinsics(80, 60, 70.0, 70.0, 39.5, 29.5)
@@ -18,14 +20,14 @@ def fronto_parallel(z_m):
     return pts, np.full((60, 80), z_m, np.float32)
 
 
-def test_identity_warp_keeps_labels():
+def test_identity_warp_keeps_labels(backend):
     pts, depth = fronto_parallel(2.0)
     labels = (np.arange(80)[None, :] // 20).repeat(60, axis=0).astype(np.int32)
     warped = warp_labels(labels, pts, np.eye(4), INTR, depth)
     assert (warped == labels).all()
 
 
-def test_translation_shifts_labels_by_the_projected_amount():
+def test_translation_shifts_labels_by_the_projected_amount(backend):
     pts, depth = fronto_parallel(2.0)
     labels = (np.arange(80)[None, :] // 20).repeat(60, axis=0).astype(np.int32)
     T = np.eye(4)
@@ -35,7 +37,7 @@ def test_translation_shifts_labels_by_the_projected_amount():
     assert (warped[:, :10] == -1).all()   # newly seen pixels get no clique
 
 
-def test_occluded_and_disagreeing_depth_get_no_clique():
+def test_occluded_and_disagreeing_depth_get_no_clique(backend):
     pts, depth = fronto_parallel(2.0)
     labels = np.zeros((60, 80), np.int32)
     cur = depth.copy()
@@ -46,11 +48,7 @@ def test_occluded_and_disagreeing_depth_get_no_clique():
     assert (warped[45:] == 0).all()
 
 
-def test_flicker_and_modes():
-    a = np.array([[0, 1, -1], [2, 2, 2]])
-    ref = np.array([[0, 0, 1], [2, -1, 1]])
-    assert flicker(a, ref) == pytest.approx(2 / 4)
-    assert np.isnan(flicker(a, np.full_like(a, -1)))
+def test_clique_modes(backend):
     pts, depth = fronto_parallel(2.0)
     lab = np.ones((60, 80), np.int32)
     assert previous_labels("none", lab, pts, None, INTR, depth) is None
@@ -61,13 +59,15 @@ def test_flicker_and_modes():
         previous_labels("optical-flow", lab, pts, None, INTR, depth)
 
 
-def test_odometry_agrees_with_poses_on_7scenes():
+def test_warp_fast_and_reference_agree(numba_backend):
     frames = list(open_sequence(SAMPLES / "sevenscenes_3"))
-    from_poses = estimate_motion(frames[0], frames[2], use_poses=True)
-    assert from_poses.method == "poses"
-    odo = estimate_motion(frames[0], frames[2], use_poses=False)
-    assert odo.ok and odo.method == "odometry"
-    # Colour and depth of 7-Scenes are not registered: allow a centimetre.
-    assert np.linalg.norm(odo.transform[:3, 3] - from_poses.transform[:3, 3]) < 0.01
-    r = odo.transform[:3, :3].T @ from_poses.transform[:3, :3]
-    assert np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))) < 1.0
+    cloud = organized_cloud(frames[0].depth_m, frames[0].intrinsics)
+    labels = np.where(cloud.valid, (np.arange(640)[None, :] // 64) % 5, -1).astype(np.int32)
+    labels = np.broadcast_to(labels, cloud.valid.shape).copy()
+    T = estimate_motion(frames[0], frames[2]).transform
+    fast = warp_labels(labels, cloud.points, T, frames[2].intrinsics, frames[2].depth_m)
+    with use_backend("numpy"):
+        ref = warp_labels(labels, cloud.points, T, frames[2].intrinsics, frames[2].depth_m)
+    # Float rounding at pixel centres may move a few points to the neighbouring pixel.
+    assert (fast == ref).mean() > 0.995
+    assert (fast >= 0).mean() == pytest.approx((ref >= 0).mean(), abs=0.005)
