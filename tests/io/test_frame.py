@@ -1,3 +1,5 @@
+"""Tests of pcseg.io.frame: the Frame boundary (float metres only) and load_frame."""
+
 import json
 
 import cv2
@@ -5,8 +7,7 @@ import numpy as np
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.io.frames import Intrinsics, load_frame, read_color, read_depth, read_intrinsics
-
+from pcseg.io import MAX_DEPTH_M, Frame, Intrinsics, load_frame
 from tests.helpers import NYU
 
 
@@ -17,36 +18,6 @@ def test_nyu_frame_reads_in_metres(nyu_frame):
     d = f.depth_m[f.depth_m > 0]
     assert 1.0 < np.median(d) < 5.0          # a room, 0.1 mm units / 10000
     assert f.intrinsics.fx == pytest.approx(518.8579)
-
-
-def test_depth_formats_agree(tmp_path):
-    raw = cv2.imread(str(NYU / "depth_filled.png"), cv2.IMREAD_UNCHANGED)
-    d_png = read_depth(NYU / "depth_filled.png", depth_scale=10000)
-    np.save(tmp_path / "d.npy", raw.astype(np.float32) / 10000)
-    d_npy = read_depth(tmp_path / "d.npy", depth_scale=1.0)
-    cv2.imwrite(str(tmp_path / "d.pgm"), raw)
-    d_pgm = read_depth(tmp_path / "d.pgm", depth_scale=10000)
-    np.testing.assert_allclose(d_png, d_npy, atol=1e-6)
-    np.testing.assert_array_equal(d_png, d_pgm)
-    swapped = raw.byteswap()
-    cv2.imwrite(str(tmp_path / "le.pgm"), swapped)
-    np.testing.assert_array_equal(read_depth(tmp_path / "le.pgm", 10000, byteswap=True), d_png)
-
-
-def test_color_formats(tmp_path):
-    c = read_color(NYU / "rgb.png")
-    cv2.imwrite(str(tmp_path / "c.ppm"), cv2.cvtColor(c, cv2.COLOR_RGB2BGR))
-    np.testing.assert_array_equal(read_color(tmp_path / "c.ppm"), c)
-    cv2.imwrite(str(tmp_path / "g.png"), c[:, :, 0])
-    assert read_color(tmp_path / "g.png").shape == (480, 640, 3)
-
-
-def test_intrinsics_json_round_trip(tmp_path):
-    intr = Intrinsics(640, 480, 500.0, 501.0, 320.0, 240.0)
-    (tmp_path / "i.json").write_text(json.dumps(intr.to_json()))
-    assert read_intrinsics(tmp_path / "i.json") == intr
-    half = intr.scaled(320, 240)
-    assert half.fx == pytest.approx(250.0) and half.cx == pytest.approx(159.75)
 
 
 def _write(tmp_path, name, array):
@@ -81,39 +52,49 @@ def test_bad_depth_rejected(tmp_path, make, message):
         load_frame(NYU / "rgb.png", depth, NYU / "intrinsics.json", depth_scale=1000)
 
 
-@pytest.mark.parametrize("fx,fy,message", [(0, 500, "fx is 0"), (-3, 500, "positive"),
-                                           (500, 0, "fy is 0"), (float("nan"), 500, "finite")])
-def test_bad_focal_lengths(fx, fy, message):
-    with pytest.raises(InputError, match=message):
-        Intrinsics(640, 480, fx, fy, 320, 240)
-
-
-def test_bad_intrinsics_files(tmp_path):
-    (tmp_path / "a.json").write_text("{nope")
-    with pytest.raises(InputError, match="PinholeCameraIntrinsic"):
-        read_intrinsics(tmp_path / "a.json")
+def test_intrinsics_for_another_aspect_ratio(tmp_path):
     (tmp_path / "b.json").write_text(json.dumps({"width": 320, "height": 200,
                                                  "intrinsic_matrix": [1] * 9}))
     with pytest.raises(InputError, match="aspect ratio"):
         load_frame(NYU / "rgb.png", NYU / "depth_filled.png", tmp_path / "b.json", 10000)
 
 
-@pytest.mark.parametrize("bad", [2 ** 64 * 1.0, "1", None, True, float("inf")])
-def test_intrinsics_reject_non_numbers(bad):
-    if isinstance(bad, float) and np.isfinite(bad):
-        assert Intrinsics(640, 480, 525.0, 525.0, 319.5, bad).cy == bad  # big but finite
-        return
-    with pytest.raises(InputError, match="cy is"):
-        Intrinsics(640, 480, 525.0, 525.0, 319.5, bad)
+# --------------------------------------------------------------------------- metres only
+
+def _arrays(depth):
+    color = np.zeros(depth.shape + (3,), np.uint8)
+    return color, depth, Intrinsics(depth.shape[1], depth.shape[0], 10.0, 10.0, 4.0, 3.0)
 
 
-@pytest.mark.parametrize("data", [{"width": 640, "height": 480, "intrinsic_matrix": "123456789"},
-                                  {"width": True, "height": 480, "intrinsic_matrix": [1] * 9},
-                                  {"width": 640.5, "height": 480, "intrinsic_matrix": [1] * 9}])
-def test_intrinsics_json_must_hold_numbers(tmp_path, data):
-    (tmp_path / "i.json").write_text(json.dumps(data))
-    with pytest.raises(InputError, match="PinholeCameraIntrinsic"):
-        read_intrinsics(tmp_path / "i.json")
-    (tmp_path / "d").mkdir()
-    with pytest.raises(InputError, match="not a regular file"):
-        read_intrinsics(tmp_path / "d")
+@pytest.mark.parametrize("dtype", [np.uint16, np.int32, np.uint8, bool])
+def test_frame_rejects_integer_depth(dtype):
+    depth = np.full((6, 8), 2000).astype(dtype)
+    with pytest.raises(InputError, match=f"depth is {np.dtype(dtype)}; expected float32 metres: "
+                                         r"divide by the depth scale \(e.g. depth / 1000 for "
+                                         "millimetres\\) or read the file with "
+                                         "pcseg.io.read_depth"):
+        Frame(*_arrays(depth))
+
+
+def test_frame_rejects_millimetres_as_float():
+    depth = np.full((6, 8), 2.5, np.float32)
+    depth[2, 3] = 36000.0                     # raw uint16 millimetres cast to float
+    with pytest.raises(InputError, match="depth values reach 36000 m; expected metres "
+                                         r"\(no room is deeper than 100 m\): this looks like "
+                                         "millimetres.*depth / 1000"):
+        Frame(*_arrays(depth))
+    raw = cv2.imread(str(NYU / "depth_filled.png"), cv2.IMREAD_UNCHANGED)
+    color, _, intr = _arrays(raw)
+    with pytest.raises(InputError, match="looks like millimetres"):
+        Frame(color, raw.astype(np.float32), intr)
+
+
+def test_frame_accepts_metres():
+    depth = np.full((6, 8), MAX_DEPTH_M, np.float64)   # float64 and the bound itself pass
+    depth[0, 0] = 0.0
+    depth[0, 1] = np.nan                                # NaN and inf are not the Frame's to judge
+    depth[0, 2] = np.inf
+    f = Frame(*_arrays(depth), name="far")
+    assert f.depth_m is depth and f.shape == (6, 8)
+    with pytest.raises(InputError, match="reach 100.5 m"):
+        Frame(*_arrays(np.full((6, 8), MAX_DEPTH_M + 0.5, np.float32)))

@@ -1,0 +1,218 @@
+"""Reading colour and depth images, and converting stored depth samples to metres.
+
+Every file is validated here, once: a missing or unreadable file, a wrong suffix or
+dtype, NaN or negative depth, a map with no valid pixel each raise
+:class:`pcseg.errors.InputError` naming the file and what was expected.
+:func:`read_depth` is :func:`read_depth_raw` (samples as stored), an optional
+:func:`swap_bytes`, then :func:`depth_to_metres`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pcseg.errors import InputError
+
+__all__ = ["COLOR_SUFFIXES", "DEPTH_SUFFIXES", "read_color", "read_depth_raw", "swap_bytes",
+           "depth_to_metres", "read_depth"]
+
+#: File suffixes accepted for colour images.
+COLOR_SUFFIXES = (".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff")
+#: File suffixes accepted for depth maps.
+DEPTH_SUFFIXES = (".png", ".pgm", ".npy", ".tif", ".tiff")
+
+
+def _existing(path: str | Path, what: str, suffixes: tuple[str, ...]) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{what} file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise InputError(f"{what} {str(path)!r} is not a file")
+    if path.suffix.lower() not in suffixes:
+        raise InputError(f"{what} file {str(path)!r} has suffix {path.suffix!r}; "
+                         f"expected one of {', '.join(suffixes)}")
+    return path
+
+
+def _imread(path: Path, flags: int, what: str) -> np.ndarray:
+    data = np.fromfile(str(path), dtype=np.uint8)
+    try:
+        img = cv2.imdecode(data, flags) if data.size else None
+    except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
+        img = None
+    if img is None:
+        raise InputError(f"{what} file {str(path)!r} could not be decoded as an image")
+    return img
+
+
+def read_color(path: str | Path) -> np.ndarray:
+    """Read a colour image as RGB.
+
+    Parameters
+    ----------
+    path : str or Path
+        PNG, JPEG, PPM, BMP or TIFF; 8-bit grey or colour (16-bit is scaled to 8 bits).
+
+    Returns
+    -------
+    color : (H, W, 3) uint8
+        RGB order.
+    """
+    path = _existing(path, "color", COLOR_SUFFIXES)
+    img = _imread(path, cv2.IMREAD_UNCHANGED, "color")
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    if img.dtype != np.uint8:
+        raise InputError(f"color file {str(path)!r} has dtype {img.dtype}; expected 8-bit")
+    if img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    elif img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+    elif img.shape[2] == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    else:
+        raise InputError(f"color file {str(path)!r} has {img.shape[2]} channels; "
+                         "expected 1, 3 or 4")
+    return np.ascontiguousarray(img)
+
+
+def read_depth_raw(path: str | Path) -> np.ndarray:
+    """Read a depth file's samples without converting units.
+
+    16-bit PNG/PGM/TIFF are read as stored (PGM in the standard big-endian order; see
+    :func:`swap_bytes` for NYU's little-endian files). ``.npy`` arrays are returned as
+    float32 (assumed to be in metres unless a ``depth_scale`` says otherwise).
+
+    Parameters
+    ----------
+    path : str or Path
+        16-bit PNG, PGM or TIFF, float32 TIFF, or a numeric ``.npy`` array.
+
+    Returns
+    -------
+    raw : (H, W) uint16 or float32
+        Integer ``.npy`` arrays keep their integer dtype.
+    """
+    path = _existing(path, "depth", DEPTH_SUFFIXES)
+    if path.suffix.lower() == ".npy":
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except Exception as exc:  # ValueError, OSError, MemoryError, tokenize.TokenError...
+            raise InputError(f"depth file {str(path)!r} is not a readable .npy array "
+                             f"({exc})") from None
+        if arr.ndim == 3 and arr.shape[2] == 1:
+            arr = arr[:, :, 0]
+        if arr.ndim != 2:
+            raise InputError(f"depth file {str(path)!r} has shape {arr.shape}; "
+                             "expected (H, W)")
+        if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+            raise InputError(f"depth file {str(path)!r} has dtype {arr.dtype}; "
+                             "expected a number type")
+        return arr.astype(np.float32) if np.issubdtype(arr.dtype, np.floating) else arr
+    img = _imread(path, cv2.IMREAD_UNCHANGED, "depth")
+    if img.ndim == 3:
+        # Some tools save depth with three equal channels.
+        if img.shape[2] >= 3 and np.array_equal(img[:, :, 0], img[:, :, 1]):
+            img = img[:, :, 0]
+        else:
+            raise InputError(f"depth file {str(path)!r} has {img.shape[2]} different "
+                             "channels; expected a single-channel depth image")
+    if img.dtype not in (np.uint16, np.float32):
+        raise InputError(f"depth file {str(path)!r} has dtype {img.dtype}; expected 16-bit "
+                         "unsigned (or float32 metres); an 8-bit image is not a depth map")
+    return img
+
+
+def swap_bytes(raw: np.ndarray) -> np.ndarray:
+    """Swap the byte order of 16-bit samples (NYU raw PGM files are little-endian).
+
+    Parameters
+    ----------
+    raw : (H, W) uint16
+
+    Returns
+    -------
+    swapped : (H, W) uint16
+        A new array.
+    """
+    return raw.byteswap()
+
+
+def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: float = 10.0,
+                    name: str = "depth") -> np.ndarray:
+    """Convert stored depth samples to metres and validate them.
+
+    Parameters
+    ----------
+    raw : (H, W) uint16 or float
+        Stored samples; 0 means no measurement.
+    depth_scale : float
+        Stored units per metre (1000 for millimetres, 5000 for TUM, 10000 for NYU's
+        0.1 mm labeled set, 1 for float metres).
+    depth_max_m : float
+        Depths beyond this are treated as invalid (set to 0).
+    name : str
+        Name of the input for messages.
+
+    Returns
+    -------
+    depth_m : (H, W) float32
+        Metres, 0 where invalid.
+    """
+    if not np.isfinite(depth_scale) or depth_scale <= 0:
+        raise InputError(f"depth_scale is {depth_scale}; expected a positive number of "
+                         "units per metre")
+    if not depth_max_m > 0:
+        raise InputError(f"depth_max_m is {depth_max_m}; expected a positive distance in metres")
+    raw = np.asarray(raw)
+    if raw.ndim != 2:
+        raise InputError(f"{name} has shape {raw.shape}; expected (H, W)")
+    if np.issubdtype(raw.dtype, np.floating):
+        if np.isnan(raw).any():
+            raise InputError(f"{name} contains {int(np.isnan(raw).sum())} NaN values; "
+                             "expected finite depths (use 0 for missing)")
+        if np.isinf(raw).any():
+            raise InputError(f"{name} contains infinite values; expected finite depths "
+                             "(0 for missing)")
+    if (raw < 0).any():
+        raise InputError(f"{name} contains {int((raw < 0).sum())} negative values "
+                         f"(minimum {raw.min()}); expected depths >= 0 (0 for missing)")
+    # A depth_scale below float32's range, huge raw values or a depth_max_m beyond it
+    # overflow: those pixels come out non-finite and are dropped here, so numpy's
+    # warnings would say nothing new.
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        depth = raw.astype(np.float32) / np.float32(depth_scale)
+        depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0
+    if not (depth > 0).any():
+        raise InputError(f"{name} has no valid pixel (all zero or beyond depth_max_m="
+                         f"{depth_max_m} m with depth_scale={depth_scale})")
+    return depth
+
+
+def read_depth(path: str | Path, depth_scale: float = 1000.0, depth_max_m: float = 10.0,
+               byteswap: bool = False) -> np.ndarray:
+    """Read a depth file and return metres.
+
+    Parameters
+    ----------
+    path : str or Path
+        16-bit PNG, PGM or TIFF, or a float ``.npy``.
+    depth_scale : float
+        Stored units per metre.
+    depth_max_m : float
+        Farther depths become invalid.
+    byteswap : bool
+        Swap the byte order of 16-bit samples first.
+
+    Returns
+    -------
+    depth_m : (H, W) float32
+        Metres, 0 where invalid.
+    """
+    raw = read_depth_raw(path)
+    if byteswap:
+        raw = swap_bytes(raw)
+    return depth_to_metres(raw, depth_scale, depth_max_m, name=f"depth file {str(path)!r}")

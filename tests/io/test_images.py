@@ -1,0 +1,29 @@
+"""Tests of pcseg.io.images: colour and depth files, stored depth samples to metres."""
+
+import cv2
+import numpy as np
+
+from pcseg.io import read_color, read_depth
+from tests.helpers import NYU
+
+
+def test_depth_formats_agree(tmp_path):
+    raw = cv2.imread(str(NYU / "depth_filled.png"), cv2.IMREAD_UNCHANGED)
+    d_png = read_depth(NYU / "depth_filled.png", depth_scale=10000)
+    np.save(tmp_path / "d.npy", raw.astype(np.float32) / 10000)
+    d_npy = read_depth(tmp_path / "d.npy", depth_scale=1.0)
+    cv2.imwrite(str(tmp_path / "d.pgm"), raw)
+    d_pgm = read_depth(tmp_path / "d.pgm", depth_scale=10000)
+    np.testing.assert_allclose(d_png, d_npy, atol=1e-6)
+    np.testing.assert_array_equal(d_png, d_pgm)
+    swapped = raw.byteswap()
+    cv2.imwrite(str(tmp_path / "le.pgm"), swapped)
+    np.testing.assert_array_equal(read_depth(tmp_path / "le.pgm", 10000, byteswap=True), d_png)
+
+
+def test_color_formats(tmp_path):
+    c = read_color(NYU / "rgb.png")
+    cv2.imwrite(str(tmp_path / "c.ppm"), cv2.cvtColor(c, cv2.COLOR_RGB2BGR))
+    np.testing.assert_array_equal(read_color(tmp_path / "c.ppm"), c)
+    cv2.imwrite(str(tmp_path / "g.png"), c[:, :, 0])
+    assert read_color(tmp_path / "g.png").shape == (480, 640, 3)
