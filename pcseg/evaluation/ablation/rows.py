@@ -111,7 +111,17 @@ BASELINE = "crf"
 
 
 def select_rows(keys: Sequence[str] | None = None) -> list[AblationRow]:
-    """Rows by key (default all seven), in :data:`ROWS` order."""
+    """Rows by key (default all seven), in :data:`ROWS` order.
+
+    Parameters
+    ----------
+    keys : sequence of str, optional
+        Keys of :data:`ROW_KEYS`; an unknown key raises :class:`InputError`.
+
+    Returns
+    -------
+    list of AblationRow
+    """
     if keys is None:
         return list(ROWS)
     for k in keys:

@@ -218,8 +218,22 @@ SE_KEYS = ("h95_px", "h95_image_px", "mean_iou")
 
 
 def sequence_se(lines: list[dict], key: str) -> float:
-    """Standard error of a column's mean over sequences (frames of one sequence are not
-    independent, so each sequence's mean is one sample); ``nan`` for one sequence."""
+    """Standard error of a column's mean over sequences.
+
+    Frames of one sequence are not independent, so each sequence's mean is one sample.
+
+    Parameters
+    ----------
+    lines : list of dict
+        :func:`run_row` lines (with ``sequence``).
+    key : str
+        Column.
+
+    Returns
+    -------
+    float
+        ``nan`` with fewer than two sequences.
+    """
     per_seq = {}
     for line in lines:
         v = line.get(key, math.nan)

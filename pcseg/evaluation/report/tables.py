@@ -30,7 +30,19 @@ def _fmt(value: object, fmt: str) -> str:
 
 
 def columns_of(rows: list[dict], first: Sequence[str] = ()) -> list[str]:
-    """Column keys for a table: ``first``, then :data:`COLUMNS` present, then the rest."""
+    """Column keys for a table: ``first``, then the :data:`~.scores.COLUMNS` present, then the rest.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Table rows; only keys present in some row are returned.
+    first : sequence of str
+        Keys wanted first, in this order.
+
+    Returns
+    -------
+    list of str
+    """
     present = []
     for r in rows:
         present += [k for k in r if k not in present]

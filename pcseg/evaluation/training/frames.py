@@ -129,6 +129,17 @@ def frame_folder_files(folder: str | PathLike, kind: str) -> tuple[Path, Path, P
     one depth image (depth*; of several, the one with "filled" in its name) and one label
     image (label*; of several, the one naming the kind's class count, e.g. label13 for
     nyu13). Ambiguous or missing files raise :class:`InputError` naming them.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The frame folder.
+    kind : str
+        Label kind, which picks among several label images.
+
+    Returns
+    -------
+    color, depth, labels : Path
     """
     folder = Path(folder)
     files = sorted(p for p in folder.iterdir() if p.is_file())
