@@ -97,11 +97,16 @@ def use_backend(name: str) -> Iterator[str]:
         _active = previous
 
 
-def kernel(func: Callable | None = None, *, inline: bool = False):
+def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
     """Compile ``func`` with ``numba.njit(cache=True, nogil=True)``; None without numba.
 
     Use as ``@kernel`` or ``@kernel(inline=True)``; ``inline=True`` is for small
     per-pixel helpers called by other kernels, so that the call costs nothing.
+
+    Returns
+    -------
+    numba dispatcher or None
+        (``@kernel(inline=True)``: the decorator that makes it.)
     """
     def compile_(f: Callable) -> Callable | None:
         if not AVAILABLE:
@@ -137,7 +142,7 @@ def dispatch(compiled: Callable) -> Callable[[F], F]:
                             f"the same parameters")
 
         @functools.wraps(reference)
-        def call(*args, **kwargs):
+        def call(*args: Any, **kwargs: Any) -> Any:
             if _active == "numba":
                 return compiled(*args, **kwargs)
             return reference(*args, **kwargs)

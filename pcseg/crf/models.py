@@ -79,7 +79,7 @@ class ClassModel:
     ids: list = field(default_factory=list)
     supervised: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         k = len(self.color_mean)
         for name in ("color_mean", "color_std", "normal_mean", "normal_std"):
             arr = np.asarray(getattr(self, name), dtype=np.float64)

@@ -3,6 +3,8 @@ cut (PyMaxflow)."""
 
 from __future__ import annotations
 
+from types import ModuleType
+
 import numpy as np
 
 from pcseg.crf.energy import EnergyTerms, energy
@@ -16,7 +18,7 @@ class _MoveProblem:
     move costs time in proportion to the free pixels, not to the frame.
     """
 
-    def __init__(self, t, free):
+    def __init__(self, t: EnergyTerms, free: np.ndarray) -> None:
         h, w = t.shape
         self.free = np.flatnonzero(free)
         self.unary = t.unary.reshape(-1, t.n_labels)[self.free].astype(np.float64)
@@ -30,12 +32,12 @@ class _MoveProblem:
         self.p, self.q, self.w = p[keep], q[keep], wgt[keep]
         self.np_, self.nq = node[self.p], node[self.q]
 
-    def energy(self, flat):
+    def energy(self, flat: np.ndarray) -> float:
         """Energy of the kept terms for flat labels (the rest does not change)."""
         u = np.take_along_axis(self.unary, flat[self.free][:, None], axis=1).sum()
         return float(u + (self.w * (flat[self.p] != flat[self.q])).sum())
 
-    def move(self, flat, alpha, maxflow):
+    def move(self, flat: np.ndarray, alpha: int, maxflow: ModuleType) -> np.ndarray:
         """Best labeling within one alpha-expansion of ``flat`` (one graph cut).
 
         Node x_s = 1 switches s to alpha, x_s = 0 keeps its label; only free pixels are
@@ -77,7 +79,8 @@ class _MoveProblem:
         return new
 
 
-def _dense_move(t, lab, alpha, maxflow, free):
+def _dense_move(t: EnergyTerms, lab: np.ndarray, alpha: int, maxflow: ModuleType,
+                free: np.ndarray) -> np.ndarray:
     """:meth:`_MoveProblem.move` on (H, W) arrays: faster when most pixels are free.
 
     Node x_s = 1 switches s to alpha, x_s = 0 keeps its label; only ``free`` pixels are
