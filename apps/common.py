@@ -1,35 +1,112 @@
-"""Pieces every pcseg application shares: logging set-up and the error exit."""
+"""Pieces every pcseg command shares: parsers, logging set-up and the error exit.
+
+The options of ``pcseg label`` and ``pcseg sequence`` are declared once, in
+:data:`pcseg.pipeline.options.OPTIONS`; :func:`command_parser` builds those two commands'
+parsers from that table (and :func:`add_model_args` the model options of the others). The
+library is imported only where it is needed, so that a command's ``--help`` stays quick.
+"""
+
+from __future__ import annotations
 
 import argparse
 import logging
 import sys
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from pcseg.errors import InputError
 
+if TYPE_CHECKING:
+    from pcseg.pipeline.options import Option
+
+__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "Formatter", "parser",
+           "command_parser", "job_options", "add_logging_args", "setup_logging", "run",
+           "add_model_args", "config_from_args", "check_labels_args", "intrinsics_from_args",
+           "load_model_arg"]
+
+# The exit statuses of pcseg.pipeline.jobs (done, a picture missing, bad input), here
+# without importing the library: the commands that need none of it start faster.
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 
 
 class Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Shows defaults and keeps the examples' line breaks."""
 
 
-def parser(prog, description, examples):
+def parser(prog: str, description: str, examples: str) -> argparse.ArgumentParser:
+    """An argument parser with pcseg's help layout: defaults shown, examples at the end."""
     return argparse.ArgumentParser(prog=prog, description=description,
                                    epilog="examples:\n" + examples, formatter_class=Formatter)
 
 
-def add_logging_args(p):
+def _add_option(p: argparse.ArgumentParser | argparse._ArgumentGroup,
+                option: Option) -> None:
+    """One declared option as an argparse argument."""
+    help_text = option.help_text()
+    if option.positional:
+        p.add_argument(option.name, help=help_text)
+    elif option.type is bool:
+        p.add_argument(option.flag, action="store_true", help=help_text)
+    else:
+        kwargs: dict[str, Any] = {"default": option.default, "help": help_text}
+        if option.type is not str:
+            kwargs["type"] = option.type
+        if option.required:
+            kwargs["required"] = True
+        if option.metavar:
+            kwargs["metavar"] = option.metavar
+        p.add_argument(option.flag, **kwargs)
+
+
+def _add_options(p: argparse.ArgumentParser, options: list[Option]) -> None:
+    """``options`` in order, each in its --help section (created on first use)."""
+    groups: dict[str | None, Any] = {None: p}
+    for option in options:
+        if option.group not in groups:
+            groups[option.group] = p.add_argument_group(option.group)
+        _add_option(groups[option.group], option)
+
+
+def command_parser(command: str, description: str, examples: str) -> argparse.ArgumentParser:
+    """The parser of ``pcseg label`` or ``pcseg sequence``, from the declared options.
+
+    Parameters
+    ----------
+    command : {"label", "sequence"}
+    description, examples : str
+        The --help text before and after the options.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Its namespace holds one attribute per option (the option's name), plus
+        ``verbose`` and ``quiet``.
+    """
+    from pcseg.pipeline import options as table
+    p = parser(f"pcseg {command}", description, examples)
+    _add_options(p, list(table.options_of(command).values()))
+    add_logging_args(p)
+    return p
+
+
+def job_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The job's options of a parsed command line (without ``out`` and the logging ones)."""
+    return {k: v for k, v in vars(args).items() if k not in ("out", "verbose", "quiet")}
+
+
+def add_logging_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="count", default=0,
                    help="more log output (-vv for debug)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
 
 
-def setup_logging(args):
+def setup_logging(args: argparse.Namespace) -> None:
     level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose > 1 else logging.INFO)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=level, format=LOG_FORMAT)
 
 
-def run(prog, func, args):
+def run(prog: str, func: Callable[[Any], int | None], args: Any) -> int:
     """Call ``func(args)``; bad input becomes one line on stderr and exit code 2."""
     try:
         return func(args) or EXIT_OK
@@ -41,82 +118,37 @@ def run(prog, func, args):
         return 130
 
 
-LABEL_MODES = ("segments", "structure")
-
-
-def add_model_args(p):
-    """The labeling options shared by the applications (defaults: the paper's)."""
-    from pcseg.pipeline.frame import LabelConfig
-    d = LabelConfig()
+def add_model_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """The labeling options shared by the commands (defaults: the paper's), as the "model"
+    section of ``p``."""
+    from pcseg.pipeline import options as table
     m = p.add_argument_group("model")
-    m.add_argument("--labels", default="segments",
-                   help="segments (unsupervised or --model classes) or structure (floor, "
-                        "ceiling, one label per wall direction, other; from gravity)")
-    m.add_argument("--max-walls", type=int, default=4,
-                   help="most wall directions (wall-1..wall-N) with --labels structure")
-    m.add_argument("--solver", default=d.solver, help="icm or expansion")
-    m.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
-    m.add_argument("--model", help="class model JSON (from pcseg train) instead of segments")
-    m.add_argument("--levels", type=int, default=d.levels, help="pyramid levels (1 = single scale)")
-    m.add_argument("--warm-levels", type=int, default=d.warm_levels,
-                   help="pyramid levels for frames with the previous frame's labels "
-                        "(default: --levels; 1 reaches camera rate, about 31 ms a 640x480 "
-                        "frame on one core)")
-    m.add_argument("--beta", type=float, default=d.beta, help="region Potts weight")
-    m.add_argument("--beta2", type=float, default=d.beta2, help="inter-scale weight")
-    m.add_argument("--beta3", type=float, default=d.beta3, help="inter-frame weight")
-    m.add_argument("--eps", type=float, default=d.eps,
-                   help="relative Potts weight across an edge-region boundary")
-    m.add_argument("--edges", default=d.edges, help="region edges: both, color, normal, none")
-    m.add_argument("--pairwise", default=d.pairwise,
-                   help="pairwise model: region (eq. 8), potts (eq. 5), convexity (Lai), "
-                        "plane (Guan)")
-    m.add_argument("--rounds", type=int, default=d.rounds,
-                   help="unsupervised solve / re-estimate rounds")
-    m.add_argument("--seed", type=int, default=d.seed, help="k-means seed")
+    for option in table.options_of("label").values():
+        if option.group == "model":
+            _add_option(m, option)
     return m
 
 
-def config_from_args(args):
+def config_from_args(args: argparse.Namespace):
     """LabelConfig from the options of :func:`add_model_args`."""
-    from pcseg.pipeline.frame import LabelConfig
-    return LabelConfig(beta=args.beta, beta2=args.beta2, beta3=args.beta3, eps=args.eps,
-                       segments=args.segments, levels=args.levels, solver=args.solver,
-                       rounds=args.rounds, edges=args.edges, pairwise=args.pairwise,
-                       warm_levels=args.warm_levels, seed=args.seed)
+    from pcseg.pipeline.options import label_config
+    return label_config(args)
 
 
-def check_labels_args(args):
+def check_labels_args(args: argparse.Namespace) -> None:
     """--labels is a known mode and does not clash with --model."""
-    from pcseg.errors import check_choice
-    check_choice("--labels mode", args.labels, LABEL_MODES)
-    if args.labels == "structure" and args.model:
-        raise InputError("--model and --labels structure exclude each other; the structure "
-                         "labels come from gravity and the frame's planes")
-    if args.max_walls < 1:
-        raise InputError(f"--max-walls is {args.max_walls}; expected >= 1")
+    from pcseg.pipeline.options import check_labels_options
+    check_labels_options(args)
 
 
-def intrinsics_from_args(args, required=True):
+def intrinsics_from_args(args: argparse.Namespace, required: bool = True):
     """--intrinsics JSON as Intrinsics, or all four of --fx --fy --cx --cy as a tuple
     (the image size is the caller's), or None when neither is given and not required."""
-    from pcseg.io import read_intrinsics
-    names = ("fx", "fy", "cx", "cy")
-    given = [n for n in names if getattr(args, n) is not None]
-    if args.intrinsics and given:
-        raise InputError("give either --intrinsics or --fx/--fy/--cx/--cy, not both")
-    if args.intrinsics:
-        return read_intrinsics(args.intrinsics)
-    if not given and not required:
-        return None
-    if len(given) != 4:
-        missing = ", ".join(f"--{n}" for n in names if n not in given)
-        raise InputError("intrinsics are needed: give --intrinsics JSON or all of --fx --fy "
-                         f"--cx --cy (missing: {missing})")
-    return tuple(getattr(args, n) for n in names)
+    from pcseg.pipeline.options import intrinsics_from_options
+    return intrinsics_from_options(args, required)
 
 
-def load_model_arg(args):
+def load_model_arg(args: argparse.Namespace):
     """The --model file, or None."""
     from pcseg.crf import models
     return models.load_model(args.model) if args.model else None

@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from apps.sequence import rss_mb
 from pcseg.io import open_sequence
 from pcseg.pipeline.frame import LabelConfig
+from pcseg.pipeline.jobs import rss_mb
 from pcseg.pipeline.sequence import label_sequence, summarize_flicker
 from pcseg.temporal import CLIQUE_MODES
 

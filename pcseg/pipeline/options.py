@@ -1,0 +1,350 @@
+"""The options of a labeling job, declared once: :data:`OPTIONS`.
+
+Each :class:`Option` is one option of ``pcseg label`` (one frame) or ``pcseg sequence``
+(one sequence), or of both: its name, type, default, help text, valid values and where it
+appears in ``--help``. Everything that handles these options is derived from this table:
+
+- the argument parsers of the two commands (``pcseg.apps.common.command_parser``);
+- the jobs of :mod:`pcseg.pipeline.jobs`, which take the options as a mapping
+  (:func:`resolve` fills in the defaults);
+- the manifest keys of ``pcseg batch`` and their validation (:mod:`pcseg.batch.manifest`).
+
+An option's name is its long flag without the dashes, ``_`` for ``-`` (``depth_scale`` for
+``--depth-scale``); it is also the manifest key and the job's option key. The defaults of
+the model options are :class:`~pcseg.pipeline.config.LabelConfig`'s. What some options
+mean together is here too: :func:`label_config` (the model options as a ``LabelConfig``),
+:func:`check_labels_options` (``labels`` / ``model`` / ``max_walls``) and
+:func:`intrinsics_from_options` (``intrinsics`` or ``fx fy cx cy``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+from pcseg.errors import InputError
+from pcseg.pipeline.config import LabelConfig
+
+__all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "options_of", "resolve",
+           "label_config", "check_labels_options", "intrinsics_from_options"]
+
+#: The commands whose options are declared here: one frame, one sequence.
+COMMANDS = ("label", "sequence")
+#: What the labels are: unsupervised segments (or the classes of a trained model), or the
+#: structure labels (floor, ceiling, one per wall direction, other) from gravity.
+LABEL_MODES = ("segments", "structure")
+#: The output folder: an option of both commands, but a job's own argument.
+OUT = "out"
+
+
+def _solvers() -> tuple[str, ...]:
+    from pcseg.crf.solvers import SOLVERS
+    return tuple(SOLVERS)
+
+
+def _edge_modes() -> tuple[str, ...]:
+    from pcseg.crf.features import EDGE_MODES
+    return tuple(EDGE_MODES)
+
+
+def _clique_modes() -> tuple[str, ...]:
+    from pcseg.temporal import CLIQUE_MODES
+    return tuple(CLIQUE_MODES)
+
+
+def _formats() -> tuple[str, ...]:
+    from pcseg.io import FORMATS
+    return tuple(FORMATS)
+
+
+def _label_modes() -> tuple[str, ...]:
+    return LABEL_MODES
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option of ``pcseg label`` and / or ``pcseg sequence``.
+
+    Attributes
+    ----------
+    name : str
+        Python name: the long flag without dashes, ``_`` for ``-``; the manifest key.
+    type : type
+        ``bool`` (a flag, default False), ``int``, ``float`` or ``str``.
+    default : object
+        The value when the option is not given (None: not given).
+    help : str
+        ``--help`` text; ``{choices}`` stands for the valid values.
+    commands : tuple of str
+        ``"label"`` and / or ``"sequence"``.
+    group : str or None
+        ``--help`` section (``"input"``, ``"model"``, ``"output"``); None: the main list.
+    required : bool
+    positional : bool
+        A positional argument (the sequence folder) instead of a ``--flag``.
+    choices : callable or None
+        Returns the valid values besides the default (imported when asked: the lists live
+        with the code that implements them).
+    metavar : str or None
+        The value's name in ``--help``.
+    manifest : bool
+        A key of a ``pcseg batch`` manifest; False for the options the batch sets itself
+        (``out``, ``no_progress``).
+    """
+
+    name: str
+    type: type
+    default: Any = None
+    help: str = ""
+    commands: tuple[str, ...] = COMMANDS
+    group: str | None = None
+    required: bool = False
+    positional: bool = False
+    choices: Callable[[], tuple[str, ...]] | None = None
+    metavar: str | None = None
+    manifest: bool = True
+
+    @property
+    def flag(self) -> str | None:
+        """The command-line option (``--depth-scale``); None for a positional argument."""
+        return None if self.positional else "--" + self.name.replace("_", "-")
+
+    def valid_choices(self) -> tuple[str, ...] | None:
+        """The valid values (the default first when it is not one of :attr:`choices`), or
+        None when any value of the type is valid."""
+        if self.choices is None:
+            return None
+        values = self.choices()
+        if self.default is not None and self.default not in values:
+            values = (self.default, *values)
+        return values
+
+    def help_text(self) -> str:
+        """:attr:`help` with ``{choices}`` filled in."""
+        if "{choices}" not in self.help:
+            return self.help
+        return self.help.replace("{choices}", ", ".join(self.choices() if self.choices else ()))
+
+
+_CONFIG = {f.name: f.default for f in dataclasses.fields(LabelConfig)}
+_LABEL, _SEQUENCE = ("label",), ("sequence",)
+
+#: Every option, in ``--help`` order (per command: the options listed for it, in order).
+OPTIONS: tuple[Option, ...] = (
+    # ---- pcseg label: the frame's files
+    Option("color", str, help="colour image (PNG, JPEG, PPM)", commands=_LABEL,
+           group="input", required=True),
+    Option("depth", str, help="depth image (16-bit PNG/PGM or float .npy)", commands=_LABEL,
+           group="input", required=True),
+    Option("depth_scale", float, 1000.0, commands=_LABEL, group="input",
+           help="stored depth units per metre (1000 mm, 5000 TUM, 10000 NYU labeled)"),
+    Option("depth_max", float, 10.0, commands=_LABEL, group="input", metavar="DEPTH_MAX_M",
+           help="depths beyond this many metres are invalid"),
+    Option("byteswap", bool, commands=_LABEL, group="input",
+           help="swap the bytes of 16-bit depth (NYU raw little-endian PGM)"),
+    Option("intrinsics", str, help="Open3D PinholeCameraIntrinsic JSON", commands=_LABEL,
+           group="input"),
+    *(Option(name, float, help=f"{name} in pixels (instead of --intrinsics)", commands=_LABEL,
+             group="input") for name in ("fx", "fy", "cx", "cy")),
+    Option("prev_labels", str, commands=_LABEL, group="input",
+           help="labels.png of the previous frame, for the inter-frame term (beta3)"),
+    # ---- pcseg sequence: the sequence folder and how to read it
+    Option("input", str, help="sequence folder", commands=_SEQUENCE, required=True,
+           positional=True),
+    Option("format", str, "auto", help="layout: auto or one of {choices}", commands=_SEQUENCE,
+           choices=_formats),
+    Option("intrinsics", str, help="intrinsics JSON overriding the layout's",
+           commands=_SEQUENCE),
+    Option("depth_scale", float, help="depth units per metre (folders format)",
+           commands=_SEQUENCE),
+    Option("depth_max", float, 10.0, commands=_SEQUENCE, metavar="DEPTH_MAX_M",
+           help="depths beyond this many metres are invalid"),
+    Option("color_glob", str, help="colour file glob (folders format)", commands=_SEQUENCE),
+    Option("depth_glob", str, help="depth file glob (folders format)", commands=_SEQUENCE),
+    Option("clique", str, "warped", help="inter-frame cliques: {choices}", commands=_SEQUENCE,
+           choices=_clique_modes),
+    Option("no_poses", bool, commands=_SEQUENCE,
+           help="estimate motion by RGB-D odometry even when the layout has poses"),
+    Option("start", int, 0, help="first frame index", commands=_SEQUENCE),
+    Option("max_frames", int, help="label at most this many frames", commands=_SEQUENCE),
+    Option("later_rounds", int, 1, help="unsupervised rounds for frames after the first",
+           commands=_SEQUENCE),
+    # ---- both: the model (defaults: LabelConfig's, the paper's)
+    Option("labels", str, "segments", group="model", choices=_label_modes,
+           help="segments (unsupervised or --model classes) or structure (floor, "
+                "ceiling, one label per wall direction, other; from gravity)"),
+    Option("max_walls", int, 4, group="model",
+           help="most wall directions (wall-1..wall-N) with --labels structure"),
+    Option("solver", str, _CONFIG["solver"], help="icm or expansion", group="model",
+           choices=_solvers),
+    Option("segments", int, _CONFIG["segments"], help="unsupervised segments K", group="model"),
+    Option("model", str, help="class model JSON (from pcseg train) instead of segments",
+           group="model"),
+    Option("levels", int, _CONFIG["levels"], help="pyramid levels (1 = single scale)",
+           group="model"),
+    Option("warm_levels", int, _CONFIG["warm_levels"], group="model",
+           help="pyramid levels for frames with the previous frame's labels "
+                "(default: --levels; 1 reaches camera rate, about 31 ms a 640x480 "
+                "frame on one core)"),
+    Option("beta", float, _CONFIG["beta"], help="region Potts weight", group="model"),
+    Option("beta2", float, _CONFIG["beta2"], help="inter-scale weight", group="model"),
+    Option("beta3", float, _CONFIG["beta3"], help="inter-frame weight", group="model"),
+    Option("eps", float, _CONFIG["eps"], group="model",
+           help="relative Potts weight across an edge-region boundary"),
+    Option("edges", str, _CONFIG["edges"], help="region edges: both, color, normal, none",
+           group="model", choices=_edge_modes),
+    Option("pairwise", str, _CONFIG["pairwise"], group="model",
+           help="pairwise model: region (eq. 8), potts (eq. 5), convexity (Lai), "
+                "plane (Guan)"),
+    Option("rounds", int, _CONFIG["rounds"], help="unsupervised solve / re-estimate rounds",
+           group="model"),
+    Option("seed", int, _CONFIG["seed"], help="k-means seed", group="model"),
+    # ---- output
+    Option(OUT, str, help="output folder", group="output", required=True, manifest=False),
+    Option("per_region", bool, commands=_LABEL, group="output",
+           help="also write one PLY per connected labeled region into OUT/regions/"),
+    Option("min_region_points", int, 500, commands=_LABEL, group="output",
+           help="smallest region written by --per-region"),
+    Option("every", int, 0, commands=_SEQUENCE, group="output",
+           help="write overlay.png and cloud.ply for every N-th frame (0: none)"),
+    Option("no_render", bool, commands=_LABEL, group="output",
+           help="skip the offscreen render.png (and views.png)"),
+    Option("no_render", bool, commands=_SEQUENCE, group="output",
+           help="skip the render of the last frame"),
+    Option("no_progress", bool, help="no progress bar", commands=_SEQUENCE, group="output",
+           manifest=False),
+)
+
+
+def options_of(command: str) -> dict[str, Option]:
+    """The options of one command, by name, in ``--help`` order.
+
+    Parameters
+    ----------
+    command : {"label", "sequence"}
+
+    Returns
+    -------
+    options : dict of str -> Option
+    """
+    if command not in COMMANDS:
+        raise ValueError(f"unknown command {command!r}; expected one of {COMMANDS}")
+    return {o.name: o for o in OPTIONS if command in o.commands}
+
+
+def resolve(command: str, options: Mapping[str, Any]) -> SimpleNamespace:
+    """A job's options with the defaults filled in.
+
+    Parameters
+    ----------
+    command : {"label", "sequence"}
+    options : mapping of str -> object
+        Option names (:attr:`Option.name`) to values of the option's type; ``out`` is the
+        job's own argument and not one of them.
+
+    Returns
+    -------
+    SimpleNamespace
+        One attribute per option of the command (except ``out``).
+
+    Raises
+    ------
+    InputError
+        For an unknown option or a missing required one.
+    """
+    known = {name: o for name, o in options_of(command).items() if name != OUT}
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise InputError(f"unknown option {unknown[0]!r} of pcseg {command}; valid options: "
+                         f"{', '.join(known)}")
+    missing = [name for name, o in known.items() if o.required and options.get(name) is None]
+    if missing:
+        raise InputError(f"pcseg {command} needs {', '.join(missing)}")
+    values = {name: (False if o.type is bool else o.default) for name, o in known.items()}
+    values.update(options)
+    return SimpleNamespace(**values)
+
+
+def label_config(options: Any) -> LabelConfig:
+    """The :class:`LabelConfig` of the model options.
+
+    Parameters
+    ----------
+    options : object
+        With the model options as attributes (an argparse Namespace, :func:`resolve`'s).
+
+    Returns
+    -------
+    LabelConfig
+
+    Raises
+    ------
+    InputError
+        For a value out of range (LabelConfig's checks).
+    """
+    o = options
+    return LabelConfig(beta=o.beta, beta2=o.beta2, beta3=o.beta3, eps=o.eps,
+                       segments=o.segments, levels=o.levels, solver=o.solver,
+                       rounds=o.rounds, edges=o.edges, pairwise=o.pairwise,
+                       warm_levels=o.warm_levels, seed=o.seed)
+
+
+def check_labels_options(options: Any) -> None:
+    """``labels`` is a known mode, does not clash with ``model``, and ``max_walls`` >= 1.
+
+    Parameters
+    ----------
+    options : object
+        With ``labels``, ``model`` and ``max_walls`` attributes.
+
+    Raises
+    ------
+    InputError
+    """
+    from pcseg.errors import check_choice
+    check_choice("--labels mode", options.labels, LABEL_MODES)
+    if options.labels == "structure" and options.model:
+        raise InputError("--model and --labels structure exclude each other; the structure "
+                         "labels come from gravity and the frame's planes")
+    if options.max_walls < 1:
+        raise InputError(f"--max-walls is {options.max_walls}; expected >= 1")
+
+
+def intrinsics_from_options(options: Any, required: bool = True) -> Any:
+    """The camera of ``intrinsics`` (JSON) or of all four of ``fx fy cx cy``.
+
+    Parameters
+    ----------
+    options : object
+        With ``intrinsics``, ``fx``, ``fy``, ``cx`` and ``cy`` attributes.
+    required : bool
+        Raise when neither is given.
+
+    Returns
+    -------
+    intrinsics : pcseg.io.Intrinsics, (fx, fy, cx, cy) or None
+        An ``Intrinsics`` read from the JSON file; the four numbers as a tuple (the image
+        size is the caller's); None when neither is given and not ``required``.
+
+    Raises
+    ------
+    InputError
+        When both or only some of ``fx fy cx cy`` are given, or none and ``required``.
+    """
+    from pcseg.io import read_intrinsics
+    names = ("fx", "fy", "cx", "cy")
+    given = [n for n in names if getattr(options, n) is not None]
+    if options.intrinsics and given:
+        raise InputError("give either --intrinsics or --fx/--fy/--cx/--cy, not both")
+    if options.intrinsics:
+        return read_intrinsics(options.intrinsics)
+    if not given and not required:
+        return None
+    if len(given) != 4:
+        missing = ", ".join(f"--{n}" for n in names if n not in given)
+        raise InputError("intrinsics are needed: give --intrinsics JSON or all of --fx --fy "
+                         f"--cx --cy (missing: {missing})")
+    return tuple(getattr(options, n) for n in names)
