@@ -3,11 +3,13 @@ pool or a Ray cluster."""
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
+from collections.abc import Sequence
 
-from pcseg.apps import common
 from pcseg import batch
+from pcseg.apps import common
 
 EXAMPLES = """\
   # a manifest of sequences and frames on all local cores; rerun it to resume
@@ -37,7 +39,7 @@ done items), OUT/failed/<id>/log.txt, OUT/report.md.
 """
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     p = common.parser(
         "pcseg batch", "Label every item of a manifest (CSV or JSON lines: sequence folders "
         "for pcseg sequence, colour/depth pairs for pcseg label, each with its own options) "
@@ -72,7 +74,7 @@ def build_parser():
     return p
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from pcseg.errors import check_choice
     check_choice("engine", args.engine, batch.ENGINES)
     check_choice("hash mode", args.hash_mode, batch.HASH_MODES)
@@ -91,11 +93,11 @@ def run(args):
     return result.exit_status
 
 
-def _terminate(signum, frame):
+def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     common.setup_logging(args)
     signal.signal(signal.SIGTERM, _terminate)

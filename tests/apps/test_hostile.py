@@ -369,7 +369,7 @@ manifest_rows = st.lists(st.dictionaries(st.sampled_from(KEYS), manifest_values,
 
 
 def check_items(items):
-    specs = batch.option_specs()
+    specs = batch.manifest_options()
     from pcseg.apps import label, sequence
     parsers = {"frame": label.build_parser(), "sequence": sequence.build_parser()}
     assert len({i.id for i in items}) == len(items)

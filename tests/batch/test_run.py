@@ -1,4 +1,4 @@
-"""``pcseg batch``: manifests, hashing, the results file, both engines, faults, kill and resume."""
+"""``pcseg batch`` runs: both engines, item processes that crash, kill and resume."""
 
 import json
 import os
@@ -11,9 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import NYU, ROOT, SAMPLES
 from pcseg import batch
 from pcseg.errors import InputError
+from tests.batch import faulty_worker
+from tests.helpers import NYU, ROOT, SAMPLES
 
 SMALL = {"segments": 3, "levels": 2, "no_render": True}
 FRAME = {"kind": "frame", "color": str(NYU / "rgb.png"), "depth": str(NYU / "depth_filled.png"),
@@ -45,7 +46,7 @@ def serve_processes():
                 cmd = (d / "cmdline").read_bytes()
             except OSError:
                 continue
-            if b"from pcseg.batch import serve" in cmd:
+            if b"import serve; serve()" in cmd:  # the real one and the faulty one
                 pids.append(int(d.name))
     return pids
 
@@ -55,164 +56,6 @@ def no_leftovers(out):
     if (out / batch.FAILED).exists():
         assert not [p for p in (out / batch.FAILED).iterdir() if p.name.startswith(".")]
 
-
-# --------------------------------------------------------------------------- manifest
-
-def test_csv_manifest_relative_paths_kinds_and_argv(tmp_path):
-    (tmp_path / "data").mkdir()
-    m = tmp_path / "jobs.csv"
-    m.write_text("# a comment line\n"
-                 "ID,Kind,input,color,depth,intrinsics,depth-scale,segments,no_render,clique\n"
-                 "kitchen,,seq/a,,,,,4,true,same-pixel\n"
-                 ",frame,,data/rgb.png,data/d.png,data/cam.json,10000,,no,\n"
-                 "\n")
-    items = batch.read_manifest(m)
-    assert [i.kind for i in items] == ["sequence", "frame"]
-    seq, frame = items
-    assert seq.id == "kitchen" and seq.options["input"] == str(tmp_path / "seq" / "a")
-    assert seq.options["segments"] == 4 and seq.options["no_render"] is True
-    assert seq.argv("o") == [str(tmp_path / "seq" / "a"), "--clique=same-pixel", "--no-render",
-                             "--segments=4", "--no-progress", "--out", "o"]
-    assert frame.id.startswith("rgb-") and len(frame.id) == len("rgb-") + 8
-    assert "no_render" not in frame.options  # false flags are the default
-    assert frame.argv() == ["--color=" + str(tmp_path / "data" / "rgb.png"),
-                            "--depth=" + str(tmp_path / "data" / "d.png"),
-                            "--depth-scale=10000.0",
-                            "--intrinsics=" + str(tmp_path / "data" / "cam.json")]
-    assert frame.app == "label" and seq.app == "sequence"
-
-
-def test_jsonl_manifest_and_defaults(tmp_path):
-    m = write_jsonl(tmp_path / "m.jsonl", [
-        {"id": "a", "input": "s", "segments": 7},
-        {"id": "b", "color": "c.png", "depth": "d.png", "fx": 525, "fy": 525, "cx": 319.5,
-         "cy": 239.5, "depth_scale": "5000", "beta": -0.5, "labels": None}])
-    items = batch.read_manifest(m, defaults=batch.parse_defaults(
-        ["segments=3", "no-render=yes", "clique=none", "per_region=1"]))
-    a, b = items
-    assert a.options["segments"] == 7 and a.options["clique"] == "none" and a.options["no_render"]
-    assert "per_region" not in a.options  # a frame-only option
-    assert b.options["segments"] == 3 and b.options["per_region"] is True
-    assert "clique" not in b.options and "labels" not in b.options
-    assert "--beta=-0.5" in b.argv()  # negative numbers survive argparse
-    # a JSON array works too
-    (tmp_path / "m.json").write_text(json.dumps([{"input": "s"}]))
-    assert batch.read_manifest(tmp_path / "m.json")[0].kind == "sequence"
-
-
-@pytest.mark.parametrize("text, message", [
-    ("id,input,segmnts\na,s,3\n", "unknown key 'segmnts' for a sequence item; valid keys: id, kind"),
-    ("id,input,per_region\na,s,true\n", "(an option of frame items)"),
-    ("id,input,solver\na,s,graphcut\n", "unknown solver 'graphcut'; valid choices: icm, expansion"),
-    ("id,input,clique\na,s,flow\n", "valid choices: warped, same-pixel, none"),
-    ("id,input,format\na,s,kitti\n", "valid choices: auto, tum"),
-    ("id,kind,input\na,video,s\n", "unknown kind 'video'; valid choices: frame, sequence"),
-    ("id,input,segments\na,s,three\n", "line 2: segments is 'three'; expected an integer"),
-    ("id,input,beta\na,s,nan\n", "beta is 'nan'; expected a finite number"),
-    ("id,input,no_render\na,s,maybe\n", "expected true or false"),
-    ("id,input\na,s\na,t\n", "id 'a' is also used at"),
-    ("id,input\n../x,s\n", "id '../x' is not a valid item id"),
-    ("id,input\n.hidden,s\n", "is not a valid item id"),
-    ("id,color,depth,depth_scale\na,c.png,d.png,1000\n", "needs intrinsics (Open3D JSON) or all"),
-    ("id,color,depth,intrinsics\na,c.png,d.png,i.json\n", "missing: depth_scale"),
-    ("id,segments\na,3\n", "cannot tell the item's kind"),
-    ("id,input,out\na,s,o\n", "unknown key 'out'"),
-    ("id,input\na,s,extra\n", "has 3 cells but the header has 2 columns"),
-    ("id,input,id\na,s,b\n", "the header repeats column 'id'"),
-    ("id,input\n", "lists no items"),
-    ("", "has no header row"),
-    ('id,input\n"a,s\n', "is not valid CSV"),
-])
-def test_bad_csv_manifests(tmp_path, text, message):
-    m = tmp_path / "m.csv"
-    m.write_text(text)
-    with pytest.raises(InputError, match=None) as exc:
-        batch.read_manifest(m)
-    assert message in str(exc.value), str(exc.value)
-
-
-@pytest.mark.parametrize("text, message", [
-    ('{"input": "s"}\n[1, 2]\n', "line 2 is a JSON list; expected an object"),
-    ('{"input": "s"\n', "line 1 is not a JSON object"),
-    ('{"input": "s", "segments": [3]}\n', "expected a single value, not a list"),
-    ('{"input": "s", "segments": true}\n', "expected an integer"),
-    ('{"input": "s", "segments": 1e400}\n', "expected an integer"),
-    ('{"input": 5}\n', "input is 5; expected text"),
-    ('{"input": "a\\u0000b"}\n', "contains the control character"),
-    ('{"input": "s", "Input": "t"}\n', "is given twice"),
-    ("[" * 50000 + "\n", "is not a JSON array of objects"),
-])
-def test_bad_jsonl_manifests(tmp_path, text, message):
-    m = tmp_path / "m.jsonl"
-    m.write_text(text)
-    with pytest.raises(InputError) as exc:
-        batch.read_manifest(m)
-    assert message in str(exc.value), str(exc.value)
-
-
-def test_bad_manifest_files_and_set(tmp_path):
-    with pytest.raises(InputError, match="does not exist"):
-        batch.read_manifest(tmp_path / "nope.csv")
-    with pytest.raises(InputError, match="is not a regular file"):
-        batch.read_manifest(tmp_path)
-    (tmp_path / "bin.csv").write_bytes(b"\xff\xfe\x00\x01")
-    with pytest.raises(InputError, match="is not UTF-8 text"):
-        batch.read_manifest(tmp_path / "bin.csv")
-    with pytest.raises(InputError, match="unknown --set option 'segmnts'; valid choices:"):
-        batch.parse_defaults(["segmnts=3"])
-    with pytest.raises(InputError, match="is not KEY=VALUE"):
-        batch.parse_defaults(["segments"])
-
-
-# --------------------------------------------------------------------------- hashing, results
-
-def test_item_hash_content_and_stat(tmp_path):
-    seq = tmp_path / "seq"
-    shutil.copytree(SAMPLES / "sevenscenes_3", seq)
-    item = batch.Item("s", "sequence", {"input": str(seq), "segments": 3})
-    h = {m: batch.item_hash(item, m) for m in batch.HASH_MODES}
-    assert h["content"] != h["stat"]
-    # same bytes elsewhere: the content hash does not move with the data
-    moved = tmp_path / "moved"
-    shutil.copytree(seq, moved)
-    assert batch.item_hash(batch.Item("s", "sequence", {"input": str(moved), "segments": 3})) \
-        == h["content"]
-    # a touch changes only the stat hash
-    pose = seq / "frame-000001.pose.txt"
-    os.utime(pose, ns=(pose.stat().st_atime_ns, pose.stat().st_mtime_ns + 10 ** 9))
-    assert batch.item_hash(item) == h["content"] and batch.item_hash(item, "stat") != h["stat"]
-    # a changed byte, a new file, another option: all change the content hash
-    data = bytearray(pose.read_bytes())
-    data[0] ^= 1
-    pose.write_bytes(bytes(data))
-    h2 = batch.item_hash(item)
-    assert h2 != h["content"]
-    (seq / "notes.txt").write_text("x")
-    assert batch.item_hash(item) != h2
-    other = batch.Item("s", "sequence", {"input": str(seq), "segments": 4})
-    assert batch.item_hash(other) != batch.item_hash(item)
-    # missing inputs hash to a marker and change once they appear
-    frame = batch.Item("f", "frame", {"color": str(tmp_path / "c.png"),
-                                      "depth": str(tmp_path / "d.png"), "depth_scale": 1.0,
-                                      "intrinsics": str(tmp_path / "i.json")})
-    h3 = batch.item_hash(frame)
-    (tmp_path / "c.png").write_bytes(b"x")
-    assert batch.item_hash(frame) != h3
-
-
-def test_results_file_partial_last_line(tmp_path):
-    path = tmp_path / batch.RESULTS
-    good = {"id": "a", "status": "done", "hash": "h"}
-    path.write_text(json.dumps(good) + "\n" + "not json\n" + '{"id": "b", "sta')
-    assert batch.read_results(path) == [good]
-    log = batch._ResultsLog(path)  # cuts the partial line before appending
-    log.append({"id": "b", "status": "failed"})
-    log.close()
-    assert [r["id"] for r in batch.read_results(path)] == ["a", "b"]
-    assert path.read_text().endswith('"failed"}\n')
-
-
-# --------------------------------------------------------------------------- local engine
 
 def test_local_batch_corrupt_item_rerun_and_retry_failed(tmp_path):
     bad = tmp_path / "bad.png"
@@ -279,7 +122,8 @@ def test_worker_crashes_are_isolated(tmp_path):
     items = batch.read_manifest(write_jsonl(tmp_path / "m.jsonl", rows))
     out = tmp_path / "out"
     run = batch.run_batch(items, out, workers=2, timeout_s=15, memory_limit_mb=1500,
-                          progress=False, faults={n: n for n in names[1:6]})
+                          progress=False,
+                          item_command=faulty_worker.command({n: n for n in names[1:6]}))
     assert run.exit_status == 1
     assert run.counts == {"done": 1, "failed": 6, "pending": 0}
     err = {i: run.records[i]["error"] or "" for i in names}
@@ -383,9 +227,9 @@ def test_cli_bad_manifest_and_options(tmp_path):
 
 
 def test_busy_output_folder_and_missing_ray(tmp_path, monkeypatch):
-    items = [batch.Item("s", "sequence", {"input": str(SAMPLES / "sevenscenes_3")})]
+    items = [batch.BatchItem("s", "sequence", {"input": str(SAMPLES / "sevenscenes_3")})]
     out = tmp_path / "out"
-    lock = batch._Lock(out / batch.STATE)
+    lock = batch.FolderLock(out / batch.STATE)
     try:
         with pytest.raises(InputError, match="is in use by another pcseg batch"):
             batch.run_batch(items, out, progress=False)
@@ -396,8 +240,6 @@ def test_busy_output_folder_and_missing_ray(tmp_path, monkeypatch):
         batch.run_batch(items, tmp_path / "out2", engine="ray", progress=False)
     assert not records(tmp_path / "out2")
 
-
-# --------------------------------------------------------------------------- ray engine
 
 @pytest.fixture
 def ray_cluster():
@@ -426,7 +268,7 @@ def test_ray_engine_local_cluster_per_run(tmp_path):
                                            {"id": "crash", **FRAME}])
     out = tmp_path / "out"
     run = batch.run_batch(batch.read_manifest(m), out, engine="ray", workers=2, progress=False,
-                          faults={"crash": "segv"})
+                          item_command=faulty_worker.command({"crash": "segv"}))
     assert not ray.is_initialized()  # the run's cluster is stopped
     assert run.engine == "ray" and run.workers == 2 and run.engine_start_s > 0
     assert run.status("seq") == "done" and run.records["seq"]["frames"] == 3
