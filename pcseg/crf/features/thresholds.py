@@ -1,0 +1,159 @@
+"""Automatic thresholds of the edge maps: Otsu's threshold (of a set of values, or of an
+image under a mask) and the median of a grey image.
+
+The masked Otsu threshold has a numba kernel beside its numpy reference;
+:mod:`pcseg.compiled` chooses between them.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from pcseg.compiled import dispatch, kernel
+
+
+def otsu_threshold(values: np.ndarray) -> float:
+    """Otsu's threshold of a set of values (computed on a 256-bin histogram).
+
+    Parameters
+    ----------
+    values : (N,) float
+
+    Returns
+    -------
+    float
+    """
+    values = np.asarray(values, dtype=np.float64).ravel()
+    if values.size == 0 or values.max() <= values.min():
+        return float(values.max()) if values.size else 0.0
+    lo, hi = values.min(), values.max()
+    scaled = np.round((values - lo) / (hi - lo) * 255.0).astype(np.uint8)
+    t, _ = cv2.threshold(scaled.reshape(1, -1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    return float(lo + t / 255.0 * (hi - lo))
+
+
+@kernel
+def _otsu_kernel(values, valid):
+    """Otsu threshold of ``values[valid]``, as :func:`otsu_threshold`
+    computes it: the values rescaled to 0..255 and rounded (half to even), then OpenCV's
+    ``THRESH_OTSU`` arithmetic on their histogram.
+
+    ``values`` (H, W) float32, finite where valid; ``valid`` (H, W) bool.
+    """
+    h, w = valid.shape
+    # Min and max over integer keys that sort like the (finite) float32 values: integer
+    # reductions vectorise, floating-point ones (NaN order) do not.
+    bits = values.view(np.int32)
+    sign_free = np.int32(0x7fffffff)
+    top, bottom = np.int32(0x7fffffff), np.int32(-0x80000000)
+    count = 0
+    lo_key, hi_key = top, bottom
+    for r in range(h):
+        br, mr = bits[r], valid[r]
+        for c in range(w):
+            b = br[c]
+            key = b ^ ((b >> 31) & sign_free)
+            ok = mr[c]
+            lo_key = min(lo_key, key if ok else top)
+            hi_key = max(hi_key, key if ok else bottom)
+            count += ok
+    if count == 0:
+        return 0.0
+    # The key map is its own inverse.
+    ends = np.array([lo_key, hi_key], dtype=np.int32)
+    ends ^= (ends >> 31) & sign_free
+    lo = np.float64(ends.view(np.float32)[0])
+    hi = np.float64(ends.view(np.float32)[1])
+    if hi <= lo:
+        return hi
+    span = hi - lo
+    # Bins first (vectorised; invalid pixels go to a spare bin 256), then the counts
+    # into four interleaved histograms: most values share a few bins, and a single
+    # histogram would chain every increment on the previous one.
+    hist4 = np.zeros((4, 257), dtype=np.int64)
+    bins = np.empty(w, dtype=np.int64)
+    for r in range(h):
+        vr, mr = values[r], valid[r]
+        for c in range(w):
+            b = np.rint(np.divide(np.float64(vr[c]) - lo, span) * 255.0)
+            bins[c] = np.int64(b) if mr[c] else 256
+        for c in range(w):
+            hist4[c & 3, bins[c]] += 1
+    hist = hist4[0, :256] + hist4[1, :256] + hist4[2, :256] + hist4[3, :256]
+    # OpenCV's getThreshVal_Otsu_8u, operation for operation (ties keep the first bin).
+    scale = np.divide(1.0, count)
+    mu = 0.0
+    for i in range(256):
+        mu += i * np.float64(hist[i])
+    mu *= scale
+    mu1 = 0.0
+    q1 = 0.0
+    max_sigma = 0.0
+    max_val = 0.0
+    flt_epsilon = 1.1920928955078125e-07
+    for i in range(256):
+        p_i = hist[i] * scale
+        mu1 *= q1
+        q1 += p_i
+        q2 = 1.0 - q1
+        if min(q1, q2) < flt_epsilon or max(q1, q2) > 1.0 - flt_epsilon:
+            continue
+        mu1 = np.divide(mu1 + i * p_i, q1)
+        mu2 = np.divide(mu - q1 * mu1, q2)
+        sigma = q1 * q2 * (mu1 - mu2) * (mu1 - mu2)
+        if sigma > max_sigma:
+            max_sigma = sigma
+            max_val = np.float64(i)
+    return lo + max_val / 255.0 * span
+
+
+def _masked_otsu_threshold_numba(values: np.ndarray, mask: np.ndarray) -> float:
+    values = np.asarray(values)
+    # The kernel reads float32 (the edge strength); other types take the numpy path.
+    if values.dtype != np.float32:
+        return otsu_threshold(values[mask])
+    return float(_otsu_kernel(np.ascontiguousarray(values),
+                              np.ascontiguousarray(mask, dtype=bool)))
+
+
+@dispatch(_masked_otsu_threshold_numba)
+def masked_otsu_threshold(values: np.ndarray, mask: np.ndarray) -> float:
+    """``otsu_threshold(values[mask])``, without gathering the masked values.
+
+    Parameters
+    ----------
+    values : (H, W) float
+        Finite where masked.
+    mask : (H, W) bool
+
+    Returns
+    -------
+    float
+    """
+    values = np.asarray(values)
+    return otsu_threshold(values[mask])
+
+
+def median_u8(image: np.ndarray) -> float:
+    """``np.median`` of a uint8 image, read off its histogram instead of sorting.
+
+    Parameters
+    ----------
+    image : (H, W) uint8
+
+    Returns
+    -------
+    float
+        The middle value, or the mean of the two middle values for an even count.
+    """
+    n = image.size
+    # calcHist counts in float32, exact below 2**24.
+    if n == 0 or n >= 2 ** 24:
+        return float(np.median(image))
+    hist = cv2.calcHist([np.ascontiguousarray(image)], [0], None, [256], [0, 256])
+    cum = np.cumsum(hist.ravel().astype(np.int64))
+    # The k-th smallest (0-based) value is the first bin whose cumulative count exceeds k.
+    low = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
+    high = int(np.searchsorted(cum, n // 2, side="right"))
+    return (low + high) / 2.0
