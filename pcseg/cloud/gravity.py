@@ -17,7 +17,7 @@ of normals and perpendicular to the second (Gupta, Arbelaez & Malik, CVPR 2013):
    iteration settles on the axis nearest the prior, so the prior must be within about
    45 degrees of the truth (a level-ish camera, or the previous frame's up).
 4. Floor: the lowest well-supported horizontal plane below the camera that faces up and
-   has (almost) nothing below it, fitted by RANSAC (:func:`fit_plane`).
+   has (almost) nothing below it, fitted by RANSAC (:func:`pcseg.cloud.planes.fit_plane`).
    Ceiling: likewise the highest downward-facing plane above the camera.
 
 Normals in pcseg face the camera, so an upward-facing horizontal surface is always below
@@ -33,11 +33,19 @@ unit normal pointing into the room (for the floor: up; for the ceiling: down), s
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
+
+if TYPE_CHECKING:
+    from pcseg.cloud.organized import OrganizedCloud
+    from pcseg.crf.features import Features
 
 log = logging.getLogger(__name__)
 
@@ -76,6 +84,9 @@ class GravityEstimate:
         Sampled normals parallel / perpendicular to up within 10 degrees.
     floor_inliers, ceiling_inliers : int
         RANSAC inliers of the plane fits (0 without a plane).
+    extra : dict
+        Diagnostics added to :meth:`to_json`: the up from the normals alone
+        (``normals_up``), the floor's and ceiling's angles to it, the ``wall_spread``.
     """
 
     up: np.ndarray
@@ -89,21 +100,21 @@ class GravityEstimate:
     n_vertical: int = 0
     floor_inliers: int = 0
     ceiling_inliers: int = 0
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def camera_height_m(self):
+    def camera_height_m(self) -> float | None:
         """Height of the camera above the floor plane in metres, or None."""
         return None if self.floor_plane is None else float(self.floor_plane[3])
 
     @property
-    def room_height_m(self):
+    def room_height_m(self) -> float | None:
         """Floor-to-ceiling distance along up in metres, or None."""
         if self.floor_plane is None or self.ceiling_plane is None:
             return None
         return float(self.floor_plane[3] + self.ceiling_plane[3])
 
-    def height_m(self, points):
+    def height_m(self, points: ArrayLike) -> np.ndarray:
         """Signed height of points above the floor (or, without a floor, above the camera).
 
         Parameters
@@ -121,9 +132,9 @@ class GravityEstimate:
             return points @ n + d
         return points @ self.up.astype(np.float32)
 
-    def to_json(self):
+    def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (angles in degrees, lengths in metres)."""
-        def plane(p):
+        def plane(p: np.ndarray | None) -> list[float] | None:
             return None if p is None else [float(v) for v in p]
         tilt = float(np.degrees(np.arccos(np.clip(-self.up[1], -1.0, 1.0))))
         return {"up": [float(v) for v in self.up], "ok": bool(self.ok), "method": self.method,
@@ -134,13 +145,6 @@ class GravityEstimate:
                 "n_horizontal": int(self.n_horizontal), "n_vertical": int(self.n_vertical),
                 "floor_inliers": int(self.floor_inliers),
                 "ceiling_inliers": int(self.ceiling_inliers), **self.extra}
-
-
-def angle_deg(a, b):
-    """Angle between two vectors in degrees (0..180)."""
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    c = float(a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12))
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
 def _unit(v, name):
@@ -173,7 +177,9 @@ def _sample(points, normals, valid, max_samples):
             normals.reshape(-1, 3)[idx].astype(np.float64))
 
 
-def up_from_normals(normals, prior, prior_weight=1e-3, tolerances_deg=_TOLERANCES_DEG):
+def up_from_normals(normals: np.ndarray, prior: ArrayLike, prior_weight: float = 1e-3,
+                    tolerances_deg: Sequence[float] = _TOLERANCES_DEG,
+                    ) -> tuple[np.ndarray, dict[str, Any]]:
     """Up from normals alone: parallel to horizontal surfaces, perpendicular to vertical ones.
 
     Parameters
@@ -236,74 +242,6 @@ def _peaks(values, weights, bin_m, min_weight):
     return [(lo + (i + 0.5) * bin_m, float(smooth[i])) for i in peaks]
 
 
-def fit_plane(points, distance_threshold_m=0.02, iterations=300, seed=0, max_score_points=4000):
-    """RANSAC plane refined by least squares on its inliers (deterministic).
-
-    Open3D's ``segment_plane`` draws its samples on several threads, so its result
-    changes from run to run even with a seed; this vectorised numpy RANSAC repeats
-    exactly. Candidate planes through random point triples are scored on an even
-    subsample of at most ``max_score_points`` points; the best one is refined twice by
-    least squares on its inliers among all points.
-
-    Parameters
-    ----------
-    points : (N, 3) float
-        At least 3 points, metres.
-    distance_threshold_m : float
-        Inlier distance.
-    iterations : int
-        Candidate planes.
-    seed : int
-    max_score_points : int
-
-    Returns
-    -------
-    plane : (4,) float64
-        ``(n, d)``, ``n . p + d = 0``, oriented so that ``d >= 0`` (the camera, at the
-        origin, is on the side ``n`` points to).
-    inliers : (N,) bool
-    rms_m : float
-        RMS distance of the inliers to the refined plane.
-    """
-    points = np.asarray(points, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 3:
-        raise InputError(f"plane fit got points of shape {points.shape}; expected (N >= 3, 3)")
-    if not distance_threshold_m > 0:
-        raise InputError(f"distance_threshold_m is {distance_threshold_m}; expected > 0")
-    rng = np.random.default_rng(seed)
-    n_pts = len(points)
-    score = points if n_pts <= max_score_points else points[
-        np.linspace(0, n_pts - 1, max_score_points).astype(np.int64)]
-    tri = score[rng.integers(0, len(score), size=(int(iterations), 3))]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(normal, axis=1)
-    ok = length > 1e-12
-    if ok.any():
-        normal, tri = normal[ok] / length[ok, None], tri[ok]
-        offset = -np.einsum("ij,ij->i", normal, tri[:, 0])
-        counts = (np.abs(score @ normal.T + offset) <= distance_threshold_m).sum(axis=0)
-        best = int(np.argmax(counts))
-        n, d = normal[best], offset[best]
-        inliers = np.abs(points @ n + d) <= distance_threshold_m
-    else:
-        inliers = np.ones(n_pts, bool)
-    for _ in range(2):
-        if inliers.sum() < 3:
-            inliers = np.ones(n_pts, bool)
-        sel = points[inliers]
-        centroid = sel.mean(axis=0)
-        _, _, vt = np.linalg.svd(sel - centroid, full_matrices=False)
-        n = vt[-1]
-        d = -float(n @ centroid)
-        new = np.abs(points @ n + d) <= distance_threshold_m
-        if new.sum() >= 3:
-            inliers = new
-    if d < 0:
-        n, d = -n, -d
-    rms = float(np.sqrt(np.mean((points[inliers] @ n + d) ** 2)))
-    return np.concatenate([n, [d]]), inliers, rms
-
-
 def _horizontal_plane(points, normals, up, side, min_points, band_m, clearance_fraction,
                       seed):
     """The floor (side=-1) or ceiling (side=+1) plane, or (None, 0, reason)."""
@@ -335,14 +273,17 @@ def _horizontal_plane(points, normals, up, side, min_points, band_m, clearance_f
     return plane, int(inliers.sum()), "ok"
 
 
-def estimate_gravity(cloud, prior=None, prior_weight=0.1, max_change_deg=30.0,
-                     min_plane_fraction=0.002, floor_weight=1.0, ceiling_weight=0.5,
-                     max_samples=_MAX_SAMPLES, seed=0):
+def estimate_gravity(cloud: OrganizedCloud | Features,
+                     prior: ArrayLike | GravityEstimate | None = None,
+                     prior_weight: float = 0.1, max_change_deg: float = 30.0,
+                     min_plane_fraction: float = 0.002, floor_weight: float = 1.0,
+                     ceiling_weight: float = 0.5, max_samples: int = _MAX_SAMPLES,
+                     seed: int = 0) -> GravityEstimate:
     """Estimate the up direction and the floor and ceiling planes of one frame.
 
     Parameters
     ----------
-    cloud : pcseg.geometry.OrganizedCloud or pcseg.features.Features
+    cloud : pcseg.cloud.organized.OrganizedCloud or pcseg.crf.features.Features
         Camera-frame points, unit normals facing the camera, and the valid mask.
     prior : (3,) float or GravityEstimate, optional
         Up of the previous frame of a sequence: the start of the iteration, the sign, and

@@ -1,10 +1,10 @@
 """Pairwise models of the methods Table I of Hamedani & Harati (2014) compares against.
 
-Both map a frame's :class:`pcseg.features.Features` and a
-:class:`pcseg.pipeline.LabelConfig` to Potts edge weights ``(w_right (H, W-1),
-w_down (H-1, W))`` with ``beta`` included, like the entries of
-:data:`pcseg.pipeline.PAIRWISE`, and are registered there under their names by
-:func:`register` (called by :mod:`pcseg.training` and :mod:`pcseg.ablation`):
+Both map a frame's :class:`pcseg.crf.features.Features` and a
+:class:`pcseg.pipeline.config.LabelConfig` to Potts edge weights ``(w_right (H, W-1),
+w_down (H-1, W))`` with ``beta`` included, like every pairwise model, and
+:data:`pcseg.crf.pairwise.PAIRWISE` names them (:data:`PAIRWISE_BASELINES`) beside the
+paper's own models, for the ``pairwise`` option (``--pairwise``) and the ablation rows:
 
 ``"convexity"`` -- after Lai et al. (the paper's ref. [27]): smoothing depends on the
     angle between the two pixels' normals, and on whether the crease they span is convex
@@ -26,9 +26,10 @@ w_down (H-1, W))`` with ``beta`` included, like the entries of
     with ``L`` the Lab lightness and ``<.>`` the mean over all valid neighbour pairs of
     the frame (the usual automatic contrast scale of Boykov & Jolly).
 
-The scales are per neighbour pair of *smoothed* normals (:func:`pcseg.geometry.organized_cloud`
-averages normals over 9 px): across a real crease adjacent pixels differ by 5-12 degrees
-(``d`` about 0.005-0.02), on a flat noisy surface by under 2 degrees (``d`` < 0.001).
+The scales are per neighbour pair of *smoothed* normals
+(:func:`pcseg.cloud.organized.organized_cloud` averages normals over 9 px): across a real
+crease adjacent pixels differ by 5-12 degrees (``d`` about 0.005-0.02), on a flat noisy
+surface by under 2 degrees (``d`` < 0.001).
 
 Edges with an invalid end get weight 0, as in every pairwise model.
 """
@@ -36,8 +37,14 @@ Edges with an invalid end get weight 0, as in every pairwise model.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from pcseg.crf.features import Features
+    from pcseg.pipeline.config import LabelConfig
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +59,7 @@ _AXES = (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),   # ri
          ((slice(None, -1), slice(None)), (slice(1, None), slice(None))))   # down
 
 
-def normal_difference(normals):
+def normal_difference(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``1 - cos`` of the angle between 4-neighbours' normals.
 
     Parameters
@@ -74,7 +81,8 @@ def normal_difference(normals):
     return out[0], out[1]
 
 
-def convex_pairs(points_m, normals):
+def convex_pairs(points_m: np.ndarray,
+                 normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Which neighbour pairs span a convex crease: ``(n_r - n_s) . (p_r - p_s) > 0``.
 
     With normals facing the camera (outwards from the surface seen), two faces of a box
@@ -101,18 +109,20 @@ def convex_pairs(points_m, normals):
     return out[0], out[1]
 
 
-def _valid_pairs(valid):
+def _valid_pairs(valid: np.ndarray) -> list[np.ndarray]:
     return [valid[a] & valid[b] for a, b in _AXES]
 
 
-def convexity_weights(features, config, sigma_convex=SIGMA_CONVEX, sigma_concave=SIGMA_CONCAVE):
+def convexity_weights(features: Features, config: LabelConfig,
+                      sigma_convex: float = SIGMA_CONVEX,
+                      sigma_concave: float = SIGMA_CONCAVE) -> tuple[np.ndarray, np.ndarray]:
     """Pairwise weights after Lai et al.: strong across convex, weak across concave creases.
 
     Parameters
     ----------
-    features : pcseg.features.Features
+    features : pcseg.crf.features.Features
         Uses ``points``, ``normals`` and ``valid``.
-    config : pcseg.pipeline.LabelConfig
+    config : pcseg.pipeline.config.LabelConfig
         Uses ``beta``.
     sigma_convex, sigma_concave : float
         Scales of ``1 - cos`` for convex and concave pairs (module docstring).
@@ -134,14 +144,15 @@ def convexity_weights(features, config, sigma_convex=SIGMA_CONVEX, sigma_concave
     return out[0], out[1]
 
 
-def plane_weights(features, config, sigma_normal=SIGMA_NORMAL):
+def plane_weights(features: Features, config: LabelConfig,
+                  sigma_normal: float = SIGMA_NORMAL) -> tuple[np.ndarray, np.ndarray]:
     """Pairwise weights after Guan et al.: normal difference times intensity gradient.
 
     Parameters
     ----------
-    features : pcseg.features.Features
+    features : pcseg.crf.features.Features
         Uses ``lab`` (lightness), ``normals`` and ``valid``.
-    config : pcseg.pipeline.LabelConfig
+    config : pcseg.pipeline.config.LabelConfig
         Uses ``beta``.
     sigma_normal : float
         Scale of ``1 - cos`` (module docstring).
@@ -166,5 +177,9 @@ def plane_weights(features, config, sigma_normal=SIGMA_NORMAL):
     return out[0], out[1]
 
 
-#: The models this module adds to :data:`pcseg.pipeline.PAIRWISE`.
-PAIRWISE_BASELINES = {"convexity": convexity_weights, "plane": plane_weights}
+#: The models this module adds to :data:`pcseg.crf.pairwise.PAIRWISE`, by name.
+PAIRWISE_BASELINES: dict[str, Callable[[Features, LabelConfig],
+                                       tuple[np.ndarray, np.ndarray]]] = {
+    "convexity": convexity_weights,
+    "plane": plane_weights,
+}

@@ -36,9 +36,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
+from pcseg.atomic import write_text
 from pcseg.compiled import dispatch, kernel
 from pcseg.errors import InputError
-from pcseg.output.atomic import write_text
 
 if TYPE_CHECKING:
     from pcseg.crf.features import Features
@@ -100,6 +100,7 @@ class ClassModel:
 
     @property
     def n_labels(self) -> int:
+        """Number of labels K."""
         return len(self.color_mean)
 
     def unaries(self, features: Features) -> np.ndarray:

@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.cloud.gravity import GravityEstimate, angle_deg, fit_plane
+from pcseg.cloud.gravity import GravityEstimate
+from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
 from pcseg.structure.walls import cloud_arrays
 

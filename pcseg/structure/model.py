@@ -52,7 +52,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.cloud.gravity import GravityEstimate, angle_deg, estimate_gravity
+from pcseg.cloud.gravity import GravityEstimate, estimate_gravity
+from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD, gaussian_cost
 from pcseg.errors import InputError
 from pcseg.structure.params import CEILING, CLASS_IDS, FIRST_WALL, FLOOR, OTHER, StructureParams

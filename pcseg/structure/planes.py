@@ -2,7 +2,7 @@
 
 Every connected region (4-connected pixels of one label) of a structure label (floor,
 ceiling, walls; :func:`is_structure_name`) with enough points gets a RANSAC plane refined
-by least squares (:func:`pcseg.cloud.gravity.fit_plane`). Its inliers are projected onto
+by least squares (:func:`pcseg.cloud.planes.fit_plane`). Its inliers are projected onto
 the plane and outlined by their 2-D convex hull (:func:`plane_patch`): one flat convex
 polygon per region, a :class:`PlaneFit`. :mod:`pcseg.structure.meshes` turns the
 outlines into meshes and writes structure.ply / structure.glb.
@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.cloud.gravity import GravityEstimate, angle_deg, fit_plane
+from pcseg.cloud.gravity import GravityEstimate
+from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
 from pcseg.output.export import label_components
 

@@ -1,13 +1,14 @@
-"""pcseg.gravity: up direction, floor and ceiling planes, on generated rooms and NYU."""
+"""pcseg.cloud.gravity: up direction, floor and ceiling planes, on generated rooms and NYU."""
 
 import json
 
 import numpy as np
 import pytest
 
-from pcseg.errors import InputError
+from pcseg.cloud.gravity import GravityEstimate, estimate_gravity
 from pcseg.cloud.organized import organized_cloud
-from pcseg.cloud.gravity import GravityEstimate, angle_deg, estimate_gravity, fit_plane
+from pcseg.cloud.planes import angle_deg
+from pcseg.errors import InputError
 from pcseg.synth import box_room
 
 
@@ -105,32 +106,12 @@ def test_to_json_round_trips():
     assert d["camera_height_m"] == pytest.approx(1.4, abs=0.05)
 
 
-def test_fit_plane_is_robust_and_repeatable():
-    rng = np.random.default_rng(1)
-    n = np.array([0.2, -0.9, 0.3])
-    n /= np.linalg.norm(n)
-    u = np.cross(n, [1.0, 0, 0])
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    ab = rng.uniform(-1, 1, (800, 2))
-    pts = ab[:, :1] * u + ab[:, 1:] * v - 1.5 * n + rng.normal(0, 0.003, (800, 1)) * n
-    pts = np.concatenate([pts, rng.uniform(-2, 2, (200, 3))])  # 20% outliers
-    plane, inliers, rms = fit_plane(pts, 0.01)
-    assert angle_deg(plane[:3], n) < 0.5 and plane[3] == pytest.approx(1.5, abs=0.005)
-    assert inliers[:800].mean() > 0.95 and inliers[800:].mean() < 0.1
-    assert rms < 0.005
-    again = fit_plane(pts, 0.01)
-    assert np.array_equal(plane, again[0]) and np.array_equal(inliers, again[1])
-
-
 def test_bad_input_is_rejected():
     with pytest.raises(InputError, match="OrganizedCloud or Features"):
         estimate_gravity(np.zeros((4, 4, 3)))
     cloud = cloud_of(box_room(width=160, height=120))
     with pytest.raises(InputError, match="gravity prior"):
         estimate_gravity(cloud, prior=[0, 0, 0])
-    with pytest.raises(InputError, match=r"shape \(2, 3\)"):
-        fit_plane(np.zeros((2, 3)))
     empty = type(cloud)(cloud.points, cloud.normals, np.zeros_like(cloud.valid))
     g = estimate_gravity(empty)
     assert isinstance(g, GravityEstimate) and not g.ok and "valid normals" in g.message

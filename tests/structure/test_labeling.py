@@ -3,7 +3,7 @@ exact ground truth."""
 
 import pytest
 
-from pcseg.cloud.gravity import angle_deg
+from pcseg.cloud.planes import angle_deg
 from pcseg.structure import CLASS_IDS, label_structure
 from pcseg.synth import box_room
 

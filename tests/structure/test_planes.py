@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from pcseg.cloud.gravity import angle_deg
+from pcseg.cloud.planes import angle_deg
 from pcseg.structure import label_structure, region_planes
 from pcseg.synth import box_room
 

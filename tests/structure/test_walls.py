@@ -1,6 +1,6 @@
 """pcseg.structure.walls: wall directions and their planes."""
 
-from pcseg.cloud.gravity import angle_deg
+from pcseg.cloud.planes import angle_deg
 from pcseg.structure import label_structure
 from pcseg.synth import box_room
 
