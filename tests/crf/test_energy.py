@@ -1,3 +1,6 @@
+"""The energy of a labeling: tiny CRFs solved by hand, its parts, bad labels, frozen terms;
+the compiled energy and starting labels agree with the numpy references."""
+
 import itertools
 
 import numpy as np
@@ -5,9 +8,7 @@ import pytest
 
 from pcseg.compiled import use_backend
 from pcseg.crf.energy import EnergyTerms, LabelTie, energy, energy_parts
-from pcseg.crf.pairwise import potts_weights
-from pcseg.crf.pyramid import build_pyramid, coarsen, upsample_labels
-from pcseg.crf.solvers import alpha_expansion, icm, initial_labels, solve
+from pcseg.crf.solvers import alpha_expansion, icm, initial_labels
 from pcseg.errors import InputError
 from tests.helpers import random_terms
 
@@ -79,37 +80,6 @@ def test_energy_parts_by_hand(backend):
         assert energy(lab, t.folded()) == pytest.approx(energy(lab, t))
 
 
-@pytest.mark.parametrize("shape", [(16, 12), (15, 11), (9, 14)])
-def test_coarse_energy_equals_fine_energy_of_block_constant_labeling(backend, shape):
-    fine = random_terms(*shape, k=4, seed=shape[0])
-    prev = np.random.default_rng(1).integers(-1, 4, shape).astype(np.int32)
-    fine = fine.with_ties([LabelTie(prev, 3.0, "inter-frame")])
-    coarse = coarsen(fine)
-    rng = np.random.default_rng(2)
-    for _ in range(10):
-        lab_c = rng.integers(0, 4, coarse.shape).astype(np.int32)
-        lab_f = upsample_labels(lab_c, fine.shape)
-        assert energy(lab_c, coarse) == pytest.approx(energy(lab_f, fine), rel=1e-5)
-    # Two levels up as well.
-    pyr = build_pyramid(fine, 3)
-    lab_c = rng.integers(0, 4, pyr[2].shape).astype(np.int32)
-    lab_f = upsample_labels(upsample_labels(lab_c, pyr[1].shape), fine.shape)
-    assert energy(lab_c, pyr[2]) == pytest.approx(energy(lab_f, fine), rel=1e-5)
-
-
-def test_potts_weights_eq8():
-    regions = np.array([[0, 0, 1], [0, 0, 1]], np.int32)
-    valid = np.ones((2, 3), bool)
-    d_right = np.array([[0.25, 0.5], [0.0, 0.0]], np.float32)
-    d_down = np.array([[0.125, 1.0, 0.0]], np.float32)
-    wr, wd = potts_weights(regions, d_right, d_down, valid, beta=0.5, eps=0.1)
-    assert wr == pytest.approx(np.array([[0.5 * 0.75, 0.5 * 0.1], [0.5, 0.05]]))
-    assert wd == pytest.approx(np.array([[0.5 * 0.875, 0.0, 0.5]]))
-    wr, wd = potts_weights(regions, d_right, d_down, valid, 0.5, 0.1, use_regions=False,
-                           use_lbp=False)
-    assert (wr == 0.5).all() and (wd == 0.5).all()
-
-
 def test_energy_rejects_bad_labels(backend):
     t = tiny_terms()
     with pytest.raises(InputError, match="expected"):
@@ -118,14 +88,6 @@ def test_energy_rejects_bad_labels(backend):
         energy(np.full((3, 3), 5, np.int32), t)
     with pytest.raises(InputError, match="w_right"):
         EnergyTerms(t.unary, t.w_down, t.w_down, t.valid)
-
-
-def test_multiscale_levels_one_is_single_scale(backend):
-    t = random_terms(12, 12, 3, seed=5)
-    a = solve(t, "icm", levels=1)
-    b = icm(t)
-    assert a.energy == pytest.approx(b.energy)
-    assert (a.labels == b.labels).all()
 
 
 def test_energy_fast_and_reference_agree(numba_backend):

@@ -1,12 +1,12 @@
-"""The Haar pyramid's compiled coarsening and block majority agree with the numpy
-references."""
+"""The Haar pyramid: a coarse labeling has the energy of the block-constant fine one; the
+compiled coarsening and block majority agree with the numpy references."""
 
 import numpy as np
 import pytest
 
 from pcseg.compiled import use_backend
-from pcseg.crf.energy import LabelTie
-from pcseg.crf.pyramid import coarsen, downsample_labels
+from pcseg.crf.energy import LabelTie, energy
+from pcseg.crf.pyramid import build_pyramid, coarsen, downsample_labels, upsample_labels
 from tests.helpers import random_terms
 
 
@@ -33,3 +33,21 @@ def test_block_majority_fast_and_reference_agree(numba_backend, shape):
     fast = downsample_labels(lab, valid, 3)
     with use_backend("numpy"):
         assert (fast == downsample_labels(lab, valid, 3)).all()
+
+
+@pytest.mark.parametrize("shape", [(16, 12), (15, 11), (9, 14)])
+def test_coarse_energy_equals_fine_energy_of_block_constant_labeling(backend, shape):
+    fine = random_terms(*shape, k=4, seed=shape[0])
+    prev = np.random.default_rng(1).integers(-1, 4, shape).astype(np.int32)
+    fine = fine.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    coarse = coarsen(fine)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        lab_c = rng.integers(0, 4, coarse.shape).astype(np.int32)
+        lab_f = upsample_labels(lab_c, fine.shape)
+        assert energy(lab_c, coarse) == pytest.approx(energy(lab_f, fine), rel=1e-5)
+    # Two levels up as well.
+    pyr = build_pyramid(fine, 3)
+    lab_c = rng.integers(0, 4, pyr[2].shape).astype(np.int32)
+    lab_f = upsample_labels(upsample_labels(lab_c, pyr[1].shape), fine.shape)
+    assert energy(lab_c, pyr[2]) == pytest.approx(energy(lab_f, fine), rel=1e-5)

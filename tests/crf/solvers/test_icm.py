@@ -1,0 +1,52 @@
+"""ICM: the energy parts it counts while sweeping, and its compiled path against the numpy
+reference."""
+
+import numpy as np
+import pytest
+
+from pcseg.cloud.organized import organized_cloud
+from pcseg.crf import models
+from pcseg.crf.energy import energy
+from pcseg.crf.features import compute_features
+from pcseg.crf.solvers import icm, solve
+from pcseg.pipeline.frame import LabelConfig, build_terms
+
+
+@pytest.mark.parametrize("levels", [1, 3])
+def test_icm_reports_the_parts_of_the_shared_energy(backend, real_terms, levels):
+    """ICM counts the energy while it sweeps; the counts must be the energy function's."""
+    from pcseg.crf.energy import LabelTie, energy_parts
+    terms, init = real_terms
+    rng = np.random.default_rng(3)
+    prev = np.where(rng.random(init.shape) < 0.7, init, -1).astype(np.int32)
+    tied = terms.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    free = np.zeros(terms.shape, bool)
+    free[50:400, 80:600] = True
+    for res in (solve(tied, "icm", levels, init=init), icm(tied, init, free=free)):
+        parts = energy_parts(res.labels, tied)
+        assert res.parts.keys() == parts.keys()
+        for key, value in parts.items():
+            assert res.parts[key] == pytest.approx(value, rel=1e-6, abs=1e-3), key
+        assert res.trace[0][1] >= res.trace[-1][1]
+    first = icm(tied, init, free=free)
+    assert first.trace[0][1] == pytest.approx(energy(init, tied), rel=1e-6)
+
+
+def test_icm_fast_and_reference_agree_on_real_frame(numba_backend):
+    from pcseg.compiled import use_backend
+    from pcseg.crf.energy import LabelTie
+    from tests.helpers import nyu_frame as _nyu_frame
+    f = _nyu_frame()
+    cloud = organized_cloud(f.depth_m, f.intrinsics)
+    feats = compute_features(f.color, cloud)
+    model, init = models.kmeans_init(feats.lab, feats.normals, feats.valid, 5, seed=0)
+    terms = build_terms(feats, model, LabelConfig())
+    rng = np.random.default_rng(0)
+    prev = np.where(rng.random(init.shape) < 0.5, init, -1).astype(np.int32)
+    terms = terms.with_ties([LabelTie(prev, 3.0, "inter-frame")])
+    fast = icm(terms, init)
+    with use_backend("numpy"):
+        ref = icm(terms, init)
+    assert fast.energy == pytest.approx(ref.energy, rel=1e-6)
+    assert (fast.labels != ref.labels).mean() < 1e-3
+    assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)
