@@ -9,8 +9,8 @@ import time
 from pathlib import Path
 
 from pcseg.apps import common
+from pcseg.atomic import write_text
 from pcseg.errors import InputError, check_choice
-from pcseg.output.atomic import write_text
 
 log = logging.getLogger("pcseg.ablation")
 

@@ -91,7 +91,7 @@ def stage_times(frame, read, repeats, config):
 
     import cv2
 
-    from pcseg.output import export
+    from pcseg.output import ply
     from pcseg.crf import features as F
     from pcseg.cloud.organized import organized_cloud
     from pcseg.pipeline.frame import build_terms, label_frame
@@ -125,7 +125,7 @@ def stage_times(frame, read, repeats, config):
     for lvl, ms in res.level_ms.items():
         row[f"  level {lvl}"] = ms
     with tempfile.TemporaryDirectory() as tmp:
-        row["export (ply)"], _ = median_ms(lambda: export.write_ply(
+        row["export (ply)"], _ = median_ms(lambda: ply.write_ply(
             Path(tmp) / "c.ply", cloud.points, frame.color, cloud.normals, res.labels,
             res.labels, cloud.valid), repeats)
     row["total (no read/export)"] = sum(row[k] for k in ("organize+normals", "features",
@@ -336,7 +336,7 @@ def run(args):
     import cv2
 
     from pcseg import compiled
-    from pcseg.output.atomic import write_text
+    from pcseg.atomic import write_text
     from pcseg.pipeline.frame import LabelConfig
     cv2.setNumThreads(args.threads)
     repeats = min(args.repeats, 3) if args.quick else args.repeats

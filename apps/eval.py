@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from pcseg.apps import common, labeled
+from pcseg.atomic import write_text
 from pcseg.crf.models import ClassModel
 from pcseg.errors import InputError, check_choice
 from pcseg.evaluation import report, training
 from pcseg.evaluation.training import LabelMap
-from pcseg.output import export
-from pcseg.output.atomic import write_text
+from pcseg.output import write_labels_png
 
 log = logging.getLogger("pcseg.eval")
 
@@ -211,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
                            f"mIoU {mean['mean_iou']:.3f}, "
                            f"H95 {mean['h95_px']:.1f} px")
     for name, labels in preds:
-        export.write_labels_png(out / "pred" / f"{name}.png", labels)
+        write_labels_png(out / "pred" / f"{name}.png", labels)
     log.info("wrote %s: mIoU %.3f, pixel accuracy %.3f, H95 %.1f px", out, mean["mean_iou"],
              mean["pixel_accuracy"], mean["h95_px"])
     return common.EXIT_OK

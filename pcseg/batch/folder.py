@@ -17,8 +17,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+from pcseg.atomic import write_text
 from pcseg.errors import InputError
-from pcseg.output.atomic import write_text
 
 log = logging.getLogger(__name__)
 

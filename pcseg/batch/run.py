@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from pcseg.atomic import write_text
 from pcseg.batch.engines import ENGINES, LocalEngine, RayEngine, start_engine
 from pcseg.batch.folder import (
     ITEMS,
@@ -44,7 +45,6 @@ from pcseg.batch.manifest import BatchItem
 from pcseg.batch.report import BatchRun, report_markdown
 from pcseg.batch.results import ResultsLog, latest_records, read_results
 from pcseg.errors import InputError, check_choice
-from pcseg.output.atomic import write_text
 
 log = logging.getLogger(__name__)
 

@@ -21,10 +21,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from pcseg.atomic import write_text
 from pcseg.batch.folder import FAILED, ITEM_JSON, ITEM_LOG, ITEMS, read_run_token, replace_dir
 from pcseg.batch.item_process import ItemProcess, die_with_parent
 from pcseg.batch.results import utc_now
-from pcseg.output.atomic import write_text
 
 __all__ = ["run_item", "worker_init", "failed_record", "ITEMS_PER_PROCESS"]
 

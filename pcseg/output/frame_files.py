@@ -27,9 +27,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pcseg.atomic import write_text
 from pcseg.errors import InputError
-from pcseg.output import export
-from pcseg.output.atomic import write_text
+from pcseg.output.components import label_components
+from pcseg.output.images import write_labels_png, write_overlay
+from pcseg.output.palette import colorize, label_palette
+from pcseg.output.ply import write_ply, write_region_plys
 
 if TYPE_CHECKING:
     from pcseg.cloud.gravity import GravityEstimate
@@ -104,18 +107,18 @@ def write_label_files(out: str | Path, frame: Frame, result: FrameResult,
     out = Path(out)
     labels, names = result.output_labels()
     cloud = result.cloud
-    components = export.label_components(labels)
+    components = label_components(labels)
     comments = [f"label {k} {n}" for k, n in enumerate(names)]
-    export.write_labels_png(out / "labels.png", labels)
-    export.write_overlay(out / "overlay.png", frame.color, labels, names)
-    n_points = export.write_ply(out / "cloud.ply", cloud.points, frame.color, cloud.normals,
-                                labels, components, cloud.valid, comments)
+    write_labels_png(out / "labels.png", labels)
+    write_overlay(out / "overlay.png", frame.color, labels, names)
+    n_points = write_ply(out / "cloud.ply", cloud.points, frame.color, cloud.normals,
+                         labels, components, cloud.valid, comments)
     outputs: dict[str, Any] = {"labels": "labels.png", "overlay": "overlay.png",
                                "cloud": "cloud.ply", "cloud_points": n_points}
     if per_region:
-        regions = export.write_region_plys(out / "regions", cloud.points, frame.color,
-                                           cloud.normals, labels, components,
-                                           cloud.valid, min_region_points, names)
+        regions = write_region_plys(out / "regions", cloud.points, frame.color,
+                                    cloud.normals, labels, components, cloud.valid,
+                                    min_region_points, names)
         outputs["regions"] = [{**r, "file": f"regions/{Path(r['file']).name}"} for r in regions]
     return outputs
 
@@ -143,9 +146,9 @@ def write_camera_render(path: str | Path, frame: Frame, result: FrameResult) -> 
     cloud = result.cloud
     v = cloud.valid
     labels, names = result.output_labels()
-    images = render.render_views(cloud.points[v], export.colorize(labels)[v], ("camera",),
+    images = render.render_views(cloud.points[v], colorize(labels)[v], ("camera",),
                                  intrinsics=frame.intrinsics if frame.intrinsics.fy > 0 else None)
-    render.write_render(path, images, legend=(names, export.label_palette(len(names))))
+    render.write_render(path, images, legend=(names, label_palette(len(names))))
     return Path(path).name
 
 
@@ -245,7 +248,7 @@ def frame_summary(frame: Frame, result: FrameResult, outputs: Mapping[str, Any],
     out_labels, names = result.output_labels()
     ids = list(dict.fromkeys(result.model.ids)) if len(names) < result.model.n_labels \
         else list(result.model.ids)
-    palette = export.label_palette(len(names))
+    palette = label_palette(len(names))
     counts = np.bincount(out_labels[out_labels >= 0], minlength=len(names))
     labels = [{"label": k, "id": ids[k], "name": names[k], "color_rgb": palette[k].tolist(),
                "pixels": int(counts[k])} for k in range(len(names))]

@@ -25,15 +25,22 @@ import functools
 import logging
 import subprocess
 import sys
+from collections.abc import Sequence
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from pcseg.errors import InputError, check_choice
-from pcseg.output.export import check_array, legend_panel, write_image
 from pcseg.io import Intrinsics
+from pcseg.output.checks import FLOAT, UINT8, check_array
+from pcseg.output.images import legend_panel, write_image
 
 log = logging.getLogger(__name__)
+
+__all__ = ["BACKGROUND_RGB", "DEFAULT_UP", "MAX_POINTS", "SYSTEM_PACKAGES", "VIEWS",
+           "CloudRenderer", "RenderError", "legend_strip", "render_views", "view_axes",
+           "write_render"]
 
 VIEWS = ("camera", "top", "side")
 DEFAULT_UP = (0.0, -1.0, 0.0)
@@ -50,7 +57,7 @@ class RenderError(RuntimeError):
     """Offscreen rendering is unavailable or failed."""
 
 
-def _unavailable(reason):
+def _unavailable(reason: str) -> RenderError:
     return RenderError(
         f"offscreen rendering is unavailable ({reason}); Open3D's OffscreenRenderer needs "
         f"the system packages {' '.join(SYSTEM_PACKAGES)} (Debian/Ubuntu: apt-get install "
@@ -58,7 +65,7 @@ def _unavailable(reason):
 
 
 @functools.cache
-def _probe_failure():
+def _probe_failure() -> str | None:
     """Why a renderer cannot be created in a child process, or None if it can."""
     try:
         proc = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
@@ -71,9 +78,9 @@ def _probe_failure():
     return f"a test renderer exited with code {proc.returncode}: {' | '.join(lines[-3:])}"
 
 
-def _check_cloud(points, colors):
-    points = check_array("points", points, ("N", 3), ("f",), "float")
-    colors = check_array("colors", colors, (len(points), 3), ("uint8",), "uint8 RGB")
+def _check_cloud(points: object, colors: object) -> tuple[np.ndarray, np.ndarray]:
+    points = check_array("points", points, ("N", 3), FLOAT, "float")
+    colors = check_array("colors", colors, (len(points), 3), UINT8, "uint8 RGB")
     keep = np.isfinite(points).all(axis=1)
     if not keep.any():
         raise InputError(f"points has {len(points)} rows and none is finite; expected a "
@@ -81,14 +88,15 @@ def _check_cloud(points, colors):
     return points[keep].astype(np.float32, copy=False), colors[keep]
 
 
-def _unit(vector, name):
+def _unit(vector: object, name: str) -> np.ndarray:
     v = np.asarray(vector, dtype=np.float64).reshape(-1)
     if v.shape != (3,) or not np.isfinite(v).all() or np.linalg.norm(v) < 1e-9:
         raise InputError(f"{name} is {vector!r}; expected a non-zero 3-vector")
     return v / np.linalg.norm(v)
 
 
-def view_axes(view, up=None):
+def view_axes(view: str, up: Sequence[float] | np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Viewing direction and picture-up direction of a ``top`` or ``side`` view.
 
     Parameters
@@ -112,7 +120,7 @@ def view_axes(view, up=None):
     return -np.cross(horizontal, g), g
 
 
-def _fit_intrinsics(front, width, height):
+def _fit_intrinsics(front: np.ndarray, width: int, height: int) -> np.ndarray:
     """Camera matrix that fits the directions of points in front of the camera."""
     ray = front[:, :2] / front[:, 2:]
     lo, hi = np.percentile(ray, _ROBUST_PCT, axis=0)
@@ -145,7 +153,8 @@ class CloudRenderer:
     ...     images = {v: r.render(points, colors, v) for v in ("camera", "top")}
     """
 
-    def __init__(self, width=640, height=480, point_size_px=2.5, background_rgb=BACKGROUND_RGB):
+    def __init__(self, width: int = 640, height: int = 480, point_size_px: float = 2.5,
+                 background_rgb: Sequence[int] = BACKGROUND_RGB) -> None:
         if int(width) != width or int(height) != height or width < 1 or height < 1:
             raise InputError(f"render size is {width}x{height}; expected positive integers")
         self.width, self.height = int(width), int(height)
@@ -166,18 +175,20 @@ class CloudRenderer:
         self._material.shader = "defaultUnlit"
         self._material.point_size = float(point_size_px)
 
-    def __enter__(self):
+    def __enter__(self) -> CloudRenderer:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def close(self):
+    def close(self) -> None:
         """Release the renderer."""
         self._renderer = None
 
-    def render(self, points, colors, view="camera", intrinsics=None, up=None,
-               max_points=MAX_POINTS):
+    def render(self, points: np.ndarray, colors: np.ndarray, view: str = "camera",
+               intrinsics: Intrinsics | None = None,
+               up: Sequence[float] | np.ndarray | None = None,
+               max_points: int = MAX_POINTS) -> np.ndarray:
         """Render a coloured cloud.
 
         Parameters
@@ -224,7 +235,7 @@ class CloudRenderer:
                               f"expected ({self.height}, {self.width}, 3)")
         return image[:, :, :3]
 
-    def _camera_view(self, points, intrinsics):
+    def _camera_view(self, points: np.ndarray, intrinsics: Intrinsics | None) -> None:
         front = points[points[:, 2] > 0]
         if not len(front):
             raise InputError("no point has z > 0; expected points in front of the camera")
@@ -244,22 +255,27 @@ class CloudRenderer:
                               self.width, self.height)
         camera.look_at([0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0])
 
-    def _orthographic_view(self, points, forward, screen_up):
+    def _orthographic_view(self, points: np.ndarray, forward: np.ndarray,
+                           screen_up: np.ndarray) -> None:
         right = np.cross(forward, screen_up)
         coords = points.astype(np.float64) @ np.stack([right, screen_up, forward]).T
         lo, hi = np.percentile(coords[:, :2], _ROBUST_PCT, axis=0)
         half = np.maximum((hi - lo) / 2 * _MARGIN, 1e-3)
-        half = np.maximum(half, half[::-1] * [self.width / self.height, self.height / self.width])
+        half = np.maximum(half, half[::-1] * [self.width / self.height,
+                                              self.height / self.width])
         depth_lo, depth_hi = coords[:, 2].min(), coords[:, 2].max()
-        eye = right * (lo[0] + hi[0]) / 2 + screen_up * (lo[1] + hi[1]) / 2 + forward * (depth_lo - 1)
+        eye = (right * (lo[0] + hi[0]) / 2 + screen_up * (lo[1] + hi[1]) / 2
+               + forward * (depth_lo - 1))
         camera = self._renderer.scene.camera
         camera.set_projection(self._rendering.Camera.Projection.Ortho, -half[0], half[0],
                               -half[1], half[1], 0.5, float(depth_hi - depth_lo) + 2.0)
         camera.look_at(eye + forward, eye, screen_up)
 
 
-def render_views(points, colors, views=("camera",), intrinsics=None, up=None, width=640,
-                 height=480):
+def render_views(points: np.ndarray, colors: np.ndarray, views: Sequence[str] = ("camera",),
+                 intrinsics: Intrinsics | None = None,
+                 up: Sequence[float] | np.ndarray | None = None, width: int = 640,
+                 height: int = 480) -> dict[str, np.ndarray]:
     """Render several views of a cloud with one renderer.
 
     Parameters
@@ -279,10 +295,11 @@ def render_views(points, colors, views=("camera",), intrinsics=None, up=None, wi
     for view in views:
         check_choice("view", view, VIEWS)
     with CloudRenderer(width, height) as renderer:
-        return {v: renderer.render(points, colors, v, intrinsics=intrinsics, up=up) for v in views}
+        return {v: renderer.render(points, colors, v, intrinsics=intrinsics, up=up)
+                for v in views}
 
 
-def legend_strip(names, colors, width):
+def legend_strip(names: Sequence[str], colors: np.ndarray, width: int) -> np.ndarray:
     """A white strip of colour swatches with names, for below a rendered picture.
 
     Parameters
@@ -301,7 +318,8 @@ def legend_strip(names, colors, width):
     return legend_panel(names, colors, width)
 
 
-def write_render(path, images, legend=None):
+def write_render(path: str | Path, images: dict[str, np.ndarray] | Sequence[np.ndarray],
+                 legend: tuple[Sequence[str], np.ndarray] | None = None) -> np.ndarray:
     """Write pictures side by side, with an optional legend strip below, atomically.
 
     Parameters
@@ -322,7 +340,7 @@ def write_render(path, images, legend=None):
     images = list(images.values()) if isinstance(images, dict) else list(images)
     if not images:
         raise InputError("no image to write; expected at least one rendered view")
-    images = [check_array(f"image {i}", im, ("h", "w", 3), ("uint8",), "uint8 RGB")
+    images = [check_array(f"image {i}", im, ("h", "w", 3), UINT8, "uint8 RGB")
               for i, im in enumerate(images)]
     height = max(im.shape[0] for im in images)
     tiles = []

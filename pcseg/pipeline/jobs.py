@@ -29,9 +29,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pcseg.atomic import write_text
 from pcseg.errors import InputError
-from pcseg.output import export
-from pcseg.output.atomic import write_text
+from pcseg.output import colorize, timeline_image, write_image, write_labels_png
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
 from pcseg.pipeline import options as opts
 
@@ -252,13 +252,13 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path) -> JobResult
     for step in steps:
         res, frame = step.result, step.frame
         stem = f"{step.index + o.start:06d}"
-        export.write_labels_png(out / "labels" / f"{stem}.png", res.output_labels()[0])
+        write_labels_png(out / "labels" / f"{stem}.png", res.output_labels()[0])
         if o.every and step.index % o.every == 0:
             write_label_files(out / "frames" / stem, frame, res)
         counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
         fractions.append(counts / max(counts.sum(), 1))
         if step.index % thumb_every == 0 and len(thumbs) < THUMBNAILS:
-            thumbs.append(export.colorize(res.labels)[::4, ::4])
+            thumbs.append(colorize(res.labels)[::4, ::4])
         rss = rss_mb()
         peak_rss = max(peak_rss, rss)
         per_frame.append({
@@ -288,7 +288,7 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path) -> JobResult
     names = last.result.names
     # Structure sequences can gain wall labels on the way: pad earlier frames' fractions.
     fractions = [np.pad(f, (0, len(names) - len(f))) for f in fractions]
-    export.write_image(out / "timeline.png", export.timeline_image(fractions, thumbs, names))
+    write_image(out / "timeline.png", timeline_image(fractions, thumbs, names))
     write_label_files(out / "last", last.frame, last.result)
     gravity = last.result.model.gravity if o.labels == "structure" else None
     pictures = write_pictures(out / "last", last.frame, last.result, gravity,

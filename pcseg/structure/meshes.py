@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pcseg.atomic import write_bytes
 from pcseg.cloud.gravity import GravityEstimate
-from pcseg.output.atomic import write_bytes
-from pcseg.output.export import label_palette
+from pcseg.output.palette import label_palette
 from pcseg.output.render import view_axes
 from pcseg.structure.planes import PlaneFit
 

@@ -17,9 +17,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pcseg.atomic import write_text
 from pcseg.cloud.gravity import GravityEstimate
-from pcseg.output.atomic import write_text
-from pcseg.output.export import INVALID_RGB, label_palette
+from pcseg.output.palette import INVALID_RGB, label_palette
 from pcseg.structure import meshes
 from pcseg.structure.check import wall_floor_check
 from pcseg.structure.params import CLASS_IDS

@@ -20,7 +20,7 @@ import numpy as np
 from pcseg.cloud.gravity import GravityEstimate
 from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
-from pcseg.output.export import label_components
+from pcseg.output.components import label_components
 
 if TYPE_CHECKING:
     from pcseg.cloud.organized import OrganizedCloud
@@ -46,7 +46,7 @@ class PlaneFit:
     label : int
     name : str
     region : int
-        Connected-component id (:func:`pcseg.output.export.label_components` numbering).
+        Connected-component id (:func:`pcseg.output.components.label_components` numbering).
     normal : (3,) float64
         Unit normal, camera frame, towards the camera.
     offset_m : float

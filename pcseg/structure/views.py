@@ -18,7 +18,7 @@ import numpy as np
 from pcseg.cloud.gravity import GravityEstimate
 from pcseg.errors import InputError, check_choice
 from pcseg.output import render
-from pcseg.output.export import label_palette
+from pcseg.output.palette import label_palette
 
 if TYPE_CHECKING:
     from pcseg.cloud.organized import OrganizedCloud

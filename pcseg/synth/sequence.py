@@ -19,9 +19,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pcseg.atomic import atomic_path, write_text
 from pcseg.errors import InputError
 from pcseg.io import Intrinsics
-from pcseg.output.atomic import atomic_path, write_text
 from pcseg.synth.camera import kinect_intrinsics, make_trajectory
 from pcseg.synth.checks import check_count, check_room
 from pcseg.synth.noise import NoiseModel

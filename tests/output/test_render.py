@@ -1,5 +1,6 @@
-"""Tests of pcseg.render. Offscreen rendering runs in child processes (a broken driver
-aborts the process, and renderers should not be created repeatedly in one process)."""
+"""Offscreen pictures (:mod:`pcseg.output.render`). Rendering runs in child processes (a
+broken driver aborts the process, and renderers should not be created repeatedly in one
+process)."""
 
 import json
 import os
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.output.export import label_palette
+from pcseg.output.palette import label_palette
 from pcseg.output.render import legend_strip, render_views, write_render
 
 NAMES = ["floor", "back wall", "left wall", "panel"]
@@ -24,7 +25,7 @@ TOL = 8  # per-channel tolerance for a rendered label colour
 SCRIPT = textwrap.dedent("""
     import json, sys, time
     import numpy as np
-    from pcseg.output.export import label_palette
+    from pcseg.output.palette import label_palette
     from pcseg.io import Intrinsics
     from pcseg.output.render import CloudRenderer, write_render
 
@@ -50,7 +51,8 @@ SCRIPT = textwrap.dedent("""
     out = sys.argv[1]
     images, seconds = {}, {}
     with CloudRenderer(640, 480) as renderer:
-        for name, view, kw in (("camera", "camera", dict(intrinsics=K)), ("camera_fit", "camera", {}),
+        for name, view, kw in (("camera", "camera", dict(intrinsics=K)),
+                               ("camera_fit", "camera", {}),
                                ("top", "top", {}), ("side", "side", {})):
             images[name] = renderer.render(points[valid], colors[valid], view, **kw)
         start = time.perf_counter()  # all 307200 pixels: subsampled to 300k points

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pcseg.output.export import label_palette
+from pcseg.output.palette import label_palette
 from tests.helpers import ROOT
 
 RENDER = textwrap.dedent("""

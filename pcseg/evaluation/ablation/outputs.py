@@ -13,11 +13,11 @@ from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
 
+from pcseg.atomic import write_text
 from pcseg.errors import InputError
 from pcseg.evaluation.ablation.rows import BASELINE
 from pcseg.evaluation.ablation.run import SE_KEYS, AblationResult
 from pcseg.evaluation.report import bar_chart, columns_of, markdown_table, write_csv
-from pcseg.output.atomic import write_text
 
 __all__ = ["CSV_COLUMNS", "ORDER_KEYS", "SETTING_TITLES", "TABLE_COLUMNS", "markdown",
            "ordering_agreement", "paper_chain", "write_outputs"]

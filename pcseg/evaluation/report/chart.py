@@ -10,8 +10,8 @@ from os import PathLike
 import cv2
 import numpy as np
 
+from pcseg.atomic import atomic_path
 from pcseg.errors import InputError
-from pcseg.output.atomic import atomic_path
 
 log = logging.getLogger(__name__)
 

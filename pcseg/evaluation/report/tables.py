@@ -13,8 +13,8 @@ from os import PathLike
 
 import numpy as np
 
+from pcseg.atomic import write_text
 from pcseg.evaluation.report.scores import COLUMNS
-from pcseg.output.atomic import write_text
 
 __all__ = ["columns_of", "csv_text", "markdown_table", "write_csv"]
 

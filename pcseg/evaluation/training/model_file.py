@@ -11,10 +11,10 @@ import json
 from os import PathLike
 from pathlib import Path
 
+from pcseg.atomic import write_text
 from pcseg.crf import models
 from pcseg.evaluation.training.fit import TrainingSummary
 from pcseg.evaluation.training.kinds import LABEL_KINDS
-from pcseg.output.atomic import write_text
 
 __all__ = ["model_json", "model_label_kind", "save_trained_model"]
 

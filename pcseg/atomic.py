@@ -1,16 +1,24 @@
 """Atomic file output: write to a temporary name in the same folder, then rename.
 
 A killed or failing run therefore never leaves a half-written file under the final name.
+Every writer of pcseg (model files, batch logs, synthetic frames, reports, a frame's
+files) goes through :func:`atomic_path`; like :mod:`pcseg.errors` this module is a
+foundation that depends on no other part of pcseg.
 """
+
+from __future__ import annotations
 
 import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
+
+__all__ = ["atomic_path", "write_bytes", "write_text"]
 
 
 @contextlib.contextmanager
-def atomic_path(path, suffix=None):
+def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
 
     Parameters
@@ -29,14 +37,14 @@ def atomic_path(path, suffix=None):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix,
-                               dir=path.parent)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix,
+                                    dir=path.parent)
     os.close(fd)
     # mkstemp creates the file 0600; outputs get the usual permissions (0666 less umask).
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    tmp = Path(tmp)
+    os.chmod(tmp_name, 0o666 & ~umask)
+    tmp = Path(tmp_name)
     try:
         yield tmp
         os.replace(tmp, path)
@@ -45,12 +53,24 @@ def atomic_path(path, suffix=None):
             tmp.unlink()
 
 
-def write_bytes(path, data):
-    """Write ``data`` (bytes) to ``path`` atomically."""
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    data : bytes
+    """
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
 
 
-def write_text(path, text):
-    """Write ``text`` (str, UTF-8) to ``path`` atomically."""
+def write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically, encoded as UTF-8.
+
+    Parameters
+    ----------
+    path : str or Path
+    text : str
+    """
     write_bytes(path, text.encode("utf-8"))
