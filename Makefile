@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 SYSLIBS := libusb-1.0-0 libgomp1 libgl1 libegl1 libvulkan1 mesa-vulkan-drivers
 
-.PHONY: demo test bench syslibs clean
+.PHONY: demo test lint bench syslibs clean
 
 # System libraries Open3D needs (CPU offscreen rendering goes through Mesa's lavapipe).
 syslibs:
@@ -33,8 +33,11 @@ demo: $(STAMP)
 	@echo "outputs in out/demo: labels.png overlay.png cloud.ply regions/ render.png summary.json"
 	@echo "structure labels in out/demo_structure: views.png structure.glb legend.json ..."
 
-test: $(STAMP)
+test: lint
 	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 bench: $(STAMP)
 	$(BIN)/pip install -q -e '.[bench]' || echo "pydensecrf2 did not install: no dense CRF baseline"

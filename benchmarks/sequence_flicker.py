@@ -18,9 +18,8 @@ import time
 import numpy as np
 
 from pcseg.io import open_sequence
-from pcseg.pipeline.frame import LabelConfig
+from pcseg.pipeline import LabelConfig, label_sequence, summarize_flicker
 from pcseg.pipeline.jobs import rss_mb
-from pcseg.pipeline.sequence import label_sequence, summarize_flicker
 from pcseg.temporal import CLIQUE_MODES
 
 

@@ -21,21 +21,18 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Union
 
 import numpy as np
 
-from pcseg.errors import InputError, check_choice
-from pcseg.io import Frame, Intrinsics, read_intrinsics
+from pcseg.errors import InputError
+from pcseg.io import MAX_DEPTH_M, Frame, Intrinsics, read_intrinsics
 from pcseg.pipeline import FrameResult, LabelConfig, frame_inputs, label_frame
-
-LABEL_MODES = ("segments", "structure")
+from pcseg.pipeline.options import check_labels_options
 
 #: What :func:`label` takes as intrinsics.
 IntrinsicsLike = Union[Intrinsics, "tuple[float, float, float, float]", str, PathLike, Any]
-
-#: Depth values (metres) no indoor capture reaches: larger ones mean the units are wrong.
-_MAX_ROOM_DEPTH_M = 100.0
 
 
 @dataclass
@@ -60,6 +57,10 @@ class LabelResult:
     flicker : float or None
         Fraction of pixels whose label differs from the warped previous labels
         (:func:`label_sequence`, from the second frame on).
+    options : dict
+        The inputs as summary.json records them (``labels``, ``model``, ...).
+    config : pcseg.pipeline.LabelConfig
+        The parameters used.
     """
 
     labels: np.ndarray
@@ -70,6 +71,7 @@ class LabelResult:
     index: int | None = None
     flicker: float | None = None
     options: dict[str, Any] = field(default_factory=dict, repr=False)
+    config: LabelConfig | None = field(default=None, repr=False)
 
     @property
     def valid(self) -> np.ndarray:
@@ -154,7 +156,7 @@ class LabelResult:
             raise InputError(f"min_region_points is {min_region_points}; expected >= 1")
         return save_frame(Path(folder), self.frame, self.result, gravity=self.gravity,
                           per_region=per_region, min_region_points=min_region_points,
-                          render=render, inputs=self.options,
+                          render=render, inputs=self.options, config=self.config,
                           timings=dict(self.result.timings_ms))
 
 
@@ -217,7 +219,7 @@ def depth_in_metres(depth: np.ndarray, depth_scale: float | None = None,
                              "pass depth_scale=1000")
         finite = depth[np.isfinite(depth)]
         top = float(finite.max()) if finite.size else 0.0
-        if top > _MAX_ROOM_DEPTH_M:
+        if top > MAX_DEPTH_M:  # checked before depth_max_m drops them all
             raise InputError(f"depth reaches {top:g} m, farther than any room; is it in "
                              "millimetres? Divide by 1000 (5000 TUM, 10000 NYU) or pass "
                              "depth_scale")
@@ -241,12 +243,7 @@ _OWN_OPTIONS = {"labels", "model", "max_walls", "prev_labels", "depth_scale", "d
 
 
 def _model(model: Any, labels: str, max_walls: int):
-    check_choice("labels mode", labels, LABEL_MODES)
-    if labels == "structure" and model is not None:
-        raise InputError("model and labels='structure' exclude each other; the structure "
-                         "labels come from gravity and the frame's planes")
-    if max_walls < 1:
-        raise InputError(f"max_walls is {max_walls}; expected >= 1")
+    check_labels_options(SimpleNamespace(labels=labels, model=model, max_walls=max_walls))
     if isinstance(model, (str, PathLike)):
         from pcseg.crf.models import load_model
         return load_model(model)
@@ -324,7 +321,8 @@ def label(color: np.ndarray, depth: np.ndarray, intrinsics: IntrinsicsLike, *,
     out_labels, names = result.output_labels()
     used = {"labels": labels, "model": model_path, "depth_scale": depth_scale,
             "depth_max_m": depth_max_m}
-    return LabelResult(out_labels, names, frame, result, gravity, options=used)
+    return LabelResult(out_labels, names, frame, result, gravity, options=used,
+                       config=config)
 
 
 def _frame(color, depth, intrinsics, depth_scale, depth_max_m, name) -> Frame:
@@ -402,12 +400,12 @@ def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "s
     steps = run_sequence(islice(iter(frames), start, stop), config, clique, model=model,
                          later_rounds=later_rounds, use_poses=use_poses, make_model=make_model)
     used = {"labels": labels, "clique": clique, "depth_max_m": depth_max_m}
-    return (_step_result(step, start, used) for step in steps)
+    return (_step_result(step, start, used, config) for step in steps)
 
 
-def _step_result(step, start: int, used: dict[str, Any]) -> LabelResult:
+def _step_result(step, start: int, used: dict[str, Any], config: LabelConfig) -> LabelResult:
     out_labels, names = step.result.output_labels()
     gravity = getattr(step.result.model, "gravity", None)
     flicker = float(step.flicker) if np.isfinite(step.flicker) else None
     return LabelResult(out_labels, names, step.frame, step.result, gravity,
-                       index=step.index + start, flicker=flicker, options=used)
+                       index=step.index + start, flicker=flicker, options=used, config=config)
