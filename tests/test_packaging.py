@@ -1,5 +1,6 @@
 """Installing pcseg adds one top-level package, ``pcseg``, whose command runs anywhere."""
 
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -25,8 +26,16 @@ def test_package_list_names_every_package_folder():
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
+    # Build from a copy: setuptools leaves build/ behind, and a stale build/lib of the
+    # checkout would slip old modules into later wheels.
+    src = tmp_path_factory.mktemp("src")
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("pcseg", "apps"):
+        shutil.copytree(ROOT / name, src / name, ignore=skip)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
     out = tmp_path_factory.mktemp("wheel")
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps",
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps",
                            "--no-build-isolation", "-q", "-w", str(out)],
                           capture_output=True, text=True, timeout=300)
     if proc.returncode != 0 and "bdist_wheel" in proc.stderr:

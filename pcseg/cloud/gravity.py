@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
 
@@ -152,21 +153,6 @@ def _unit(v, name):
     if v.shape != (3,) or not np.isfinite(v).all() or np.linalg.norm(v) < 1e-9:
         raise InputError(f"{name} is {v.tolist()}; expected a non-zero 3-vector")
     return v / np.linalg.norm(v)
-
-
-def _cloud_arrays(cloud):
-    """points, normals, valid of an OrganizedCloud or Features (anything with the three)."""
-    try:
-        points, normals, valid = cloud.points, cloud.normals, cloud.valid
-    except AttributeError:
-        raise InputError(f"expected an OrganizedCloud or Features with points, normals and "
-                         f"valid; got a {type(cloud).__name__}") from None
-    points, normals, valid = np.asarray(points), np.asarray(normals), np.asarray(valid, bool)
-    if points.ndim != 3 or points.shape[2] != 3 or normals.shape != points.shape or \
-            valid.shape != points.shape[:2]:
-        raise InputError(f"cloud points {points.shape}, normals {normals.shape} and valid "
-                         f"{valid.shape}; expected (H, W, 3), (H, W, 3) and (H, W)")
-    return points, normals, valid
 
 
 def _sample(points, normals, valid, max_samples):
@@ -310,7 +296,7 @@ def estimate_gravity(cloud: OrganizedCloud | Features,
     -------
     GravityEstimate
     """
-    points, normals, valid = _cloud_arrays(cloud)
+    points, normals, valid = cloud_arrays(cloud)
     if isinstance(prior, GravityEstimate):
         prior = prior.up
     explicit = prior is not None

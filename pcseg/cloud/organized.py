@@ -11,7 +11,7 @@ kernel beside their numpy reference; :mod:`pcseg.compiled` chooses between them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -352,3 +352,34 @@ def _smoothed_cloud_kernel(points, normals, depth, window, valid):
         if r >= 0:
             _box_row_kernel(padded, window, box)
             _orient_row_kernel(p[r], box_flat, valid[r], n[r])
+
+
+def cloud_arrays(cloud: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points, normals and valid mask of an organized cloud, checked.
+
+    Parameters
+    ----------
+    cloud : OrganizedCloud or pcseg.crf.features.Features
+        Anything with ``points``, ``normals`` and ``valid``.
+
+    Returns
+    -------
+    points, normals : (H, W, 3) float32
+    valid : (H, W) bool
+
+    Raises
+    ------
+    InputError
+        ``cloud`` lacks one of the three, or their shapes disagree.
+    """
+    try:
+        points, normals, valid = cloud.points, cloud.normals, cloud.valid
+    except AttributeError:
+        raise InputError(f"expected an OrganizedCloud or Features with points, normals and "
+                         f"valid; got a {type(cloud).__name__}") from None
+    points, normals, valid = np.asarray(points), np.asarray(normals), np.asarray(valid, bool)
+    if points.ndim != 3 or points.shape[2] != 3 or normals.shape != points.shape or \
+            valid.shape != points.shape[:2]:
+        raise InputError(f"cloud points {points.shape}, normals {normals.shape} and valid "
+                         f"{valid.shape}; expected (H, W, 3), (H, W, 3) and (H, W)")
+    return points, normals, valid

@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate
+from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
-from pcseg.structure.walls import cloud_arrays
 
 if TYPE_CHECKING:
     from pcseg.cloud.organized import OrganizedCloud

@@ -53,11 +53,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate, estimate_gravity
+from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD, gaussian_cost
 from pcseg.errors import InputError
 from pcseg.structure.params import CEILING, CLASS_IDS, FIRST_WALL, FLOOR, OTHER, StructureParams
-from pcseg.structure.walls import Wall, cloud_arrays, find_walls, horizontal_basis
+from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
 if TYPE_CHECKING:
     from pcseg.crf.features import Features

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate
+from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
 
@@ -66,34 +67,6 @@ class Wall:
 
 # ---------------------------------------------------------------------------------------
 # Geometry helpers
-
-
-def cloud_arrays(
-    cloud: Features | OrganizedCloud,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points, normals and valid mask of a cloud or features object, as arrays.
-
-    Parameters
-    ----------
-    cloud : pcseg.crf.features.Features or pcseg.cloud.organized.OrganizedCloud
-        Anything with ``points``, ``normals`` and ``valid``.
-
-    Returns
-    -------
-    points, normals : (H, W, 3) float32
-    valid : (H, W) bool
-
-    Raises
-    ------
-    InputError
-        ``cloud`` lacks one of the three attributes.
-    """
-    try:
-        return (np.asarray(cloud.points), np.asarray(cloud.normals),
-                np.asarray(cloud.valid, bool))
-    except AttributeError:
-        raise InputError(f"expected pcseg.crf.features.Features; got a "
-                         f"{type(cloud).__name__}") from None
 
 
 def _focal_inverse(points, valid):
