@@ -1,22 +1,17 @@
-"""``pcseg ablation``: the seven rows of the paper's Table I on NYU and synthetic data."""
+"""``pcseg ablation``: the seven rows of the paper's Table I on NYU and synthetic data.
+
+The study is :func:`pcseg.evaluation.ablation.study.run_study`; this module parses the
+command line and checks the values of its options.
+"""
 
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 import time
-from pathlib import Path
 
 from pcseg.apps import common
-from pcseg.atomic import write_text
 from pcseg.errors import InputError, check_choice
-
-log = logging.getLogger("pcseg.ablation")
-
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_NYU = ROOT.parent / "shared" / "data" / "nyuv2_labeled"
-DATA_CHOICES = ("nyu", "synth", "both")
 
 EXAMPLES = """\
   # everything (both data sets, paper parameters and tuned smoothing): about 5 minutes
@@ -32,6 +27,7 @@ EXAMPLES = """\
 
 
 def _floats(text: str, what: str) -> list[float]:
+    """A comma-separated list of numbers (an option's value) as floats."""
     try:
         vals = [float(v) for v in str(text).split(",") if v.strip()]
     except ValueError:
@@ -43,8 +39,7 @@ def _floats(text: str, what: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``pcseg ablation`` parser."""
-    from pcseg.pipeline import LabelConfig
-    d = LabelConfig()
+    from pcseg.evaluation.ablation.study import DEFAULT_NYU
     p = common.parser("pcseg ablation", "Run the seven configurations of Table I of Hamedani & "
                       "Harati (2014) -- CRF, multi-scale CRF, Lai (convexity), Guan (plane), "
                       "only frame cliques, only region potential, full -- on the NYU labeled "
@@ -65,9 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = p.add_argument_group("rows and parameters")
     r.add_argument("--rows", help="comma-separated subset of: crf, multiscale, lai, guan, "
                    "frame_only, region_only, full (default all)")
-    r.add_argument("--solver", default=d.solver, help="icm or expansion")
-    r.add_argument("--segments", type=int, default=d.segments, help="unsupervised segments K")
-    r.add_argument("--rounds", type=int, default=d.rounds, help="solve / re-estimate rounds")
+    common.add_declared(r, "label", ("solver", "segments", "rounds"))
     r.add_argument("--no-tune", action="store_true",
                    help="only the paper's parameters, no per-row smoothing scale")
     r.add_argument("--scales", default="1,4,16,64,256",
@@ -82,79 +75,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-HEADER = """\
-# Table I of Hamedani & Harati (2014), reproduced with pcseg
-
-Seven configurations of the same labeling (`pcseg.pipeline.label_frame`, unsupervised,
-{segments} segments, {solver}, {rounds} rounds, {width}x{height}); segments are matched to the
-ground-truth classes by the Hungarian algorithm before scoring. H95 / Hmax: per-class 95th
-percentile / maximum Hausdorff distance between the predicted and the ground-truth
-boundary of each class, averaged over classes (a class never predicted counts as the image
-diagonal, see "missed classes"); H95 all: the same between all predicted and all
-ground-truth boundaries; lower is better. The paper's numbers are on NYU v1 (30 scenes,
-its own re-labeling) in unstated units: compare orderings, not values.
-Produced by `pcseg ablation {argv}` in {minutes:.1f} minutes.
-"""
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the ablation and write its outputs; the exit code."""
-    t_start = time.perf_counter()
-    from pcseg.evaluation import ablation
+    started = time.perf_counter()
+    from pcseg.evaluation.ablation import select_rows
+    from pcseg.evaluation.ablation.study import DATA_CHOICES, run_study
     from pcseg.pipeline import LabelConfig
+    from pcseg.pipeline.jobs import EXIT_OK
     check_choice("data set", args.data, DATA_CHOICES)
-    rows = ablation.select_rows(
+    rows = select_rows(
         [k.strip() for k in args.rows.split(",") if k.strip()] if args.rows else None)
     base = LabelConfig(solver=args.solver, segments=args.segments, rounds=args.rounds)
     grid = _floats(args.scales, "--scales")
     size = (args.width, args.height)
     if min(size) < 16:
         raise InputError(f"working size {size[0]}x{size[1]}; expected at least 16x16")
-    datas = ["nyu", "synth"] if args.data == "both" else [args.data]
-    split = not args.no_split_walls
-    # Read / render all data first: a bad --nyu-dir fails before minutes of work.
-    sets = {}
-    if "nyu" in datas:
-        sets["nyu"] = ablation.nyu_sequences(args.nyu_dir, size)
-    if "synth" in datas:
-        sets["synth"] = ablation.synth_sequences(args.sequences, args.frames, size,
-                                                 args.first_seed, split_walls=split)
-    scales, tuning = None, None
-    if not args.no_tune:
-        if args.val_seed < args.first_seed + args.sequences and args.val_seed + \
-                args.val_sequences > args.first_seed and "synth" in datas:
-            raise InputError(f"validation seeds {args.val_seed}.. overlap the test seeds "
-                             f"{args.first_seed}..{args.first_seed + args.sequences - 1}")
-        val = ablation.synth_sequences(args.val_sequences, args.val_frames, size, args.val_seed,
-                                       split_walls=split)
-        scales, tuning = ablation.tune_scales(val, rows, base, grid)
-    results = {}
-    for data in datas:
-        results[data] = [ablation.run_ablation(sets[data], rows, base, data)]
-        if scales is not None:
-            results[data].append(ablation.run_ablation(sets[data], rows, base, data, scales,
-                                                       setting="tuned"))
-    # Everything is computed: only now does anything appear in --out.
-    out = Path(args.out)
-    titles = {"nyu": f"NYU Depth v2 labeled frames ({', '.join(ablation.NYU_FRAMES)}; "
-                     "structure classes floor / ceiling / wall / other)",
-              "synth": f"Synthetic sequences ({args.sequences} x {args.frames} consecutive "
-                       "frames, pcseg.synth; " + ("every wall its own class)" if split else
-                                                   "structure classes)")}
-    sections = []
-    for data in datas:
-        paths = ablation.write_outputs(out, results[data], titles[data], tuning)
-        sections.append(ablation.markdown(results[data], titles[data],
-                                          tuning if data == datas[-1] else None)
-                        + f"\n![{data}]({paths['png'].name})\n")
-        log.info("wrote %s", ", ".join(str(p) for p in paths.values()))
-    argv = " ".join(args.argv)
-    head = HEADER.format(segments=base.segments, solver=base.solver, rounds=base.rounds,
-                         width=size[0], height=size[1], argv=argv,
-                         minutes=(time.perf_counter() - t_start) / 60)
-    write_text(out / "ablation.md", head + "\n" + "\n".join(sections))
-    log.info("ablation done in %.1f min", (time.perf_counter() - t_start) / 60)
-    return common.EXIT_OK
+    run_study(args.out, rows, base, size, data=args.data, nyu_dir=args.nyu_dir,
+              sequences=args.sequences, frames=args.frames, first_seed=args.first_seed,
+              split_walls=not args.no_split_walls, scales=None if args.no_tune else grid,
+              val_sequences=args.val_sequences, val_frames=args.val_frames,
+              val_seed=args.val_seed, argv=args.argv, started=started)
+    return EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,8 +2,10 @@
 
 The options of ``pcseg label`` and ``pcseg sequence`` are declared once, in
 :data:`pcseg.pipeline.options.OPTIONS`; :func:`command_parser` builds those two commands'
-parsers from that table (and :func:`add_model_args` the model options of the others). The
-library is imported only where it is needed, so that a command's ``--help`` stays quick.
+parsers from that table, and :func:`add_declared` adds declared options to the parsers of
+the other commands (``train``, ``eval``, ``ablation``). The exit statuses are the library's
+(:mod:`pcseg.pipeline.jobs`). The library is imported only where it is needed, so that a
+command's ``--help`` stays quick.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from pcseg.errors import InputError
@@ -19,14 +21,9 @@ from pcseg.errors import InputError
 if TYPE_CHECKING:
     from pcseg.pipeline.options import Option
 
-__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "Formatter", "parser",
-           "command_parser", "job_options", "add_logging_args", "setup_logging", "run",
-           "add_model_args", "config_from_args", "check_labels_args", "intrinsics_from_args",
-           "load_model_arg"]
+__all__ = ["Formatter", "parser", "command_parser", "add_declared", "job_options",
+           "add_logging_args", "setup_logging", "run"]
 
-# The exit statuses of pcseg.pipeline.jobs (done, a picture missing, bad input), here
-# without importing the library: the commands that need none of it start faster.
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 
 
@@ -90,65 +87,62 @@ def command_parser(command: str, description: str, examples: str) -> argparse.Ar
     return p
 
 
+def add_declared(p: argparse.ArgumentParser | argparse._ArgumentGroup, command: str,
+                 names: Sequence[str] | None = None, group: str | None = None) -> None:
+    """Declared options of ``command`` as arguments of ``p``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser or argument group
+        Where the arguments go (a section of the caller's ``--help``).
+    command : {"label", "sequence"}
+        Whose declaration (:func:`pcseg.pipeline.options.options_of`) is used.
+    names : sequence of str, optional
+        The options, by name, in this order.
+    group : str, optional
+        Without ``names``: every option of this ``--help`` section of ``command``
+        (``"model"``), in declared order.
+    """
+    from pcseg.pipeline import options as table
+    declared = table.options_of(command)
+    chosen = ([declared[n] for n in names] if names is not None
+              else [o for o in declared.values() if o.group == group])
+    for option in chosen:
+        _add_option(p, option)
+
+
 def job_options(args: argparse.Namespace) -> dict[str, Any]:
     """The job's options of a parsed command line (without ``out`` and the logging ones)."""
     return {k: v for k, v in vars(args).items() if k not in ("out", "verbose", "quiet")}
 
 
 def add_logging_args(p: argparse.ArgumentParser) -> None:
+    """``-v`` / ``--verbose`` (repeatable) and ``-q`` / ``--quiet``."""
     p.add_argument("-v", "--verbose", action="count", default=0,
                    help="more log output (-vv for debug)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
 
 
 def setup_logging(args: argparse.Namespace) -> None:
+    """Log to stderr at the level of ``args.verbose`` / ``args.quiet`` (default INFO)."""
     level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose > 1 else logging.INFO)
     logging.basicConfig(level=level, format=LOG_FORMAT)
 
 
-def run(prog: str, func: Callable[[Any], int | None], args: Any) -> int:
-    """Call ``func(args)``; bad input becomes one line on stderr and exit code 2."""
+def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
+    """Call ``func(args)``; its exit status.
+
+    Bad input (:class:`~pcseg.errors.InputError`) becomes one line on stderr and
+    :data:`pcseg.pipeline.jobs.EXIT_BAD_INPUT`; an interrupt, 130 (128 + SIGINT).
+    """
     try:
-        return func(args) or EXIT_OK
+        return func(args)
     except InputError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
+        # Imported here, not at the top: commands that use none of the pipeline (synth)
+        # start without loading it.
+        from pcseg.pipeline.jobs import EXIT_BAD_INPUT
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-
-
-def add_model_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
-    """The labeling options shared by the commands (defaults: the paper's), as the "model"
-    section of ``p``."""
-    from pcseg.pipeline import options as table
-    m = p.add_argument_group("model")
-    for option in table.options_of("label").values():
-        if option.group == "model":
-            _add_option(m, option)
-    return m
-
-
-def config_from_args(args: argparse.Namespace):
-    """LabelConfig from the options of :func:`add_model_args`."""
-    from pcseg.pipeline.options import label_config
-    return label_config(args)
-
-
-def check_labels_args(args: argparse.Namespace) -> None:
-    """--labels is a known mode and does not clash with --model."""
-    from pcseg.pipeline.options import check_labels_options
-    check_labels_options(args)
-
-
-def intrinsics_from_args(args: argparse.Namespace, required: bool = True):
-    """--intrinsics JSON as Intrinsics, or all four of --fx --fy --cx --cy as a tuple
-    (the image size is the caller's), or None when neither is given and not required."""
-    from pcseg.pipeline.options import intrinsics_from_options
-    return intrinsics_from_options(args, required)
-
-
-def load_model_arg(args: argparse.Namespace):
-    """The --model file, or None."""
-    from pcseg.crf import models
-    return models.load_model(args.model) if args.model else None

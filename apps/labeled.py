@@ -1,4 +1,9 @@
-"""Options shared by the applications that read labeled frames (``train``, ``eval``)."""
+"""Options shared by the commands that read labeled frames (``train``, ``eval``).
+
+The depth and camera options are the declared ones of ``pcseg label``
+(:mod:`pcseg.pipeline.options`); the frames themselves are read by
+:func:`pcseg.evaluation.training.labeled_frames`.
+"""
 
 from __future__ import annotations
 
@@ -19,10 +24,25 @@ Frames are given as folders (positional) and/or --frame COLOR DEPTH LABELS tripl
 Label images hold class ids of --labels-kind (0 = unlabeled): """ + ", ".join(
     f"{k} ({len(v) - 1} classes)" for k, v in training.LABEL_KINDS.items()) + "."
 
+#: The declared options of ``pcseg label`` that say how to read a frame's files.
+FRAME_OPTIONS = ("depth_scale", "depth_max", "intrinsics", "fx", "fy", "cx", "cy")
+
 
 def add_frame_args(p: argparse.ArgumentParser,
                    positional: bool = True) -> argparse._ArgumentGroup:
-    """Frame inputs, depth encoding, intrinsics, label kind and class merge."""
+    """Frame inputs, label kind and class merge, depth encoding and intrinsics.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+    positional : bool
+        Also the frame folders as positional arguments (``frames``).
+
+    Returns
+    -------
+    argparse._ArgumentGroup
+        The "labeled frames" section of ``p``'s ``--help``.
+    """
     g = p.add_argument_group("labeled frames")
     if positional:
         g.add_argument("frames", nargs="*", metavar="FRAMES",
@@ -35,13 +55,7 @@ def add_frame_args(p: argparse.ArgumentParser,
     g.add_argument("--merge", metavar="MAP",
                    help="merge classes first: a label-map JSON file or a built-in map ("
                    + ", ".join(training.BUILTIN_MAPS) + ")")
-    g.add_argument("--depth-scale", type=float, default=1000.0,
-                   help="stored depth units per metre (1000 mm, 5000 TUM, 10000 NYU labeled)")
-    g.add_argument("--depth-max", type=float, default=10.0, dest="depth_max_m",
-                   help="depths beyond this many metres are invalid")
-    g.add_argument("--intrinsics", help="Open3D PinholeCameraIntrinsic JSON")
-    for name in ("fx", "fy", "cx", "cy"):
-        g.add_argument(f"--{name}", type=float, help=f"{name} in pixels (instead of --intrinsics)")
+    common.add_declared(g, "label", FRAME_OPTIONS)
     return g
 
 
@@ -58,9 +72,9 @@ def label_map_from_args(args: argparse.Namespace) -> training.LabelMap | None:
 
 
 def frames_from_args(args: argparse.Namespace) -> Iterator[training.LabeledFrame]:
-    """Iterator of :class:`pcseg.evaluation.training.LabeledFrame` from the frame options."""
+    """The labeled frames of the frame options (checked now, read while iterating)."""
+    from pcseg.pipeline.options import intrinsics_from_options
     training.label_kind(args.labels_kind)
     return training.labeled_frames(getattr(args, "frames", ()), args.frame, args.labels_kind,
-                                   common.intrinsics_from_args(args, required=False),
-                                   args.depth_scale,
-                                   args.depth_max_m)
+                                   intrinsics_from_options(args, required=False),
+                                   args.depth_scale, args.depth_max)

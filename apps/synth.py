@@ -1,4 +1,8 @@
-"""``pcseg synth``: write a synthetic RGB-D sequence with exact ground truth."""
+"""``pcseg synth``: write a synthetic RGB-D sequence with exact ground truth.
+
+The room, trajectory and rendering are :func:`pcseg.synth.make_sequence`, the files
+:func:`pcseg.synth.write_sequence`; this module parses the command line.
+"""
 
 from __future__ import annotations
 
@@ -16,6 +20,7 @@ EXAMPLES = """\
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``pcseg synth`` parser."""
     p = common.parser("pcseg synth", "Ray-cast a furnished room (Open3D RaycastingScene) along "
                       "a handheld camera trajectory and write colour, depth (uint16 mm), class "
                       "and instance labels, intrinsics.json and trajectory.log.", EXAMPLES)
@@ -30,16 +35,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Render and write the sequence; the exit code."""
     from pcseg import synth
     if args.frames < 1:
         raise InputError(f"--frames is {args.frames}; expected >= 1")
     frames = synth.make_sequence(args.seed, args.frames, width=args.width, height=args.height,
                                  noise=not args.no_noise)
     synth.write_sequence(args.out, frames)
-    return common.EXIT_OK
+    from pcseg.pipeline.jobs import EXIT_OK
+    return EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``pcseg synth`` with ``argv`` (default ``sys.argv[1:]``); the exit code."""
     args = build_parser().parse_args(argv)
     common.setup_logging(args)
     return common.run("pcseg synth", run, args)

@@ -1,4 +1,8 @@
-"""``pcseg train``: fit a supervised class model from labeled RGB-D frames."""
+"""``pcseg train``: fit a supervised class model from labeled RGB-D frames.
+
+The fit is :func:`pcseg.evaluation.training.train` and the model file
+:func:`pcseg.evaluation.training.save_trained_model`; this module parses the command line.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ import time
 
 from pcseg.apps import common, labeled
 from pcseg.evaluation import training
+from pcseg.pipeline.jobs import EXIT_OK
 
 log = logging.getLogger("pcseg.train")
 
@@ -62,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     log.info("wrote %s: %d classes (%s), %d Gaussians, from %d frames in %.1f s", args.out,
              len(summary.pixels), ", ".join(summary.pixels), model.n_labels,
              len(summary.frames), time.perf_counter() - t0)
-    return common.EXIT_OK
+    return EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,8 +17,6 @@ import os
 import shutil
 import signal
 import struct
-import subprocess
-import sys
 import tempfile
 import zlib
 from pathlib import Path
@@ -27,18 +25,27 @@ import cv2
 import numpy as np
 import pytest
 
+from pcseg import batch
+from pcseg.errors import InputError
+from pcseg.io import (
+    COLOR_SUFFIXES,
+    DEPTH_SUFFIXES,
+    FORMATS,
+    Intrinsics,
+    load_frame,
+    open_sequence,
+    read_color,
+    read_depth,
+    read_depth_raw,
+    read_intrinsics,
+)
+from tests import helpers
+from tests.helpers import NYU, SAMPLES
+
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra import numpy as hnp  # noqa: E402
-
-from tests.helpers import NYU, ROOT, SAMPLES  # noqa: E402
-from tests import helpers
-from pcseg import batch  # noqa: E402
-from pcseg.io import FORMATS, open_sequence  # noqa: E402
-from pcseg.errors import InputError  # noqa: E402
-from pcseg.io import (COLOR_SUFFIXES, DEPTH_SUFFIXES, Intrinsics, load_frame,  # noqa: E402
-                      read_color, read_depth, read_depth_raw, read_intrinsics)
 
 EXAMPLE_TIMEOUT_S = 10
 CASES = collections.Counter()
@@ -123,7 +130,7 @@ def png(width, height, bit_depth=8, color_type=2, idat=b"", crc_ok=True):
 
 
 def npy(shape_text, descr, body, version=b"\x01\x00"):
-    header = ("{'descr': %r, 'fortran_order': False, 'shape': %s, }" % (descr, shape_text)).encode()
+    header = f"{{'descr': {descr!r}, 'fortran_order': False, 'shape': {shape_text}, }}".encode()
     header += b" " * ((64 - (10 + len(header) + 1) % 64) % 64) + b"\n"
     return b"\x93NUMPY" + version + struct.pack("<H", len(header)) + header + body
 
@@ -149,19 +156,22 @@ def _encoded():
 
 ENCODED = _encoded()
 
-sizes = st.one_of(st.sampled_from([0, 1, 2, 3, 16, 46340, 65535, 65536, 2 ** 31 - 1, 2 ** 32 - 1]),
+sizes = st.one_of(st.sampled_from([0, 1, 2, 3, 16, 46340, 65535, 65536, 2 ** 31 - 1,
+                                   2 ** 32 - 1]),
                   st.integers(0, 2 ** 32 - 1))
 png_files = st.builds(png, sizes, sizes, st.sampled_from([1, 2, 4, 8, 16, 0, 3, 255]),
                       st.sampled_from([0, 2, 3, 4, 6, 1, 7]), st.binary(max_size=256),
                       st.booleans())
-pnm_files = st.builds(lambda magic, w, h, maxval, body: f"{magic}\n{w} {h}\n{maxval}\n".encode() + body,
+pnm_files = st.builds(lambda magic, w, h, maxval, body:
+                      f"{magic}\n{w} {h}\n{maxval}\n".encode() + body,
                       st.sampled_from(["P5", "P6", "P2", "P3", "P7"]), sizes, sizes,
                       st.sampled_from([0, 1, 255, 256, 65535, 65536, -1, 2 ** 31]),
                       st.binary(max_size=512))
 shape_texts = st.one_of(
     st.tuples(sizes, sizes).map(str),
     st.sampled_from(["()", "(0,)", "(-1, 4)", "(4, -1)", "(10**12, 10**12)", "(3, 4, 1)",
-                     "(3, 4, 2)", "(2, 2, 2, 2)", "'x'", "(1.5, 2)", "(", "{}", "(100000, 100000)"]))
+                     "(3, 4, 2)", "(2, 2, 2, 2)", "'x'", "(1.5, 2)", "(", "{}",
+                     "(100000, 100000)"]))
 npy_files = st.builds(
     npy, shape_texts,
     st.sampled_from(["<f4", "<f8", "<f2", "<u2", "<i2", "<i8", "<u8", "|b1", "|u1", "<c8", "|O",
@@ -263,7 +273,8 @@ def test_read_intrinsics(data):
 @SLOW
 @given(color=st.one_of(st.just(ENCODED["color.png"]), hostile_bytes),
        depth=st.one_of(st.just(ENCODED["depth.png"]), hostile_bytes),
-       csuffix=st.sampled_from([".png", ".jpg", ".ppm"]), dsuffix=st.sampled_from([".png", ".npy", ".pgm"]),
+       csuffix=st.sampled_from([".png", ".jpg", ".ppm"]),
+       dsuffix=st.sampled_from([".png", ".npy", ".pgm"]),
        intr=st.one_of(intrinsics_json, st.tuples(sizes, sizes, *[absurd_float] * 4)))
 def test_load_frame(color, depth, csuffix, dsuffix, intr):
     with scratch() as d:

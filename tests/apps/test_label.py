@@ -1,15 +1,12 @@
 """``pcseg label`` end to end, run as a user would: a subprocess per call."""
 
 import json
-import subprocess
-import sys
 
 import cv2
 import numpy as np
 import pytest
 
-from tests.helpers import NYU, ROOT
-from tests.helpers import pcseg
+from tests.helpers import NYU, pcseg
 
 BASE = ["--color", str(NYU / "rgb.png"), "--depth", str(NYU / "depth_filled.png"),
         "--depth-scale", "10000", "--intrinsics", str(NYU / "intrinsics.json")]

@@ -6,8 +6,7 @@ import shutil
 import cv2
 import numpy as np
 
-from tests.helpers import SAMPLES
-from tests.helpers import pcseg
+from tests.helpers import SAMPLES, pcseg
 
 
 def test_sequence_end_to_end(tmp_path):

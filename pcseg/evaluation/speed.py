@@ -1,0 +1,521 @@
+"""Speed of the labeling per stage, with its baselines measured in the same run.
+
+:func:`run_bench` is ``pcseg bench`` without the command line: it times the stages of
+:func:`pcseg.pipeline.label_frame` on real and synthetic frames in sequence mode (warm
+model, previous labels), whole sequences (:func:`sequence_times`), the solvers against
+single-scale alpha-expansion (:func:`solver_comparison`), the organized normal map against
+Open3D's KD-tree normals (:func:`normals_baseline`), pydensecrf2 when it is installed
+(:func:`densecrf_baseline`) and, in the full run, solve time against K and pyramid levels
+(:func:`scaling`). Every figure is a median over ``repeats`` runs (:func:`median_ms`);
+:func:`results_table` is the results as the text ``pcseg bench`` prints.
+
+The frames come from a checkout of the project, not from an installed package:
+``data_samples/`` beside ``pcseg/`` (NYU frame 0001, three 7-Scenes frames) and, when it
+is there, the 7-Scenes redkitchen sequence in ``shared/data/`` beside the checkout
+(:data:`SAMPLES`, :data:`SHARED`).
+
+Thread counts must be fixed before numpy, numba and Open3D start their thread pools, that
+is before this module is imported: ``pcseg bench --threads`` sets the environment first.
+"""
+
+from __future__ import annotations
+
+import logging
+import resource
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import cv2
+import numpy as np
+
+from pcseg import compiled
+
+if TYPE_CHECKING:
+    from pcseg.cloud.organized import OrganizedCloud
+    from pcseg.crf.energy import EnergyTerms
+    from pcseg.crf.features import Features
+    from pcseg.io import Frame
+    from pcseg.pipeline import LabelConfig
+    from pcseg.pipeline.frame import LabelModel
+
+__all__ = ["ROOT", "SAMPLES", "SHARED", "median_ms", "bench_frames", "stage_times",
+           "sequence_times", "solver_comparison", "normals_baseline", "densecrf_baseline",
+           "scaling", "run_bench", "results_table"]
+
+# The command's name: the log lines read as before the measurements left the command.
+log = logging.getLogger("pcseg.bench")
+
+#: The project checkout this module runs from (``pcseg/evaluation/speed.py`` -> checkout).
+ROOT = Path(__file__).resolve().parents[2]
+#: The frames shipped with the project.
+SAMPLES = ROOT / "data_samples"
+#: Data sets beside the checkout (the 7-Scenes redkitchen sequence, when it is there).
+SHARED = ROOT.parent / "shared" / "data"
+
+T = TypeVar("T")
+
+
+def median_ms(func: Callable[[], T], repeats: int) -> tuple[float, T]:
+    """Median wall time of ``func()`` over ``repeats`` calls, and its last result.
+
+    Parameters
+    ----------
+    func : callable
+        Called without arguments.
+    repeats : int
+        Calls (>= 1).
+
+    Returns
+    -------
+    ms : float
+        Median wall time in milliseconds.
+    out : object
+        What the last call returned.
+    """
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = func()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times)), out
+
+
+def _sequence_folder() -> Path:
+    """The 7-Scenes redkitchen sequence beside the checkout, else the shipped 3 frames."""
+    kitchen = SHARED / "sevenscenes_redkitchen"
+    return kitchen if kitchen.is_dir() else SAMPLES / "sevenscenes_3"
+
+
+def bench_frames(quick: bool) -> list[tuple[str, Frame, Callable[[], Frame] | None]]:
+    """The frames to time: NYU 0001, a 7-Scenes frame, synthetic frames.
+
+    Parameters
+    ----------
+    quick : bool
+        Only the 640x480 synthetic frame (else 320x240, 640x480 and 1280x960).
+
+    Returns
+    -------
+    frames : list of (name, Frame, read)
+        ``read`` reads the frame from its files again (timed as the "read" stage), None
+        for the synthetic frames.
+    """
+    from pcseg import synth
+    from pcseg.io import load_frame, open_sequence
+    nyu = SAMPLES / "nyu_0001"
+
+    def read_nyu() -> Frame:
+        return load_frame(nyu / "rgb.png", nyu / "depth_filled.png", nyu / "intrinsics.json",
+                          depth_scale=10000)
+
+    frames: list[tuple[str, Frame, Callable[[], Frame] | None]] = [
+        ("nyu-0001 640x480", read_nyu(), read_nyu)]
+    seq = open_sequence(_sequence_folder())
+    frames.append(("7scenes 640x480", seq[0], lambda: seq[0]))
+    sizes = [(640, 480)] if quick else [(320, 240), (640, 480), (1280, 960)]
+    for w, h in sizes:
+        f = next(iter(synth.make_sequence(0, 1, width=w, height=h))).frame
+        frames.append((f"synth {w}x{h}", f, None))
+    return frames
+
+
+def stage_times(frame: Frame, read: Callable[[], Frame] | None, repeats: int,
+                config: LabelConfig
+                ) -> tuple[dict[str, float], EnergyTerms, OrganizedCloud, Features, LabelModel]:
+    """Median time of each stage on one frame, in sequence mode.
+
+    The frame is labeled once first; the stages are then timed with that model refitted
+    and its labels as the previous frame's, as in a sequence after its first frame.
+
+    Parameters
+    ----------
+    frame : Frame
+    read : callable or None
+        Reads the frame from its files (timed as "read"); None: no "read" row.
+    repeats : int
+        Runs per median.
+    config : LabelConfig
+
+    Returns
+    -------
+    row : dict of str -> float
+        Milliseconds by stage name, in table order (solver levels as ``"  level N"``).
+    terms : EnergyTerms
+        The frame's terms, with the previous labels' tie.
+    cloud : OrganizedCloud
+    features : Features
+    model : LabelModel
+        The refitted model the stages used.
+    """
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.crf import features as F
+    from pcseg.crf.pyramid import build_pyramid
+    from pcseg.crf.solvers import solve
+    from pcseg.output import ply
+    from pcseg.pipeline.frame import build_terms, label_frame
+
+    first = label_frame(frame, config)
+    model = first.model.refit(first.features, first.labels)
+    prev = first.labels
+    row: dict[str, float] = {}
+    if read is not None:
+        row["read"], _ = median_ms(read, repeats)
+    row["organize+normals"], cloud = median_ms(
+        lambda: organized_cloud(frame.depth_m, frame.intrinsics, config.bilateral_kernel_px,
+                                normal_smooth_px=config.normal_smooth_px), repeats)
+
+    def feats() -> tuple[np.ndarray, np.ndarray]:
+        lab = F.lab_color(frame.color)
+        lbp = F.lbp_codes(cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY))
+        return lab, lbp
+
+    row["features"], _ = median_ms(feats, repeats)
+    row["regions"], _ = median_ms(lambda: F.edge_regions(
+        F.color_edges(frame.color) | (cloud.valid & (
+            F.normal_edge_strength(cloud.normals, cloud.valid) > 0.1)), cloud.valid), repeats)
+    fe = F.compute_features(frame.color, cloud, config.edges)
+    row["energy terms"], terms = median_ms(lambda: build_terms(fe, model, config, prev), repeats)
+    row["pyramid"], _ = median_ms(lambda: build_pyramid(terms, config.levels), repeats)
+    row["solve"], res = median_ms(lambda: solve(terms, config.solver, config.levels,
+                                                config.beta2, init=prev), repeats)
+    for lvl, ms in res.level_ms.items():
+        row[f"  level {lvl}"] = ms
+    with tempfile.TemporaryDirectory() as tmp:
+        row["export (ply)"], _ = median_ms(lambda: ply.write_ply(
+            Path(tmp) / "c.ply", cloud.points, frame.color, cloud.normals, res.labels,
+            res.labels, cloud.valid), repeats)
+    row["total (no read/export)"] = sum(row[k] for k in ("organize+normals", "features",
+                                                          "regions", "energy terms", "solve"))
+    row["pipeline label_frame"], _ = median_ms(lambda: label_frame(
+        frame, type(config)(**{**config.to_dict(), "rounds": 1}), model=model,
+        prev_labels=prev, init=prev), repeats)
+    row["  same, --warm-levels 1"], _ = median_ms(lambda: label_frame(
+        frame, type(config)(**{**config.to_dict(), "rounds": 1, "warm_levels": 1}),
+        model=model, prev_labels=prev, init=prev), repeats)
+    return row, terms, cloud, fe, model
+
+
+def sequence_times(n_frames: int, config: LabelConfig) -> dict[str, Any]:
+    """Per-frame medians over consecutive real frames in sequence mode.
+
+    The frames (7-Scenes redkitchen, or the 3 shipped ones) are read first, then labeled
+    by :func:`pcseg.pipeline.label_sequence` with warped inter-frame cliques: the model
+    and labels are carried from frame to frame, as ``pcseg sequence`` does. The first
+    frame (k-means, several rounds) is left out of the medians.
+
+    Parameters
+    ----------
+    n_frames : int
+        Frames to label (at most the sequence's).
+    config : LabelConfig
+        Run as given and with ``warm_levels=1``.
+
+    Returns
+    -------
+    dict
+        ``frames`` (count), ``source`` (the sequence's name) and, for ``"3 levels"`` and
+        ``"--warm-levels 1"``: ``label_frame_ms``, ``step_ms``, ``stages_ms`` (by stage),
+        ``energy`` (medians) and ``flicker`` (mean).
+    """
+    from pcseg.io import open_sequence
+    from pcseg.pipeline.sequence import label_sequence
+    seq = open_sequence(_sequence_folder())
+    frames = [seq[i] for i in range(min(n_frames, len(seq)))]
+    out: dict[str, Any] = {"frames": len(frames), "source": seq.name}
+    for name, warm in (("3 levels", None), ("--warm-levels 1", 1)):
+        cfg = type(config)(**{**config.to_dict(), "warm_levels": warm})
+        # Only the figures are kept, not the steps: holding every frame's results would
+        # grow the process as a real run does not.
+        rows = [(dict(s.result.timings_ms), s.ms, s.result.energy, s.flicker)
+                for s in label_sequence(frames, cfg, clique_mode="warped")][1:]
+        stages = {k: float(np.median([r[0].get(k, 0.0) for r in rows]))
+                  for k in rows[0][0] if k != "class models"}
+        out[name] = {"label_frame_ms": float(np.median([sum(r[0].values()) for r in rows])),
+                     "step_ms": float(np.median([r[1] for r in rows])),
+                     "stages_ms": stages,
+                     "energy": float(np.median([r[2] for r in rows])),
+                     "flicker": float(np.nanmean([r[3] for r in rows]))}
+    return out
+
+
+def solver_comparison(terms: EnergyTerms, repeats: int) -> dict[str, dict[str, float]]:
+    """Energy and time of each solver on the same single-frame terms.
+
+    From a cold start (no previous frame); multi-scale with the pipeline's default
+    uncertain-pixel band. Alpha-expansion runs half as often (it is slow).
+
+    Parameters
+    ----------
+    terms : EnergyTerms
+        Without inter-frame ties.
+    repeats : int
+
+    Returns
+    -------
+    dict of str -> dict
+        By solver: ``ms``, ``energy`` and both as a ratio to single-scale expansion
+        (``time_ratio_vs_baseline``, ``energy_ratio_vs_baseline``).
+    """
+    from pcseg.crf.solvers import solve
+    from pcseg.pipeline import LabelConfig
+    band = LabelConfig().band_px
+    rows = {}
+    for name, solver, levels in (("icm multi-scale", "icm", 3),
+                                 ("icm single-scale", "icm", 1),
+                                 ("expansion multi-scale", "expansion", 3),
+                                 ("expansion single-scale (baseline)", "expansion", 1)):
+        reps = max(1, repeats // 2) if solver == "expansion" else repeats
+        ms, res = median_ms(lambda solver=solver, levels=levels: solve(
+            terms, solver, levels, band_px=band), reps)
+        rows[name] = {"ms": ms, "energy": res.energy}
+    base = rows["expansion single-scale (baseline)"]
+    for r in rows.values():
+        r["time_ratio_vs_baseline"] = r["ms"] / base["ms"]
+        r["energy_ratio_vs_baseline"] = r["energy"] / base["energy"]
+    return rows
+
+
+def normals_baseline(frame: Frame, cloud: OrganizedCloud, repeats: int) -> dict[str, float]:
+    """Legacy Open3D KD-tree normals against the organized normal map on the same points.
+
+    Parameters
+    ----------
+    frame : Frame
+    cloud : OrganizedCloud
+        The frame's cloud (its valid points get KD-tree normals).
+    repeats : int
+        Runs of the organized map (half as many of the KD-tree).
+
+    Returns
+    -------
+    dict of str -> float
+        ``organized_ms``, ``legacy_estimate_normals_ms``, ``speedup`` and
+        ``median_angle_between_deg``.
+    """
+    import open3d as o3d
+
+    from pcseg.cloud.organized import organized_cloud
+    pts = cloud.points[cloud.valid].astype(np.float64)
+
+    def legacy() -> np.ndarray:
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+        pc.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(30))
+        pc.orient_normals_towards_camera_location(np.zeros(3))
+        return np.asarray(pc.normals)
+
+    organized_ms, _ = median_ms(lambda: organized_cloud(frame.depth_m, frame.intrinsics),
+                                repeats)
+    legacy_ms, n_legacy = median_ms(legacy, max(1, repeats // 2))
+    cos = np.abs(np.einsum("nc,nc->n", n_legacy, cloud.normals[cloud.valid]))
+    return {"organized_ms": organized_ms, "legacy_estimate_normals_ms": legacy_ms,
+            "speedup": legacy_ms / organized_ms,
+            "median_angle_between_deg": float(np.degrees(np.arccos(np.clip(np.median(cos), 0,
+                                                                               1))))}
+
+
+def densecrf_baseline(frame: Frame, terms: EnergyTerms, repeats: int) -> dict[str, Any]:
+    """pydensecrf2 (5 mean-field steps) on the same unaries, if it is installed.
+
+    Parameters
+    ----------
+    frame : Frame
+        Its colours drive the bilateral kernel.
+    terms : EnergyTerms
+    repeats : int
+        Twice the runs made.
+
+    Returns
+    -------
+    dict
+        ``available`` False and a ``note``; or ``available`` True, ``ms`` and ``energy``
+        (pcseg's energy of the dense CRF's labels).
+    """
+    try:
+        import pydensecrf.densecrf as dcrf
+    except ImportError:
+        return {"available": False, "note": "pydensecrf2 not installed (pip install pcseg[bench])"}
+    h, w = terms.shape
+    k = terms.n_labels
+    u = terms.unary - terms.unary.min(axis=2, keepdims=True)
+    u = np.ascontiguousarray(u.transpose(2, 0, 1).reshape(k, -1), dtype=np.float32)
+
+    def run() -> np.ndarray:
+        d = dcrf.DenseCRF2D(w, h, k)
+        d.setUnaryEnergy(u)
+        d.addPairwiseGaussian(sxy=3, compat=3)
+        d.addPairwiseBilateral(sxy=60, srgb=10, rgbim=np.ascontiguousarray(frame.color),
+                               compat=5)
+        return np.argmax(np.array(d.inference(5)), axis=0).reshape(h, w)
+
+    from pcseg.crf.energy import energy
+    ms, labels = median_ms(run, max(1, repeats // 2))
+    # Scored with pcseg's energy, to set it beside the CRF solvers' (its own model differs).
+    return {"available": True, "ms": ms, "energy": energy(labels.astype(np.int32), terms)}
+
+
+def scaling(frame: Frame, model_cfg: LabelConfig, repeats: int) -> dict[str, dict]:
+    """Solve time against K and against pyramid levels; the cost of each energy term.
+
+    Parameters
+    ----------
+    frame : Frame
+        A 640x480 synthetic frame.
+    model_cfg : LabelConfig
+        Not used: the figures are for the default configuration with K varied.
+    repeats : int
+
+    Returns
+    -------
+    dict
+        ``vs_K`` (K -> ms), ``vs_levels`` (levels -> ms), ``terms_ms`` (term -> ms).
+    """
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.crf import models
+    from pcseg.crf.energy import LabelTie, tie_unary
+    from pcseg.crf.features import compute_features
+    from pcseg.crf.pairwise import pairwise_weights
+    from pcseg.crf.solvers import solve
+    from pcseg.pipeline import LabelConfig, build_terms
+    cloud = organized_cloud(frame.depth_m, frame.intrinsics)
+    fe = compute_features(frame.color, cloud)
+    out: dict[str, dict] = {"vs_K": {}, "vs_levels": {}, "terms_ms": {}}
+    for k in (2, 3, 5, 8, 12):
+        model, init = models.kmeans_init(fe.lab, fe.normals, fe.valid, k)
+        terms = build_terms(fe, model, LabelConfig(segments=k))
+        out["vs_K"][k], _ = median_ms(lambda terms=terms: solve(terms, "icm", 3), repeats)
+    model, init = models.kmeans_init(fe.lab, fe.normals, fe.valid, 5)
+    terms = build_terms(fe, model, LabelConfig())
+    for levels in (1, 2, 3, 4, 5):
+        out["vs_levels"][levels], _ = median_ms(
+            lambda levels=levels: solve(terms, "icm", levels), repeats)
+    out["terms_ms"]["unary (colour+normal Gaussians)"], _ = median_ms(
+        lambda: model.unaries(fe), repeats)
+    out["terms_ms"]["pairwise (region/LBP weights)"], _ = median_ms(
+        lambda: pairwise_weights(fe, LabelConfig()), repeats)
+    out["terms_ms"]["inter-frame tie (as unary)"], _ = median_ms(
+        lambda: tie_unary(LabelTie(init, 3.0), 5), repeats)
+    return out
+
+
+def run_bench(threads: int, repeats: int, quick: bool) -> dict[str, Any]:
+    """Every measurement of ``pcseg bench``.
+
+    Sequence mode is measured first, while the process is fresh, as ``pcseg sequence``
+    runs; then each frame of :func:`bench_frames`; then (not ``quick``) :func:`scaling`.
+
+    Parameters
+    ----------
+    threads : int
+        OpenCV's thread count (set here) and the count recorded; numpy's, numba's and
+        Open3D's are the caller's to set before importing this module.
+    repeats : int
+        Runs per median (at most 3 when ``quick``).
+    quick : bool
+        640x480 frames only, 15 sequence frames instead of 40, no scaling figures.
+
+    Returns
+    -------
+    results : dict
+        ``threads``, ``repeats``, ``numba`` (compiled kernels in use), ``sequence``
+        (:func:`sequence_times`), ``frames`` (by name: ``pixels``, ``stages_ms``,
+        ``solvers``, ``normals``, ``densecrf``), ``scaling`` (not ``quick``) and
+        ``peak_rss_mb``; JSON-serializable, and what :func:`results_table` reads.
+    """
+    from pcseg.pipeline import LabelConfig
+    cv2.setNumThreads(threads)
+    repeats = min(repeats, 3) if quick else repeats
+    config = LabelConfig()
+    results: dict[str, Any] = {"threads": threads, "repeats": repeats,
+                               "numba": compiled.AVAILABLE, "frames": {}}
+    log.info("bench: sequence mode")
+    results["sequence"] = sequence_times(15 if quick else 40, config)
+    for name, frame, read in bench_frames(quick):
+        log.info("bench: %s", name)
+        stages, terms, cloud, fe, model = stage_times(frame, read, repeats, config)
+        results["frames"][name] = {
+            "pixels": int(frame.depth_m.size), "stages_ms": stages,
+            "solvers": solver_comparison(terms.with_ties([]), repeats),
+            "normals": normals_baseline(frame, cloud, repeats),
+            "densecrf": densecrf_baseline(frame, terms, repeats)}
+    if not quick:
+        from pcseg import synth
+        f = next(iter(synth.make_sequence(0, 1))).frame
+        results["scaling"] = scaling(f, config, repeats)
+    results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return results
+
+
+def results_table(results: dict[str, Any]) -> str:
+    """The results of :func:`run_bench` as the text table ``pcseg bench`` prints.
+
+    Parameters
+    ----------
+    results : dict
+        As :func:`run_bench` returns it (or read back from its JSON).
+
+    Returns
+    -------
+    str
+        Stage medians per frame, then per frame its solvers and baselines, sequence mode,
+        the scaling figures when present, peak memory and the camera-rate budget; no
+        final newline.
+    """
+    out = []
+    frames = results["frames"]
+    names = list(frames)
+    stages = list(dict.fromkeys(s for f in frames.values() for s in f["stages_ms"]))
+    out.append("median ms per stage (sequence mode: warm model, previous labels; "
+               f"{results['threads']} thread(s), {results['repeats']} repeats)")
+    out.append(f"{'stage':<26}" + "".join(f"{n:>20}" for n in names))
+    for s in stages:
+        out.append(f"{s:<26}" + "".join(
+            f"{frames[n]['stages_ms'].get(s, float('nan')):>20.1f}" for n in names))
+    for n in names:
+        out.append(f"\nsolvers on {n}:")
+        for sname, r in frames[n]["solvers"].items():
+            out.append(f"  {sname:<36} {r['ms']:>9.1f} ms  energy {r['energy']:>14.1f}  "
+                       f"time x{r['time_ratio_vs_baseline']:.3f}  "
+                       f"energy x{r['energy_ratio_vs_baseline']:.5f}")
+        nb = frames[n]["normals"]
+        out.append(f"  normals: organized {nb['organized_ms']:.1f} ms vs legacy "
+                   f"estimate_normals {nb['legacy_estimate_normals_ms']:.1f} ms "
+                   f"(x{nb['speedup']:.1f} faster; median angle between "
+                   f"{nb['median_angle_between_deg']:.1f} deg)")
+        dc = frames[n]["densecrf"]
+        out.append("  dense CRF (pydensecrf2, 5 mean-field steps): " + (
+            f"{dc['ms']:.1f} ms, pcseg energy of its labels {dc['energy']:.1f}"
+            if dc["available"] else dc["note"]))
+    if "sequence" in results:
+        sq = results["sequence"]
+        out.append(f"\nsequence mode, {sq['frames']} consecutive frames of {sq['source']} "
+                   "(warped cliques, ICM; medians over frames 2..n):")
+        for name in ("3 levels", "--warm-levels 1"):
+            r = sq[name]
+            out.append(f"  {name:<16} label_frame {r['label_frame_ms']:6.1f} ms  whole step "
+                       f"{r['step_ms']:6.1f} ms  (" + ", ".join(
+                           f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
+                       + f")  energy {r['energy']:.0f}  flicker {100 * r['flicker']:.2f} %")
+    if "scaling" in results:
+        sc = results["scaling"]
+        out.append("\nscaling (ICM multi-scale solve, 640x480 synthetic):")
+        out.append("  vs K:      " + ", ".join(f"K={k}: {v:.1f} ms"
+                                               for k, v in sc["vs_K"].items()))
+        out.append("  vs levels: " + ", ".join(f"{k}: {v:.1f} ms"
+                                               for k, v in sc["vs_levels"].items()))
+        out.append("  terms:     " + ", ".join(f"{k} {v:.1f} ms"
+                                               for k, v in sc["terms_ms"].items()))
+        px = {n: f["stages_ms"]["total (no read/export)"] / f["pixels"] * 1e6
+              for n, f in frames.items() if n.startswith("synth")}
+        out.append("  ns per pixel (total): " + ", ".join(f"{n}: {v:.0f}"
+                                                          for n, v in px.items()))
+    budget = ""
+    if "sequence" in results:
+        budget = (f"; 33 ms budget vs sequence-mode label_frame "
+                  f"{results['sequence']['3 levels']['label_frame_ms']:.1f} ms (whole step "
+                  f"{results['sequence']['3 levels']['step_ms']:.1f} ms)")
+    out.append(f"\npeak RSS {results['peak_rss_mb']:.0f} MiB; compiled kernels: "
+               f"{results['numba']}{budget}")
+    return "\n".join(out)

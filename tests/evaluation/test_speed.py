@@ -1,0 +1,45 @@
+"""The bench's medians and its table as text (evaluation.speed); the measurements
+themselves run in ``pcseg bench``."""
+
+from pcseg.evaluation import speed
+
+
+def test_median_ms_returns_the_last_result():
+    calls = []
+    ms, out = speed.median_ms(lambda: calls.append(1) or len(calls), 3)
+    assert out == 3 and len(calls) == 3 and ms >= 0
+
+
+def test_the_frames_are_in_the_checkout():
+    assert (speed.SAMPLES / "nyu_0001" / "rgb.png").is_file()
+    assert (speed.SAMPLES / "sevenscenes_3").is_dir()
+
+
+def _results():
+    solver = {"ms": 2.0, "energy": 10.0, "time_ratio_vs_baseline": 0.5,
+              "energy_ratio_vs_baseline": 1.0}
+    frame = {"pixels": 100, "stages_ms": {"solve": 1.5, "total (no read/export)": 3.0},
+             "solvers": {"icm multi-scale": solver},
+             "normals": {"organized_ms": 1.0, "legacy_estimate_normals_ms": 10.0,
+                         "speedup": 10.0, "median_angle_between_deg": 5.0},
+             "densecrf": {"available": False, "note": "pydensecrf2 not installed"}}
+    step = {"label_frame_ms": 30.0, "step_ms": 35.0, "stages_ms": {"solve": 9.0},
+            "energy": 12.0, "flicker": 0.01}
+    return {"threads": 1, "repeats": 3, "numba": True, "peak_rss_mb": 512.0,
+            "frames": {"synth 10x10": frame},
+            "sequence": {"frames": 4, "source": "seq", "3 levels": step,
+                         "--warm-levels 1": step},
+            "scaling": {"vs_K": {2: 1.0}, "vs_levels": {1: 1.0}, "terms_ms": {"unary": 1.0}}}
+
+
+def test_results_table_sections():
+    text = speed.results_table(_results())
+    lines = text.splitlines()
+    assert lines[0].startswith("median ms per stage (sequence mode")
+    assert lines[1].split() == ["stage", "synth", "10x10"]
+    assert "solvers on synth 10x10:" in lines
+    assert any("pydensecrf2 not installed" in line for line in lines)
+    assert any(line.startswith("sequence mode, 4 consecutive frames of seq") for line in lines)
+    assert "  ns per pixel (total): synth 10x10: 30000" in lines
+    assert lines[-1] == ("peak RSS 512 MiB; compiled kernels: True; 33 ms budget vs "
+                         "sequence-mode label_frame 30.0 ms (whole step 35.0 ms)")
