@@ -33,6 +33,7 @@ from pcseg.output.components import label_components
 from pcseg.output.images import write_labels_png, write_overlay
 from pcseg.output.palette import colorize, label_palette
 from pcseg.output.ply import write_ply, write_region_plys
+from pcseg.output.render import render_views, write_render
 
 if TYPE_CHECKING:
     from pcseg.cloud.gravity import GravityEstimate
@@ -142,13 +143,12 @@ def write_camera_render(path: str | Path, frame: Frame, result: FrameResult) -> 
     pcseg.output.render.RenderError
         When offscreen rendering is unavailable on this machine.
     """
-    from pcseg.output import render
     cloud = result.cloud
     v = cloud.valid
     labels, names = result.output_labels()
-    images = render.render_views(cloud.points[v], colorize(labels)[v], ("camera",),
-                                 intrinsics=frame.intrinsics if frame.intrinsics.fy > 0 else None)
-    render.write_render(path, images, legend=(names, label_palette(len(names))))
+    images = render_views(cloud.points[v], colorize(labels)[v], ("camera",),
+                          intrinsics=frame.intrinsics if frame.intrinsics.fy > 0 else None)
+    write_render(path, images, legend=(names, label_palette(len(names))))
     return Path(path).name
 
 
