@@ -12,6 +12,7 @@ import time
 
 from pcseg.apps import common
 from pcseg.errors import InputError, check_choice
+from pcseg.exit_status import EXIT_OK
 
 EXAMPLES = """\
   # everything (both data sets, paper parameters and tuned smoothing): about 5 minutes
@@ -81,7 +82,6 @@ def run(args: argparse.Namespace) -> int:
     from pcseg.evaluation.ablation import select_rows
     from pcseg.evaluation.ablation.study import DATA_CHOICES, run_study
     from pcseg.pipeline import LabelConfig
-    from pcseg.pipeline.jobs import EXIT_OK
     check_choice("data set", args.data, DATA_CHOICES)
     rows = select_rows(
         [k.strip() for k in args.rows.split(",") if k.strip()] if args.rows else None)

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 from pcseg.apps import common
 from pcseg.errors import InputError
+from pcseg.exit_status import EXIT_OK
 
 EXAMPLES = """\
   pcseg bench                          # the full suite, one thread, table + out/bench.json
@@ -59,7 +60,6 @@ def run(args: argparse.Namespace) -> int:
     _pin_threads(args.threads)
     from pcseg.atomic import write_text
     from pcseg.evaluation import speed
-    from pcseg.pipeline.jobs import EXIT_OK
     results = speed.run_bench(args.threads, args.repeats, args.quick)
     print(speed.results_table(results))
     write_text(args.json, json.dumps(results, indent=1) + "\n")

@@ -4,7 +4,7 @@ The options of ``pcseg label`` and ``pcseg sequence`` are declared once, in
 :data:`pcseg.pipeline.options.OPTIONS`; :func:`command_parser` builds those two commands'
 parsers from that table, and :func:`add_declared` adds declared options to the parsers of
 the other commands (``train``, ``eval``, ``ablation``). The exit statuses are the library's
-(:mod:`pcseg.pipeline.jobs`). The library is imported only where it is needed, so that a
+(:mod:`pcseg.exit_status`). The library is imported only where it is needed, so that a
 command's ``--help`` stays quick.
 """
 
@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from pcseg.errors import InputError
+from pcseg.exit_status import EXIT_BAD_INPUT
 
 if TYPE_CHECKING:
     from pcseg.pipeline.options import Option
@@ -133,15 +134,12 @@ def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
     """Call ``func(args)``; its exit status.
 
     Bad input (:class:`~pcseg.errors.InputError`) becomes one line on stderr and
-    :data:`pcseg.pipeline.jobs.EXIT_BAD_INPUT`; an interrupt, 130 (128 + SIGINT).
+    :data:`pcseg.exit_status.EXIT_BAD_INPUT`; an interrupt, 130 (128 + SIGINT).
     """
     try:
         return func(args)
     except InputError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
-        # Imported here, not at the top: commands that use none of the pipeline (synth)
-        # start without loading it.
-        from pcseg.pipeline.jobs import EXIT_BAD_INPUT
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)

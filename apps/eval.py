@@ -15,7 +15,7 @@ from pathlib import Path
 from pcseg.apps import common, labeled
 from pcseg.errors import InputError, check_choice
 from pcseg.evaluation import scoring
-from pcseg.pipeline.jobs import EXIT_OK
+from pcseg.exit_status import EXIT_OK
 from pcseg.pipeline.options import label_config
 
 log = logging.getLogger("pcseg.eval")

@@ -6,6 +6,8 @@ import importlib
 import os
 import sys
 
+from pcseg.exit_status import EXIT_BAD_INPUT, EXIT_OK
+
 COMMANDS = {
     "label": ("pcseg.apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
     "sequence": ("pcseg.apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
@@ -26,16 +28,16 @@ USAGE = ("usage: pcseg COMMAND [options]   (pcseg COMMAND --help for each)\n"
 def _dispatch(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(USAGE)
-        return 0 if argv else 2
+        return EXIT_OK if argv else EXIT_BAD_INPUT
     if argv[0] in ("-V", "--version"):
         from pcseg import __version__
         print(f"pcseg {__version__}")
-        return 0
+        return EXIT_OK
     name = argv[0]
     if name not in COMMANDS:
         print(f"pcseg: unknown command {name!r}; valid commands: {', '.join(COMMANDS)}",
               file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     module = importlib.import_module(COMMANDS[name][0])
     return module.main(argv[1:])
 

@@ -11,6 +11,7 @@ import sys
 
 from pcseg.apps import common
 from pcseg.errors import InputError
+from pcseg.exit_status import EXIT_OK
 
 EXAMPLES = """\
   pcseg synth --seed 0 --frames 30 --out out/synth          # 640x480, Kinect-like noise
@@ -42,7 +43,6 @@ def run(args: argparse.Namespace) -> int:
     frames = synth.make_sequence(args.seed, args.frames, width=args.width, height=args.height,
                                  noise=not args.no_noise)
     synth.write_sequence(args.out, frames)
-    from pcseg.pipeline.jobs import EXIT_OK
     return EXIT_OK
 
 

@@ -13,7 +13,7 @@ import time
 
 from pcseg.apps import common, labeled
 from pcseg.evaluation import training
-from pcseg.pipeline.jobs import EXIT_OK
+from pcseg.exit_status import EXIT_OK
 
 log = logging.getLogger("pcseg.train")
 

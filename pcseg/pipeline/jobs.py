@@ -31,6 +31,7 @@ import numpy as np
 
 from pcseg.atomic import write_text
 from pcseg.errors import InputError
+from pcseg.exit_status import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
 from pcseg.output import colorize, timeline_image, write_image, write_labels_png
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
 from pcseg.pipeline import options as opts
@@ -47,9 +48,6 @@ log_sequence = logging.getLogger("pcseg.sequence")
 __all__ = ["JobResult", "label_frame_job", "label_sequence_job", "run_job", "JOBS",
            "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "THUMBNAILS", "rss_mb",
            "structure_model_maker"]
-
-#: Exit statuses of the commands: done; done but a picture is missing; bad input.
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 #: Thumbnails in the sequence's timeline.png.
 THUMBNAILS = 12
