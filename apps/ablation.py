@@ -11,8 +11,7 @@ import sys
 import time
 
 from pcseg.apps import common
-from pcseg.errors import InputError, check_choice
-from pcseg.exit_status import EXIT_OK
+from pcseg.errors import EXIT_OK, InputError, check_choice
 
 EXAMPLES = """\
   # everything (both data sets, paper parameters and tuned smoothing): about 5 minutes

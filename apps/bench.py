@@ -21,8 +21,7 @@ import sys
 from collections.abc import Sequence
 
 from pcseg.apps import common
-from pcseg.errors import InputError
-from pcseg.exit_status import EXIT_OK
+from pcseg.errors import EXIT_OK, InputError
 
 EXAMPLES = """\
   pcseg bench                          # the full suite, one thread, table + out/bench.json

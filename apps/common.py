@@ -4,7 +4,7 @@ The options of ``pcseg label`` and ``pcseg sequence`` are declared once, in
 :data:`pcseg.pipeline.options.OPTIONS`; :func:`command_parser` builds those two commands'
 parsers from that table, and :func:`add_declared` adds declared options to the parsers of
 the other commands (``train``, ``eval``, ``ablation``). The exit statuses are the library's
-(:mod:`pcseg.exit_status`). The library is imported only where it is needed, so that a
+(:mod:`pcseg.errors`). The library is imported only where it is needed, so that a
 command's ``--help`` stays quick.
 """
 
@@ -16,8 +16,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from pcseg.errors import InputError
-from pcseg.exit_status import EXIT_BAD_INPUT
+from pcseg.errors import EXIT_BAD_INPUT, InputError
 
 if TYPE_CHECKING:
     from pcseg.pipeline.options import Option
@@ -134,7 +133,7 @@ def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
     """Call ``func(args)``; its exit status.
 
     Bad input (:class:`~pcseg.errors.InputError`) becomes one line on stderr and
-    :data:`pcseg.exit_status.EXIT_BAD_INPUT`; an interrupt, 130 (128 + SIGINT).
+    :data:`pcseg.errors.EXIT_BAD_INPUT`; an interrupt, 130 (128 + SIGINT).
     """
     try:
         return func(args)

@@ -13,9 +13,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from pcseg.apps import common, labeled
-from pcseg.errors import InputError, check_choice
+from pcseg.errors import EXIT_OK, InputError, check_choice
 from pcseg.evaluation import scoring
-from pcseg.exit_status import EXIT_OK
 from pcseg.pipeline.options import label_config
 
 log = logging.getLogger("pcseg.eval")

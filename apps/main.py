@@ -6,7 +6,7 @@ import importlib
 import os
 import sys
 
-from pcseg.exit_status import EXIT_BAD_INPUT, EXIT_OK
+from pcseg.errors import EXIT_BAD_INPUT, EXIT_OK
 
 COMMANDS = {
     "label": ("pcseg.apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),

@@ -10,8 +10,7 @@ import argparse
 import sys
 
 from pcseg.apps import common
-from pcseg.errors import InputError
-from pcseg.exit_status import EXIT_OK
+from pcseg.errors import EXIT_OK, InputError
 
 EXAMPLES = """\
   pcseg synth --seed 0 --frames 30 --out out/synth          # 640x480, Kinect-like noise

@@ -12,8 +12,8 @@ import sys
 import time
 
 from pcseg.apps import common, labeled
+from pcseg.errors import EXIT_OK
 from pcseg.evaluation import training
-from pcseg.exit_status import EXIT_OK
 
 log = logging.getLogger("pcseg.train")
 

@@ -49,7 +49,8 @@ def _sha(path):
 
 def run_one(name, argv, tmp):
     out = Path(tmp) / name.replace(" ", "_")
-    cmd = [str(Path(sys.executable).parent / "pcseg"), *argv, "--out", str(out), "--no-render", "-q"]
+    quiet = ["--no-progress"] if argv[0] == "sequence" else []
+    cmd = [sys.executable, "-m", "pcseg", *argv, "--out", str(out), "--no-render", "-q", *quiet]
     subprocess.run(cmd, check=True)
     summary = json.loads((out / "summary.json").read_text())
     if argv[0] == "label":

@@ -1,9 +1,20 @@
-"""The one error type pcseg raises for bad input.
+"""The one error type pcseg raises for bad input, and the exit statuses it maps to.
 
 Every public function that takes user data validates it once and raises
 :class:`InputError` with a message that names the input, what was observed and what was
-expected. The command-line applications turn it into a one-line message and exit code 2.
+expected. The commands turn it into a one-line message and :data:`EXIT_BAD_INPUT`. This
+module imports nothing, so that commands that need none of the pipeline (``pcseg synth``,
+``pcseg --help``) start without loading it.
 """
+
+from __future__ import annotations
+
+#: Everything was done and written.
+EXIT_OK = 0
+#: Done, but something was not: a picture could not be rendered, a batch item failed.
+EXIT_FAILED = 1
+#: Bad input or options (:class:`InputError`); nothing was written.
+EXIT_BAD_INPUT = 2
 
 
 class InputError(ValueError):

@@ -23,7 +23,7 @@ def pcseg(*args, timeout=300, cwd=ROOT):
                           capture_output=True, text=True, timeout=timeout)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def nyu_frame():
     """NYU labeled frame 0001 at 640x480 (read once per test session)."""
     from pcseg.io import load_frame

@@ -3,7 +3,6 @@
 import shutil
 import subprocess
 import sys
-import tomllib
 import zipfile
 
 import pytest
@@ -12,6 +11,7 @@ from tests.helpers import NYU_ARGS, ROOT
 
 
 def _declared():
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
     return set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
                ["packages"])
 

@@ -30,8 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pcseg.atomic import write_text
-from pcseg.errors import InputError
-from pcseg.exit_status import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
+from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError
 from pcseg.output import colorize, timeline_image, write_image, write_labels_png
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
 from pcseg.pipeline import options as opts

@@ -1,0 +1,28 @@
+"""InputError and the commands' exit statuses: one definition (pcseg.errors), cheap to import."""
+
+import subprocess
+import sys
+
+import pytest
+
+from pcseg import errors
+from pcseg.pipeline import jobs
+
+
+def test_one_definition_re_exported_by_the_jobs():
+    assert (errors.EXIT_OK, errors.EXIT_FAILED, errors.EXIT_BAD_INPUT) == (0, 1, 2)
+    assert (jobs.EXIT_OK, jobs.EXIT_FAILED, jobs.EXIT_BAD_INPUT) == (0, 1, 2)
+    assert jobs.EXIT_BAD_INPUT is errors.EXIT_BAD_INPUT
+
+
+def test_importing_it_loads_no_pipeline():
+    code = ("import sys, pcseg.errors, pcseg.apps.common; "
+            "assert 'numpy' not in sys.modules and 'pcseg.pipeline' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_check_choice_lists_the_valid_choices():
+    assert errors.check_choice("solver", "icm", ("icm", "expansion")) == "icm"
+    message = "unknown solver 'x'; valid choices: icm, expansion"
+    with pytest.raises(errors.InputError, match=message):
+        errors.check_choice("solver", "x", ("icm", "expansion"))
