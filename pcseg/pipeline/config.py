@@ -36,7 +36,7 @@ class LabelConfig:
     band_px : int or None
         Expansion only: below the coarsest level only pixels near a parent-label
         boundary (within this many pixels) or whose unaries disagree with the parent are
-        re-solved; None re-solves every pixel (see :func:`pcseg.solvers.solve`). ICM
+        re-solved; None re-solves every pixel (see :func:`pcseg.crf.solvers.solve`). ICM
         finds those pixels by itself.
     warm_levels : int or None
         Pyramid levels for a frame that has the previous frame's labels (sequences);
