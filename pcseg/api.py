@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any, Union
+from typing import TYPE_CHECKING, Any, Union
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from pcseg.errors import InputError
 from pcseg.io import MAX_DEPTH_M, Frame, Intrinsics, read_intrinsics
 from pcseg.pipeline import FrameResult, LabelConfig, frame_inputs, label_frame
 from pcseg.pipeline.options import check_labels_options
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 #: What :func:`label` takes as intrinsics.
 IntrinsicsLike = Union[Intrinsics, "tuple[float, float, float, float]", str, PathLike, Any]
@@ -109,7 +112,7 @@ class LabelResult:
         counts = np.bincount(self.point_labels, minlength=len(self.names))
         return {name: int(c) for name, c in zip(self.names, counts)}
 
-    def to_open3d(self):
+    def to_open3d(self) -> o3d.t.geometry.PointCloud:
         """The labeled points as an ``open3d.t.geometry.PointCloud``.
 
         Returns

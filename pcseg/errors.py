@@ -3,11 +3,16 @@
 Every public function that takes user data validates it once and raises
 :class:`InputError` with a message that names the input, what was observed and what was
 expected. The commands turn it into a one-line message and :data:`EXIT_BAD_INPUT`. This
-module imports nothing, so that commands that need none of the pipeline (``pcseg synth``,
-``pcseg --help``) start without loading it.
+module imports only the standard library, so that commands that need none of the pipeline
+(``pcseg synth``, ``pcseg --help``) start without loading it.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import TypeVar
+
+T = TypeVar("T")
 
 #: Everything was done and written.
 EXIT_OK = 0
@@ -21,7 +26,7 @@ class InputError(ValueError):
     """Bad user input: a missing or unreadable file, a wrong shape, an unknown option."""
 
 
-def check_choice(name, value, choices):
+def check_choice(name: str, value: T, choices: Iterable[object]) -> T:
     """Raise :class:`InputError` unless ``value`` is one of ``choices``.
 
     Parameters

@@ -95,5 +95,6 @@ class LabelConfig:
         if self.rounds < 1:
             raise InputError(f"rounds is {self.rounds}; expected at least 1")
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, object]:
+        """The parameters as a JSON-ready dict."""
         return asdict(self)
