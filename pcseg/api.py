@@ -28,7 +28,8 @@ import numpy as np
 
 from pcseg.errors import InputError
 from pcseg.io import MAX_DEPTH_M, Frame, Intrinsics, read_intrinsics
-from pcseg.pipeline import FrameResult, LabelConfig, frame_inputs, label_frame
+from pcseg.pipeline import FrameResult, LabelConfig, label_frame
+from pcseg.pipeline.modes import mode_model, structure_model_maker
 from pcseg.pipeline.options import check_labels_options
 
 if TYPE_CHECKING:
@@ -304,14 +305,6 @@ def label(color: np.ndarray, depth: np.ndarray, intrinsics: IntrinsicsLike, *,
     model = _model(model, labels, max_walls)
     frame = _frame(color, depth, intrinsics, depth_scale, depth_max_m, name)
     read_ms = (time.perf_counter() - t0) * 1e3
-    inputs = frame_inputs(frame, config)
-    gravity = None
-    extra_ms = {}
-    if labels == "structure":
-        from pcseg.structure import prepare_structure
-        t1 = time.perf_counter()
-        model, gravity = prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)
-        extra_ms["gravity+structure model"] = (time.perf_counter() - t1) * 1e3
     prev = None
     if prev_labels is not None:
         prev = np.asarray(prev_labels)
@@ -319,8 +312,10 @@ def label(color: np.ndarray, depth: np.ndarray, intrinsics: IntrinsicsLike, *,
             raise InputError(f"prev_labels are {prev.shape[1]}x{prev.shape[0]} but the frame "
                              f"is {frame.shape[1]}x{frame.shape[0]}")
         prev = prev.astype(np.int32)
-    result = label_frame(frame, config, model=model, prev_labels=prev, inputs=inputs)
-    result.timings_ms = {"read": read_ms, **result.timings_ms, **extra_ms}
+    mode = mode_model(frame, config, labels, model, max_walls)
+    result = label_frame(frame, config, model=mode.model, prev_labels=prev, inputs=mode.inputs)
+    result.timings_ms = {"read": read_ms, **result.timings_ms, **mode.timings_ms}
+    gravity = mode.gravity
     out_labels, names = result.output_labels()
     used = {"labels": labels, "model": model_path, "depth_scale": depth_scale,
             "depth_max_m": depth_max_m}
@@ -393,13 +388,7 @@ def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "s
     else:
         frames = source
     stop = None if max_frames is None else start + max_frames
-    make_model = None
-    if labels == "structure":
-        from pcseg.structure import prepare_structure
-
-        def make_model(frame, inputs):
-            return prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
-
+    make_model = structure_model_maker(config, max_walls) if labels == "structure" else None
     steps = run_sequence(islice(iter(frames), start, stop), config, clique, model=model,
                          later_rounds=later_rounds, use_poses=use_poses, make_model=make_model)
     used = {"labels": labels, "clique": clique, "depth_max_m": depth_max_m}

@@ -34,19 +34,18 @@ from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError
 from pcseg.output import colorize, timeline_image, write_image, write_labels_png
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
 from pcseg.pipeline import options as opts
+from pcseg.pipeline.frame import label_frame
+from pcseg.pipeline.modes import mode_model, structure_model_maker
 
 if TYPE_CHECKING:
-    from pcseg.io import Frame
-    from pcseg.pipeline.config import LabelConfig
-    from pcseg.pipeline.frame import FrameInputs, LabelModel
+    from pcseg.pipeline.frame import LabelModel
 
 # The commands' names: their log lines read as before the jobs moved out of the commands.
 log_label = logging.getLogger("pcseg.label")
 log_sequence = logging.getLogger("pcseg.sequence")
 
 __all__ = ["JobResult", "label_frame_job", "label_sequence_job", "run_job", "JOBS",
-           "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "THUMBNAILS", "rss_mb",
-           "structure_model_maker"]
+           "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "THUMBNAILS", "rss_mb"]
 
 #: Thumbnails in the sequence's timeline.png.
 THUMBNAILS = 12
@@ -107,7 +106,6 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
         For bad options or input, before anything is written.
     """
     from pcseg.io import Intrinsics, load_frame, read_depth_raw
-    from pcseg.pipeline.frame import frame_inputs, label_frame
 
     t_start = time.perf_counter()
     o = opts.resolve("label", options)
@@ -122,22 +120,12 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
     t0 = time.perf_counter()
     frame = load_frame(o.color, o.depth, intr, o.depth_scale, o.depth_max, o.byteswap)
     read_ms = (time.perf_counter() - t0) * 1e3
-    model = _load_model(o.model)
-    gravity = None
-    structure_ms = None
-    inputs = frame_inputs(frame, config)
-    if o.labels == "structure":
-        from pcseg.structure import prepare_structure
-        t0 = time.perf_counter()
-        model, gravity = prepare_structure(frame, config, max_walls=o.max_walls, inputs=inputs)
-        structure_ms = (time.perf_counter() - t0) * 1e3
-    n_labels = model.n_labels if model else config.segments
-    prev = read_prev_labels(o.prev_labels, frame.shape, n_labels) if o.prev_labels else None
-
-    result = label_frame(frame, config, model=model, prev_labels=prev, inputs=inputs)
-    timings = {"read": read_ms, **result.timings_ms}
-    if structure_ms is not None:
-        timings["gravity+structure model"] = structure_ms
+    mode = mode_model(frame, config, o.labels, _load_model(o.model), o.max_walls)
+    prev = read_prev_labels(o.prev_labels, frame.shape, mode.n_labels(config)) \
+        if o.prev_labels else None
+    result = label_frame(frame, config, model=mode.model, prev_labels=prev, inputs=mode.inputs)
+    timings = {"read": read_ms, **result.timings_ms, **mode.timings_ms}
+    gravity = mode.gravity
 
     # Everything is computed: only now does anything appear in the output folder.
     out = Path(out)
@@ -159,29 +147,6 @@ def _open_input(o: Any) -> Any:
                                  ("depth_glob", o.depth_glob)) if v is not None}
     return open_sequence(o.input, o.format, depth_max_m=o.depth_max,
                          intrinsics=o.intrinsics, **options)
-
-
-def structure_model_maker(config: LabelConfig, max_walls: int
-                          ) -> Callable[[Frame, FrameInputs], LabelModel]:
-    """``make_model`` for :func:`pcseg.pipeline.label_sequence`: the structure model of the
-    first frame's gravity.
-
-    Parameters
-    ----------
-    config : LabelConfig
-    max_walls : int
-
-    Returns
-    -------
-    make_model : callable
-        ``make_model(frame, inputs) -> StructureModel``.
-    """
-    from pcseg.structure import prepare_structure
-
-    def make_model(frame: Frame, inputs: FrameInputs) -> LabelModel:
-        return prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
-
-    return make_model
 
 
 def rss_mb() -> float:

@@ -1,0 +1,93 @@
+"""The label modes: segments (unsupervised, or a trained model's classes) or structure.
+
+In structure mode the frame's gravity is estimated and a
+:class:`pcseg.structure.StructureModel` (floor, ceiling, one label per wall direction,
+other) is built from the frame's own features before
+:func:`pcseg.pipeline.label_frame` solves (:func:`mode_model`); in a sequence the first
+frame's model is built so and then carried (:func:`structure_model_maker`). ``pcseg.label``, the
+``pcseg label`` / ``pcseg sequence`` jobs and batch items all go through here.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, NamedTuple
+
+from pcseg.pipeline.config import LabelConfig
+from pcseg.pipeline.frame import FrameInputs, LabelModel, frame_inputs
+
+if TYPE_CHECKING:
+    from pcseg.cloud.gravity import GravityEstimate
+    from pcseg.io import Frame
+
+__all__ = ["ModeModel", "mode_model", "structure_model_maker"]
+
+
+class ModeModel(NamedTuple):
+    """The label model of one frame in a label mode, and what was computed for it."""
+
+    model: LabelModel | None
+    gravity: GravityEstimate | None
+    inputs: FrameInputs
+    timings_ms: dict[str, float]
+
+    def n_labels(self, config: LabelConfig) -> int:
+        """Labels the solve will use (the model's, or ``config.segments`` for k-means)."""
+        return self.model.n_labels if self.model is not None else config.segments
+
+
+def mode_model(frame: Frame, config: LabelConfig, labels: str = "segments",
+               model: LabelModel | None = None, max_walls: int = 4) -> ModeModel:
+    """The cloud, features and label model of a frame in a label mode, before solving.
+
+    Parameters
+    ----------
+    frame : pcseg.io.Frame
+    config : LabelConfig
+    labels : {"segments", "structure"}
+        Checked by the caller (:func:`pcseg.pipeline.options.check_labels_options`).
+    model : LabelModel, optional
+        A trained model (segments mode); None for k-means segments.
+    max_walls : int
+        Most wall directions in structure mode.
+
+    Returns
+    -------
+    ModeModel
+        Pass ``model`` and ``inputs`` on to :func:`pcseg.pipeline.label_frame`; in
+        structure mode ``gravity`` is set and ``timings_ms`` holds
+        ``"gravity+structure model"``.
+    """
+    inputs = frame_inputs(frame, config)
+    gravity = None
+    ms = {}
+    if labels == "structure":
+        from pcseg.structure import prepare_structure
+        t0 = time.perf_counter()
+        model, gravity = prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)
+        ms["gravity+structure model"] = (time.perf_counter() - t0) * 1e3
+    return ModeModel(model, gravity, inputs, ms)
+
+
+def structure_model_maker(config: LabelConfig, max_walls: int
+                          ) -> Callable[[Frame, FrameInputs], LabelModel]:
+    """``make_model`` for :func:`pcseg.pipeline.label_sequence`: the structure model of the
+    first frame's gravity.
+
+    Parameters
+    ----------
+    config : LabelConfig
+    max_walls : int
+
+    Returns
+    -------
+    make_model : callable
+        ``make_model(frame, inputs) -> StructureModel``.
+    """
+    from pcseg.structure import prepare_structure
+
+    def make_model(frame: Frame, inputs: FrameInputs) -> LabelModel:
+        return prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
+
+    return make_model
