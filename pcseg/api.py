@@ -16,8 +16,9 @@ features -> energy -> multi-scale solve) and :mod:`pcseg.output` (files).
 
 from __future__ import annotations
 
+import inspect
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -233,17 +234,16 @@ def depth_in_metres(depth: np.ndarray, depth_scale: float | None = None,
     return depth_to_metres(depth, depth_scale, depth_max_m)
 
 
-def _config(options: dict[str, Any]) -> LabelConfig:
+def _config(options: dict[str, Any], func: Callable) -> LabelConfig:
+    """The LabelConfig of ``**options``; an unknown name lists every keyword of ``func``."""
     names = set(LabelConfig.__dataclass_fields__)
     unknown = sorted(set(options) - names)
     if unknown:
+        own = [p.name for p in inspect.signature(func).parameters.values()
+               if p.kind is inspect.Parameter.KEYWORD_ONLY]
         raise InputError(f"unknown option {unknown[0]!r}; valid options: "
-                         f"{', '.join(sorted(names | _OWN_OPTIONS))}")
+                         f"{', '.join(sorted(names | set(own)))}")
     return LabelConfig(**options)
-
-
-_OWN_OPTIONS = {"labels", "model", "max_walls", "prev_labels", "depth_scale", "depth_max_m",
-                "name"}
 
 
 def _model(model: Any, labels: str, max_walls: int):
@@ -300,7 +300,7 @@ def label(color: np.ndarray, depth: np.ndarray, intrinsics: IntrinsicsLike, *,
         observed and what was expected.
     """
     t0 = time.perf_counter()
-    config = _config(options)
+    config = _config(options, label)
     model_path = str(model) if isinstance(model, (str, PathLike)) else None
     model = _model(model, labels, max_walls)
     frame = _frame(color, depth, intrinsics, depth_scale, depth_max_m, name)
@@ -374,7 +374,7 @@ def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "s
 
     from pcseg.pipeline import label_sequence as run_sequence
 
-    config = _config(options)
+    config = _config(options, label_sequence)
     model = _model(model, labels, max_walls)
     if start < 0 or (max_frames is not None and max_frames < 1):
         raise InputError(f"start is {start} and max_frames {max_frames}; expected start >= 0 "
