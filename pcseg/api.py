@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Union
 import numpy as np
 
 from pcseg.errors import InputError
-from pcseg.io import MAX_DEPTH_M, Frame, Intrinsics, read_intrinsics
+from pcseg.io import Frame, Intrinsics, read_intrinsics
 from pcseg.pipeline import FrameResult, LabelConfig, label_frame
 from pcseg.pipeline.modes import mode_model, structure_model_maker
 from pcseg.pipeline.options import check_labels_options
@@ -214,20 +214,13 @@ def depth_in_metres(depth: np.ndarray, depth_scale: float | None = None,
     -------
     (H, W) float32
     """
-    from pcseg.io import depth_to_metres
+    from pcseg.io import check_metres, depth_to_metres
 
     depth = np.asarray(depth)
     if depth_scale is None:
-        if not np.issubdtype(depth.dtype, np.floating):
-            raise InputError(f"depth is {depth.dtype}; expected float metres. Convert it "
-                             "with depth / 1000 for millimetres (5000 TUM, 10000 NYU), or "
-                             "pass depth_scale=1000")
-        finite = depth[np.isfinite(depth)]
-        top = float(finite.max()) if finite.size else 0.0
-        if top > MAX_DEPTH_M:  # checked before depth_max_m drops them all
-            raise InputError(f"depth reaches {top:g} m, farther than any room; is it in "
-                             "millimetres? Divide by 1000 (5000 TUM, 10000 NYU) or pass "
-                             "depth_scale")
+        # Checked here, before depth_max_m turns depths in the wrong unit into holes.
+        check_metres(depth, how="convert it (depth / 1000 for millimetres, 5000 TUM, "
+                     "10000 NYU) or pass depth_scale=1000")
         # NaN marks missing depth in many float sources (Open3D, ROS): a hole, as 0 is.
         depth = np.where(np.isnan(depth), 0.0, depth)
         depth_scale = 1.0

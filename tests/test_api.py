@@ -7,17 +7,11 @@ import pcseg
 from tests.helpers import NYU, SAMPLES
 
 
-@pytest.fixture(scope="module")
-def small():
+@pytest.fixture
+def small(nyu_small):
     """NYU 0001 at 160x120 as plain arrays: RGB uint8, depth float metres, intrinsics."""
-    import cv2
-
-    from tests.helpers import nyu_frame
-    f = nyu_frame()
-    color = cv2.resize(f.color, (160, 120), interpolation=cv2.INTER_AREA)
-    depth = cv2.resize(f.depth_m, (160, 120), interpolation=cv2.INTER_NEAREST)
-    i = f.intrinsics.scaled(160, 120)
-    return color, depth, (i.fx, i.fy, i.cx, i.cy)
+    i = nyu_small.intrinsics
+    return nyu_small.color, nyu_small.depth_m, (i.fx, i.fy, i.cx, i.cy)
 
 
 def test_all_lists_importable_names():

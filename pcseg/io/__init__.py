@@ -11,7 +11,7 @@ expected.
 
 from __future__ import annotations
 
-from pcseg.io.frame import MAX_DEPTH_M, Frame, check_frame, load_frame
+from pcseg.io.frame import MAX_DEPTH_M, Frame, check_frame, check_metres, load_frame
 from pcseg.io.images import (
                              COLOR_SUFFIXES,
                              DEPTH_SUFFIXES,
@@ -43,7 +43,7 @@ __all__ = [
     "Intrinsics", "read_intrinsics",
     "COLOR_SUFFIXES", "DEPTH_SUFFIXES", "read_color", "read_depth_raw", "swap_bytes",
     "depth_to_metres", "read_depth",
-    "MAX_DEPTH_M", "Frame", "check_frame", "load_frame",
+    "MAX_DEPTH_M", "Frame", "check_frame", "check_metres", "load_frame",
     # sequences
     "FORMATS", "list_formats", "detect_format", "open_sequence", "Sequence", "FrameRef",
     "Layout", "associate_timestamps", "check_pose", "quaternion_pose", "read_redwood_log",

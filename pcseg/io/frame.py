@@ -21,7 +21,7 @@ from pcseg.errors import InputError
 from pcseg.io.images import read_color, read_depth
 from pcseg.io.intrinsics import Intrinsics, read_intrinsics
 
-__all__ = ["MAX_DEPTH_M", "Frame", "check_frame", "load_frame"]
+__all__ = ["MAX_DEPTH_M", "Frame", "check_frame", "check_metres", "load_frame"]
 
 log = logging.getLogger(__name__)
 
@@ -33,18 +33,21 @@ _CONVERT = ("divide by the depth scale (e.g. depth / 1000 for millimetres) or re
             "with pcseg.io.read_depth")
 
 
-def _check_metres(depth_m: Any) -> None:
-    """Raise InputError unless ``depth_m`` is floating point with no finite value too far."""
+def check_metres(depth_m: Any, how: str = _CONVERT) -> None:
+    """Raise InputError unless ``depth_m`` is floating point with no finite value too far.
+
+    ``how`` ends the message: how to convert the depth to metres.
+    """
     depth = np.asarray(depth_m)
     if not np.issubdtype(depth.dtype, np.floating):
-        raise InputError(f"depth is {depth.dtype}; expected float32 metres: {_CONVERT}")
+        raise InputError(f"depth is {depth.dtype}; expected float32 metres: {how}")
     # One comparison in the common case; NaN compares False and inf is left to the readers.
     if depth.size and (depth > MAX_DEPTH_M).any():
         finite = depth[np.isfinite(depth)]
         if finite.size and float(finite.max()) > MAX_DEPTH_M:
             raise InputError(f"depth values reach {float(finite.max()):.6g} m; expected metres "
                              f"(no room is deeper than {MAX_DEPTH_M:g} m): this looks like "
-                             f"millimetres or another unit; {_CONVERT}")
+                             f"millimetres or another unit; {how}")
 
 
 @dataclass
@@ -76,7 +79,7 @@ class Frame:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        _check_metres(self.depth_m)
+        check_metres(self.depth_m)
 
     @property
     def shape(self) -> tuple[int, int]:
