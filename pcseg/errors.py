@@ -26,6 +26,23 @@ class InputError(ValueError):
     """Bad user input: a missing or unreadable file, a wrong shape, an unknown option."""
 
 
+class Interrupted(BaseException):
+    """The run was stopped by a signal (SIGTERM, SIGINT) turned into an exception.
+
+    A BaseException, like :class:`KeyboardInterrupt`, so that ``except Exception`` does not
+    swallow it; jobs catch it to mark their output folder interrupted, then re-raise.
+
+    Attributes
+    ----------
+    signal_number : int
+        The signal (``signal.SIGTERM`` = 15); the command exits with 128 + it.
+    """
+
+    def __init__(self, signal_number: int, message: str | None = None) -> None:
+        super().__init__(message or f"interrupted by signal {signal_number}")
+        self.signal_number = signal_number
+
+
 def check_choice(name: str, value: T, choices: Iterable[object]) -> T:
     """Raise :class:`InputError` unless ``value`` is one of ``choices``.
 
