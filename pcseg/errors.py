@@ -9,6 +9,7 @@ module imports only the standard library, so that commands that need none of the
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterable
 from typing import TypeVar
 
@@ -20,6 +21,10 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 #: Bad input or options (:class:`InputError`); nothing was written.
 EXIT_BAD_INPUT = 2
+#: Stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_SIGINT = 128 + signal.SIGINT
+#: Stopped by SIGTERM (128 + SIGTERM).
+EXIT_SIGTERM = 128 + signal.SIGTERM
 
 
 class InputError(ValueError):
@@ -27,20 +32,48 @@ class InputError(ValueError):
 
 
 class Interrupted(BaseException):
-    """The run was stopped by a signal (SIGTERM, SIGINT) turned into an exception.
+    """The run was asked to stop by a signal (SIGTERM; Ctrl-C stays KeyboardInterrupt).
 
-    A BaseException, like :class:`KeyboardInterrupt`, so that ``except Exception`` does not
-    swallow it; jobs catch it to mark their output folder interrupted, then re-raise.
+    A BaseException, like :class:`KeyboardInterrupt`, so that no ``except Exception`` on
+    the way swallows it: a job that catches it (to mark its output folder interrupted)
+    re-raises it, and the command turns it into one line and :attr:`exit_status`.
+
+    Parameters
+    ----------
+    signal_number : int
+        The signal received (``signal.SIGTERM`` = 15); the command exits with 128 + it.
+    message : str, optional
+        Default: ``"stopped by SIGTERM"``.
 
     Attributes
     ----------
     signal_number : int
-        The signal (``signal.SIGTERM`` = 15); the command exits with 128 + it.
     """
 
-    def __init__(self, signal_number: int, message: str | None = None) -> None:
-        super().__init__(message or f"interrupted by signal {signal_number}")
-        self.signal_number = signal_number
+    def __init__(self, signal_number: int = signal.SIGTERM, message: str | None = None) -> None:
+        self.signal_number = int(signal_number)
+        try:
+            name = signal.Signals(self.signal_number).name
+        except ValueError:
+            name = f"signal {self.signal_number}"
+        super().__init__(message or f"stopped by {name}")
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal number, as a shell reports a command the signal ended."""
+        return 128 + self.signal_number
+
+
+def raise_interrupted(signal_number: int, frame: object = None) -> None:
+    """A signal handler raising :class:`Interrupted` (``signal.signal(SIGTERM, ...)``).
+
+    Parameters
+    ----------
+    signal_number : int
+    frame : frame or None
+        Unused (the signal module's handler signature).
+    """
+    raise Interrupted(signal_number)
 
 
 def check_choice(name: str, value: T, choices: Iterable[object]) -> T:
