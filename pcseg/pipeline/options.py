@@ -20,6 +20,7 @@ mean together is here too: :func:`label_config` (the model options as a ``LabelC
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -28,8 +29,9 @@ from typing import Any
 from pcseg.errors import InputError
 from pcseg.pipeline.config import LabelConfig
 
-__all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "options_of", "resolve",
-           "label_config", "check_labels_options", "intrinsics_from_options"]
+__all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "MAX_PIXELS", "options_of",
+           "resolve", "check_option_values", "label_config", "check_labels_options",
+           "intrinsics_from_options"]
 
 #: The commands whose options are declared here: one frame, one sequence.
 COMMANDS = ("label", "sequence")
@@ -38,6 +40,9 @@ COMMANDS = ("label", "sequence")
 LABEL_MODES = ("segments", "structure")
 #: The output folder: an option of both commands, but a job's own argument.
 OUT = "out"
+#: Default of ``--max-pixels``: the largest image (width x height) read, checked from the
+#: file's header before decoding.
+MAX_PIXELS = 40_000_000
 
 
 def _solvers() -> tuple[str, ...]:
@@ -93,6 +98,12 @@ class Option:
     manifest : bool
         A key of a ``pcseg batch`` manifest; False for the options the batch sets itself
         (``out``, ``no_progress``).
+    minimum, maximum : float or None
+        Valid range of a number option, inclusive (None: unbounded on that side). Float
+        options must also be finite. Shown in ``--help`` and checked before any work by
+        :func:`check_option_values` (command line and manifests alike).
+    above : float or None
+        Exclusive lower bound instead of ``minimum`` (``depth_scale`` > 0).
     """
 
     name: str
@@ -106,6 +117,9 @@ class Option:
     choices: Callable[[], tuple[str, ...]] | None = None
     metavar: str | None = None
     manifest: bool = True
+    minimum: float | None = None
+    maximum: float | None = None
+    above: float | None = None
 
     @property
     def flag(self) -> str | None:
@@ -123,10 +137,71 @@ class Option:
         return values
 
     def help_text(self) -> str:
-        """:attr:`help` with ``{choices}`` filled in."""
-        if "{choices}" not in self.help:
-            return self.help
-        return self.help.replace("{choices}", ", ".join(self.choices() if self.choices else ()))
+        """:attr:`help` with ``{choices}`` filled in, and the valid range of a number."""
+        text = self.help
+        if "{choices}" in text:
+            text = text.replace("{choices}", ", ".join(self.choices() if self.choices else ()))
+        valid = self.range_text()
+        return f"{text} [{valid}]" if valid else text
+
+    def range_text(self) -> str:
+        """The valid values of a number option (``"1..64"``, ``"> 0, <= 1e+06"``); empty
+        for the other options. Float options must be finite as well."""
+        if self.type not in (int, float):
+            return ""
+        def fmt(v: float) -> str:
+            return str(int(v)) if self.type is int else f"{v:g}"
+        if self.minimum is not None and self.maximum is not None and self.above is None:
+            return f"{fmt(self.minimum)}..{fmt(self.maximum)}"
+        parts = []
+        if self.above is not None:
+            parts.append(f"> {fmt(self.above)}")
+        elif self.minimum is not None:
+            parts.append(f">= {fmt(self.minimum)}")
+        if self.maximum is not None:
+            parts.append(f"<= {fmt(self.maximum)}")
+        return ", ".join(parts)
+
+    def check_value(self, value: Any) -> Any:
+        """``value`` if it is valid for this option; InputError otherwise.
+
+        Parameters
+        ----------
+        value : object
+            None (not given) is always valid. A number option takes an ``int`` (also for a
+            float option) or a ``float``, never a ``bool``, within the range.
+
+        Returns
+        -------
+        value : object
+
+        Raises
+        ------
+        InputError
+            Naming the option's flag, the value and the valid range.
+        """
+        if value is None or self.type not in (int, float):
+            return value
+        name = self.flag or self.name
+        kinds = (int,) if self.type is int else (int, float)
+        expected = f"{'an integer' if self.type is int else 'a finite number'} in " \
+                   f"{self.range_text()}"
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise InputError(f"{name} is {value!r}; expected {expected}")
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond float: beyond every range here
+            number = math.inf
+        ok = math.isfinite(number)
+        if self.above is not None:
+            ok = ok and number > self.above
+        if self.minimum is not None:
+            ok = ok and number >= self.minimum
+        if self.maximum is not None:
+            ok = ok and number <= self.maximum
+        if not ok:
+            raise InputError(f"{name} is {value!r}; expected {expected}")
+        return value
 
 
 _CONFIG = {f.name: f.default for f in dataclasses.fields(LabelConfig)}
@@ -139,16 +214,16 @@ OPTIONS: tuple[Option, ...] = (
            group="input", required=True),
     Option("depth", str, help="depth image (16-bit PNG/PGM or float .npy)", commands=_LABEL,
            group="input", required=True),
-    Option("depth_scale", float, 1000.0, commands=_LABEL, group="input",
+    Option("depth_scale", float, 1000.0, commands=_LABEL, group="input", above=0, maximum=1e6,
            help="stored depth units per metre (1000 mm, 5000 TUM, 10000 NYU labeled)"),
     Option("depth_max", float, 10.0, commands=_LABEL, group="input", metavar="DEPTH_MAX_M",
-           help="depths beyond this many metres are invalid"),
+           above=0, maximum=1000, help="depths beyond this many metres are invalid"),
     Option("byteswap", bool, commands=_LABEL, group="input",
            help="swap the bytes of 16-bit depth (NYU raw little-endian PGM)"),
     Option("intrinsics", str, help="Open3D PinholeCameraIntrinsic JSON", commands=_LABEL,
            group="input"),
     *(Option(name, float, help=f"{name} in pixels (instead of --intrinsics)", commands=_LABEL,
-             group="input") for name in ("fx", "fy", "cx", "cy")),
+             group="input", minimum=-1e6, maximum=1e6) for name in ("fx", "fy", "cx", "cy")),
     Option("prev_labels", str, commands=_LABEL, group="input",
            help="labels.png of the previous frame, for the inter-frame term (beta3)"),
     # ---- pcseg sequence: the sequence folder and how to read it
@@ -159,40 +234,50 @@ OPTIONS: tuple[Option, ...] = (
     Option("intrinsics", str, help="intrinsics JSON overriding the layout's",
            commands=_SEQUENCE),
     Option("depth_scale", float, help="depth units per metre (folders format)",
-           commands=_SEQUENCE),
+           commands=_SEQUENCE, above=0, maximum=1e6),
     Option("depth_max", float, 10.0, commands=_SEQUENCE, metavar="DEPTH_MAX_M",
-           help="depths beyond this many metres are invalid"),
+           above=0, maximum=1000, help="depths beyond this many metres are invalid"),
     Option("color_glob", str, help="colour file glob (folders format)", commands=_SEQUENCE),
     Option("depth_glob", str, help="depth file glob (folders format)", commands=_SEQUENCE),
     Option("clique", str, "warped", help="inter-frame cliques: {choices}", commands=_SEQUENCE,
            choices=_clique_modes),
     Option("no_poses", bool, commands=_SEQUENCE,
            help="estimate motion by RGB-D odometry even when the layout has poses"),
-    Option("start", int, 0, help="first frame index", commands=_SEQUENCE),
-    Option("max_frames", int, help="label at most this many frames", commands=_SEQUENCE),
+    Option("start", int, 0, help="first frame index", commands=_SEQUENCE, minimum=0,
+           maximum=10 ** 9),
+    Option("max_frames", int, help="label at most this many frames", commands=_SEQUENCE,
+           minimum=1, maximum=10 ** 9),
     Option("later_rounds", int, 1, help="unsupervised rounds for frames after the first",
-           commands=_SEQUENCE),
+           commands=_SEQUENCE, minimum=1, maximum=100),
+    # ---- both: how much may be read
+    Option("max_pixels", int, MAX_PIXELS, group="input", minimum=1, maximum=10 ** 10,
+           help="largest image read (width x height, from the file's header before "
+                "decoding)"),
     # ---- both: the model (defaults: LabelConfig's, the paper's)
     Option("labels", str, "segments", group="model", choices=_label_modes,
            help="segments (unsupervised or --model classes) or structure (floor, "
                 "ceiling, one label per wall direction, other; from gravity)"),
-    Option("max_walls", int, 4, group="model",
+    Option("max_walls", int, 4, group="model", minimum=1, maximum=16,
            help="most wall directions (wall-1..wall-N) with --labels structure"),
     Option("solver", str, _CONFIG["solver"], help="icm or expansion", group="model",
            choices=_solvers),
-    Option("segments", int, _CONFIG["segments"], help="unsupervised segments K", group="model"),
+    Option("segments", int, _CONFIG["segments"], help="unsupervised segments K", group="model",
+           minimum=1, maximum=64),
     Option("model", str, help="class model JSON (from pcseg train) instead of segments",
            group="model"),
     Option("levels", int, _CONFIG["levels"], help="pyramid levels (1 = single scale)",
-           group="model"),
-    Option("warm_levels", int, _CONFIG["warm_levels"], group="model",
+           group="model", minimum=1, maximum=8),
+    Option("warm_levels", int, _CONFIG["warm_levels"], group="model", minimum=1, maximum=8,
            help="pyramid levels for frames with the previous frame's labels "
                 "(default: --levels; 1 reaches camera rate, about 31 ms a 640x480 "
                 "frame on one core)"),
-    Option("beta", float, _CONFIG["beta"], help="region Potts weight", group="model"),
-    Option("beta2", float, _CONFIG["beta2"], help="inter-scale weight", group="model"),
-    Option("beta3", float, _CONFIG["beta3"], help="inter-frame weight", group="model"),
-    Option("eps", float, _CONFIG["eps"], group="model",
+    Option("beta", float, _CONFIG["beta"], help="region Potts weight", group="model",
+           minimum=0, maximum=1e6),
+    Option("beta2", float, _CONFIG["beta2"], help="inter-scale weight", group="model",
+           minimum=0, maximum=1e6),
+    Option("beta3", float, _CONFIG["beta3"], help="inter-frame weight", group="model",
+           minimum=0, maximum=1e6),
+    Option("eps", float, _CONFIG["eps"], group="model", minimum=0, maximum=1e6,
            help="relative Potts weight across an edge-region boundary"),
     Option("edges", str, _CONFIG["edges"], help="region edges: both, color, normal, none",
            group="model", choices=_edge_modes),
@@ -200,15 +285,16 @@ OPTIONS: tuple[Option, ...] = (
            help="pairwise model: region (eq. 8), potts (eq. 5), convexity (Lai), "
                 "plane (Guan)"),
     Option("rounds", int, _CONFIG["rounds"], help="unsupervised solve / re-estimate rounds",
-           group="model"),
-    Option("seed", int, _CONFIG["seed"], help="k-means seed", group="model"),
+           group="model", minimum=1, maximum=100),
+    Option("seed", int, _CONFIG["seed"], help="k-means seed", group="model", minimum=0,
+           maximum=2 ** 32 - 1),
     # ---- output
     Option(OUT, str, help="output folder", group="output", required=True, manifest=False),
     Option("per_region", bool, commands=_LABEL, group="output",
            help="also write one PLY per connected labeled region into OUT/regions/"),
-    Option("min_region_points", int, 500, commands=_LABEL, group="output",
-           help="smallest region written by --per-region"),
-    Option("every", int, 0, commands=_SEQUENCE, group="output",
+    Option("min_region_points", int, 500, commands=_LABEL, group="output", minimum=1,
+           maximum=10 ** 9, help="smallest region written by --per-region"),
+    Option("every", int, 0, commands=_SEQUENCE, group="output", minimum=0, maximum=10 ** 9,
            help="write overlay.png and cloud.ply for every N-th frame (0: none)"),
     Option("no_render", bool, commands=_LABEL, group="output",
            help="skip the offscreen render.png (and views.png)"),
@@ -253,7 +339,8 @@ def resolve(command: str, options: Mapping[str, Any]) -> SimpleNamespace:
     Raises
     ------
     InputError
-        For an unknown option or a missing required one.
+        For an unknown option, a missing required one or a value out of its range
+        (:func:`check_option_values`).
     """
     known = {name: o for name, o in options_of(command).items() if name != OUT}
     unknown = sorted(set(options) - set(known))
@@ -265,7 +352,35 @@ def resolve(command: str, options: Mapping[str, Any]) -> SimpleNamespace:
         raise InputError(f"pcseg {command} needs {', '.join(missing)}")
     values = {name: (False if o.type is bool else o.default) for name, o in known.items()}
     values.update(options)
+    check_option_values(values, command)
     return SimpleNamespace(**values)
+
+
+def check_option_values(values: Mapping[str, Any], command: str | None = None) -> None:
+    """Every value of ``values`` is valid for its option (type and range).
+
+    The one check of the number options, before any work: the commands (through
+    :func:`resolve`) and ``pcseg batch`` manifests share it.
+
+    Parameters
+    ----------
+    values : mapping of str -> object
+        Option names to values; names that are not options of ``command`` (or of any
+        command) are left to the caller. None means not given.
+    command : {"label", "sequence"}, optional
+        Whose declarations to use; default: the first declaration of each name.
+
+    Raises
+    ------
+    InputError
+        For the first invalid value: its flag, the value and the valid range.
+    """
+    declared: dict[str, Option] = {}
+    for o in (options_of(command).values() if command else OPTIONS):
+        declared.setdefault(o.name, o)
+    for name, value in values.items():
+        if name in declared:
+            declared[name].check_value(value)
 
 
 def label_config(options: Any) -> LabelConfig:
