@@ -2,10 +2,11 @@
 
 The NYU 13-class label maps of the labeled frames in ``../shared/data/nyuv2_labeled`` are
 mapped to structure classes: 5 floor, 3 ceiling, 12 wall, 0 unlabeled (ignored),
-everything else other. Walls of any direction count as wall. Pixels without a prediction
-(no depth or normal) count as wrong. Prints a table (pixel accuracy, per-class IoU, the
-wall/floor check) and, with --json, the numbers as JSON. ``--synth N`` adds N furnished
-rooms of :mod:`pcseg.synth` (320x240, Kinect-like noise, exact classes) for comparison.
+everything else other. Walls of any direction count as wall. A pixel with depth but no
+label counts as wrong; pixels without depth are not scored. Prints a table (pixel
+accuracy, per-class IoU, the wall/floor check) and, with --json, the numbers as JSON.
+``--synth N`` adds N furnished rooms of :mod:`pcseg.synth` (320x240, Kinect-like noise,
+exact classes) for comparison.
 
     .venv/bin/python benchmarks/structure_accuracy.py
     .venv/bin/python benchmarks/structure_accuracy.py --data ../shared/data/nyuv2_labeled \\
@@ -70,6 +71,9 @@ def run_frame(frame, gt, config, params, max_walls):
     seconds = time.perf_counter() - t0
     pred = result.model.structure_class(result.labels).astype(np.int32)
     pred[result.labels < 0] = -1
+    # Strict: every pixel with depth and a ground-truth class counts, labeled or not;
+    # pixels without depth are not scored (nothing can label them).
+    gt = np.where(frame.depth_m > 0, gt, 0)
     check = wall_floor_check(result.labels, result.names, result.cloud, gravity)
     iou = per_class_iou(pred, gt)
     return {"size": f"{frame.shape[1]}x{frame.shape[0]}",

@@ -10,7 +10,13 @@ deterministic RANSAC :func:`fit_plane` and :func:`angle_deg`, used by gravity an
 
 from __future__ import annotations
 
-from pcseg.cloud.gravity import CAMERA_UP, GravityEstimate, estimate_gravity, up_from_normals
+from pcseg.cloud.gravity import (
+    CAMERA_UP,
+    GravityEstimate,
+    estimate_gravity,
+    far_outliers,
+    up_from_normals,
+)
 from pcseg.cloud.organized import (
     OrganizedCloud,
     cloud_from_maps,
@@ -23,6 +29,6 @@ from pcseg.cloud.planes import angle_deg, fit_plane
 __all__ = [
     "OrganizedCloud", "organized_cloud", "cloud_from_maps", "orient_and_mask",
     "smooth_normals",
-    "CAMERA_UP", "GravityEstimate", "estimate_gravity", "up_from_normals",
+    "CAMERA_UP", "GravityEstimate", "estimate_gravity", "far_outliers", "up_from_normals",
     "angle_deg", "fit_plane",
 ]

@@ -163,6 +163,35 @@ def _sample(points, normals, valid, max_samples):
             normals.reshape(-1, 3)[idx].astype(np.float64))
 
 
+def far_outliers(points: np.ndarray, valid: np.ndarray, factor: float = 3.0,
+                 percentile: float = 90.0) -> np.ndarray:
+    """Points far beyond the bulk of a frame: range above ``factor`` times its
+    ``percentile``-th percentile.
+
+    Invalid-depth sentinels that pass as depths (65535 in a 0.1 mm file is 6.5 m, in a
+    file read with a large ``depth_max_m`` 65 m) are such points. They must not vote on
+    where the floor is: a few percent of them below the floor would make the real floor
+    look like a table top with points beneath it.
+
+    Parameters
+    ----------
+    points : (..., 3) float, metres
+    valid : (...) bool
+    factor, percentile : float
+
+    Returns
+    -------
+    (...) bool
+        True for valid points that are far outliers.
+    """
+    r = np.linalg.norm(np.asarray(points, np.float32), axis=-1)
+    valid = np.asarray(valid, bool)
+    if not valid.any():
+        return np.zeros(valid.shape, bool)
+    limit = factor * float(np.percentile(r[valid], percentile))
+    return valid & (r > limit)
+
+
 def up_from_normals(normals: np.ndarray, prior: ArrayLike, prior_weight: float = 1e-3,
                     tolerances_deg: Sequence[float] = _TOLERANCES_DEG,
                     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -303,7 +332,10 @@ def estimate_gravity(cloud: OrganizedCloud | Features,
     p = _unit(prior, "gravity prior") if explicit else CAMERA_UP.copy()
     if not (np.isfinite(prior_weight) and prior_weight >= 0):
         raise InputError(f"prior_weight is {prior_weight}; expected a number >= 0")
-    pts, nrm = _sample(points, normals, valid, max_samples)
+    far = far_outliers(points, valid)
+    if far.any():
+        log.debug("gravity: %d far outlier points left out", int(far.sum()))
+    pts, nrm = _sample(points, normals, valid & ~far, max_samples)
     n_total = len(nrm)
     if n_total < 50:
         msg = f"only {n_total} valid normals; up assumed " + (

@@ -119,7 +119,8 @@ def cloud_from_maps(points: np.ndarray, normals: np.ndarray, depth_m: np.ndarray
                     normal_smooth_px: int) -> OrganizedCloud:
     """The cloud of a vertex map and its raw normal map: oriented, normalised and masked
     normals (:func:`orient_and_mask`), averaged over a window (:func:`smooth_normals`),
-    then oriented, normalised and masked again.
+    then oriented, normalised and masked again by ``depth_m > 0``: with averaging, a
+    pixel with depth is valid when any pixel of its window has a raw normal.
 
     Parameters
     ----------
@@ -136,10 +137,14 @@ def cloud_from_maps(points: np.ndarray, normals: np.ndarray, depth_m: np.ndarray
     OrganizedCloud
         The compiled path overwrites ``points`` and ``normals`` and returns them.
     """
-    cloud = orient_and_mask(points, normals, depth_m > 0)
+    has_depth = depth_m > 0
+    cloud = orient_and_mask(points, normals, has_depth)
     if normal_smooth_px and normal_smooth_px > 1:
-        cloud = orient_and_mask(cloud.points, smooth_normals(cloud.normals, normal_smooth_px),
-                                cloud.valid)
+        # Every pixel with depth takes the averaged normal of its window, also where its
+        # own raw normal is undefined (beside a depth hole, on the last row and column):
+        # a pixel with depth must not drop out of the labeling for want of a neighbour.
+        cloud = orient_and_mask(np.where(has_depth[..., None], points, 0.0),
+                                smooth_normals(cloud.normals, normal_smooth_px), has_depth)
     return cloud
 
 
@@ -314,7 +319,8 @@ def _smoothed_cloud_kernel(points, normals, depth, window, valid):
 
     Equals :func:`_orient_normalize_kernel` (mask ``depth > 0``), ``cv2.boxFilter(...,
     normalize=False, borderType=cv2.BORDER_CONSTANT)`` on its normals, then
-    :func:`_orient_normalize_kernel` again, in one pass over the rows. ``points`` (H, W, 3)
+    :func:`_orient_normalize_kernel` again (mask ``depth > 0`` again), in one pass over the
+    rows. ``points`` (H, W, 3)
     float32 is zeroed where invalid; ``normals`` (H, W, 3) float32 holds the raw normals
     and receives the smoothed unit normals; ``valid`` (H, W) bool receives the mask.
     """
@@ -334,13 +340,20 @@ def _smoothed_cloud_kernel(points, normals, depth, window, valid):
     vsum = padded[before:before + w].reshape(-1)
     box = np.empty((w, 3), dtype=np.float32)
     box_flat = box.reshape(-1)
+    # The raw pass masks a copy of the row: a pixel with depth but no raw normal keeps
+    # its point and its depth mask, and takes the averaged normal of its window.
+    row_points = np.empty(w3, dtype=np.float32)
+    row_valid = np.empty(w, dtype=np.bool_)
     for i in range(h + after):
         old = ring[(i - window) % slots]
         if i < h:
             new = ring[i % slots]
             for c in range(w):
                 valid[i, c] = depth[i, c] > 0
-            _orient_row_kernel(p[i], n[i], valid[i], new)
+                row_valid[c] = valid[i, c]
+            for j in range(w3):
+                row_points[j] = p[i, j]
+            _orient_row_kernel(row_points, n[i], row_valid, new)
             for j in range(w3):
                 vsum[j] += np.float64(new[j]) - np.float64(old[j])
         else:

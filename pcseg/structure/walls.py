@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.cloud.gravity import GravityEstimate
+from pcseg.cloud.gravity import GravityEstimate, far_outliers
 from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
 from pcseg.errors import InputError
@@ -174,6 +174,8 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         Named ``wall-1`` ... by decreasing area.
     """
     points, normals, valid = cloud_arrays(features)
+    # Far outliers (invalid-depth sentinels read as depths) would weigh z^3 in the areas.
+    valid = valid & ~far_outliers(points, valid)
     up = np.asarray(gravity.up, np.float64)
     area = pixel_area_m2(points, normals, valid)
     c = normals @ up.astype(np.float32)

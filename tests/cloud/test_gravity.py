@@ -115,3 +115,21 @@ def test_bad_input_is_rejected():
     empty = type(cloud)(cloud.points, cloud.normals, np.zeros_like(cloud.valid))
     g = estimate_gravity(empty)
     assert isinstance(g, GravityEstimate) and not g.ok and "valid normals" in g.message
+
+
+@pytest.mark.parametrize("fraction", [0.01, 0.03])
+def test_far_outliers_do_not_hide_the_floor(fraction):
+    # Invalid-depth sentinels read as depths (65535 mm with a large depth_max_m), in
+    # blobs over the lower half of the image: many lie far below the floor plane.
+    room = box_room(width=160, height=120)
+    depth = room.frame.depth_m.copy()
+    rng = np.random.default_rng(3)
+    mask = np.zeros(depth.shape, bool)
+    while mask.mean() < fraction:
+        y, x = rng.integers(60, 120), rng.integers(0, 160)
+        mask[y:y + 4, x:x + 4] = True
+    depth[mask] = 65.535
+    g = estimate_gravity(organized_cloud(depth, room.frame.intrinsics))
+    assert g.floor_plane is not None and "floor" in g.method
+    assert angle_deg(g.up, room.up_camera) < 2.0
+    assert g.camera_height_m == pytest.approx(room.camera_height_m, abs=0.05)

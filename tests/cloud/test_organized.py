@@ -53,6 +53,20 @@ def test_normals_face_camera_and_invalid_pixels_stay_on_grid(backend):
     assert np.allclose(np.linalg.norm(cloud.normals[v], axis=1), 1.0, atol=1e-5)
 
 
+def test_every_pixel_with_depth_gets_a_smoothed_normal(backend):
+    # Open3D's raw normals need the right and lower neighbours: the last row and column
+    # and the pixels beside a hole have none. With averaging they take their window's.
+    intr = Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)
+    depth = np.full((48, 64), 1.5, np.float32)
+    depth[10:20, 10:20] = 0.0
+    depth[30, 40] = 0.0
+    cloud = organized_cloud(depth, intr, normal_smooth_px=9)
+    assert (cloud.valid == (depth > 0)).all()
+    assert np.allclose(cloud.normals[cloud.valid] @ np.array([0, 0, -1.0]), 1.0, atol=1e-3)
+    raw = organized_cloud(depth, intr, normal_smooth_px=0)
+    assert not raw.valid[-1].any() and raw.valid.sum() < cloud.valid.sum()
+
+
 def test_read_only_depth_is_left_alone_and_outputs_are_independent(backend):
     intr = Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)
     depth = np.full((48, 64), 1.5, np.float32)
@@ -93,7 +107,9 @@ def test_smoothed_cloud_kernel_matches_box_filter_on_odd_shapes(numba_backend):
         depth = np.where(rng.random((h, w)) < 0.2, 0.0, points[..., 2]).astype(np.float32)
         with use_backend("numpy"):
             first = orient_and_mask(points, normals, depth > 0)
-            ref = orient_and_mask(first.points, smooth_normals(first.normals, window), first.valid)
+            # Every pixel with depth takes its window's averaged normal.
+            ref = orient_and_mask(np.where((depth > 0)[..., None], points, 0.0),
+                                  smooth_normals(first.normals, window), depth > 0)
         # The compiled path works in place, on copies here.
         fast = cloud_from_maps(points.copy(), normals.copy(), depth, window)
         assert (fast.valid == ref.valid).all()
