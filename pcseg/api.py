@@ -132,8 +132,9 @@ class LabelResult:
         return pcd
 
     def save(self, folder: str | PathLike, per_region: bool = False,
-             min_region_points: int = 500, render: bool = True) -> dict[str, Any]:
-        """Write the files ``pcseg label`` writes into ``folder``.
+             min_region_points: int = 500, render: bool = True,
+             overwrite: bool = False) -> dict[str, Any]:
+        """Write the files ``pcseg label`` writes into ``folder``, as one folder.
 
         labels.png, overlay.png, cloud.ply, render.png (or, in structure mode, views.png,
         structure.glb / .ply and legend.json), regions/ with ``per_region`` and
@@ -148,6 +149,9 @@ class LabelResult:
         min_region_points : int
         render : bool
             Render the offscreen pictures (needs Open3D's offscreen renderer).
+        overwrite : bool
+            Replace ``folder`` even if it is a non-empty folder that is not a pcseg output
+            (an earlier pcseg output is always replaced as a whole).
 
         Returns
         -------
@@ -162,7 +166,7 @@ class LabelResult:
         return save_frame(Path(folder), self.frame, self.result, gravity=self.gravity,
                           per_region=per_region, min_region_points=min_region_points,
                           render=render, inputs=self.options, config=self.config,
-                          timings=dict(self.result.timings_ms))
+                          timings=dict(self.result.timings_ms), overwrite=overwrite)
 
 
 def as_intrinsics(intrinsics: IntrinsicsLike, width: int, height: int) -> Intrinsics:

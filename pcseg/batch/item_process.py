@@ -71,7 +71,9 @@ def run_request(request: dict[str, Any]) -> int:
 
     prog = f"pcseg {request['job']}"
     try:
-        return run_job(request["job"], request["options"], request["out"]).exit_status
+        # The batch stages the item's folder itself (items/.tmp-*), so the job writes into it.
+        return run_job(request["job"], request["options"], request["out"],
+                       staged=False).exit_status
     except InputError as exc:
         # The error line of the command, which the batch reads back as the item's error.
         sys.stderr.write(f"{prog}: error: {exc}\n")

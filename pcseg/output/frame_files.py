@@ -4,7 +4,9 @@
 overlay.png, cloud.ply (:func:`write_label_files`), optionally regions/*.ply, the offscreen
 pictures (render.png; in structure mode views.png, structure.glb / .ply and legend.json
 through :func:`pcseg.structure.write_structure_outputs`) and summary.json last
-(:func:`frame_summary`), so that a folder with a summary.json is complete.
+(:func:`frame_summary`, ``"status": "complete"``). It writes them into a temporary sibling
+of the folder and puts that in place, replacing an earlier pcseg output there as a whole
+(:mod:`pcseg.output.run_folder`), so the folder never mixes two runs.
 ``pcseg sequence`` writes the same label files per frame (:func:`write_label_files`) and
 the same pictures of its last frame (:func:`write_pictures`). :func:`read_prev_labels`
 reads a labels.png back as the previous frame's labels of the inter-frame term.
@@ -34,6 +36,7 @@ from pcseg.output.images import write_labels_png, write_overlay
 from pcseg.output.palette import colorize, label_palette
 from pcseg.output.ply import write_ply, write_region_plys
 from pcseg.output.render import render_views, write_render
+from pcseg.output.run_folder import staged_folder, summary_head
 
 if TYPE_CHECKING:
     from pcseg.cloud.gravity import GravityEstimate
@@ -240,6 +243,7 @@ def frame_summary(frame: Frame, result: FrameResult, outputs: Mapping[str, Any],
     Returns
     -------
     summary : dict
+        ``pcseg_output`` and ``status`` (``"complete"``; :func:`summary_head`),
         ``inputs``, ``image``, ``intrinsics``, ``parameters``, ``labels`` (id, name,
         colour and pixels of each label), ``edge_regions``, ``energy``, ``energy_parts``,
         ``energy_trace``, ``level_ms``, ``timings_ms``, ``outputs`` and ``versions``.
@@ -254,6 +258,7 @@ def frame_summary(frame: Frame, result: FrameResult, outputs: Mapping[str, Any],
                "pixels": int(counts[k])} for k in range(len(names))]
     intr = frame.intrinsics
     return {
+        **summary_head("complete"),
         "inputs": dict(inputs or {}),
         "image": {"width": intr.width, "height": intr.height,
                   "valid_pixels": int(result.cloud.valid.sum())},
@@ -277,13 +282,18 @@ def save_frame(out: str | Path, frame: Frame, result: FrameResult, *,
                min_region_points: int = 500, render: bool = True,
                inputs: Mapping[str, Any] | None = None, config: LabelConfig | None = None,
                timings: Mapping[str, float] | None = None,
-               started: float | None = None) -> dict[str, Any]:
-    """Write every file of one labeled frame, summary.json last.
+               started: float | None = None, overwrite: bool = False,
+               staged: bool = True) -> dict[str, Any]:
+    """Write every file of one labeled frame, summary.json last, as one folder.
+
+    The files are written into a temporary sibling of ``out`` that replaces ``out`` when
+    complete (:class:`pcseg.output.run_folder.RunFolder`): an earlier pcseg output there
+    is replaced as a whole; a failure or interrupt leaves ``out`` as it was.
 
     Parameters
     ----------
     out : str or Path
-        Output folder (created if missing).
+        Output folder (created if missing): empty, missing or an earlier pcseg output.
     frame : pcseg.io.Frame
     result : pcseg.pipeline.FrameResult
     gravity : GravityEstimate, optional
@@ -304,14 +314,30 @@ def save_frame(out: str | Path, frame: Frame, result: FrameResult, *,
     started : float, optional
         ``time.perf_counter()`` when the work on the frame began: ``total`` counts from
         there. Default: ``total`` is the sum of the stages.
+    overwrite : bool
+        Replace ``out`` even when it is a non-empty folder that is not a pcseg output.
+    staged : bool
+        False: write into ``out`` directly (its caller stages it, like ``pcseg batch``).
 
     Returns
     -------
     outputs : dict
         The ``outputs`` of summary.json, and ``render_error`` when a picture could not be
         rendered.
+
+    Raises
+    ------
+    InputError
+        When ``out`` is a file, under a file, not writable, or a non-empty folder that is
+        not a pcseg output (without ``overwrite``); nothing is written.
     """
-    out = Path(out)
+    with staged_folder(out, overwrite, staged) as folder:
+        return _write_frame(folder, frame, result, gravity, per_region, min_region_points,
+                            render, inputs, config, timings, started)
+
+
+def _write_frame(out: Path, frame, result, gravity, per_region, min_region_points, render,
+                 inputs, config, timings, started) -> dict[str, Any]:
     timings = dict(timings or {})
     t0 = time.perf_counter()
     outputs = write_label_files(out, frame, result, per_region, min_region_points)

@@ -11,15 +11,28 @@ its item processes.
 Bad input raises :class:`pcseg.errors.InputError` before anything is written. A picture
 that cannot be rendered is not raised: the other files are written and
 :attr:`JobResult.render_error` says why.
+
+One run per output folder: a job writes into a temporary sibling of ``out`` and puts it in
+place when complete (:class:`pcseg.output.run_folder.RunFolder`), replacing an earlier
+pcseg output there as a whole; ``out`` is checked before any work (a file, under a file,
+holding an input, or a non-empty folder that is not a pcseg output without ``overwrite``:
+:class:`InputError`). summary.json is written last and says ``"status": "complete"``. A
+sequence interrupted by SIGINT (:class:`KeyboardInterrupt`) or a signal turned into
+:class:`pcseg.errors.Interrupted` keeps the frames done: its summary says ``"status":
+"interrupted"`` and ``interrupted_at_frame``, the folder is put in place and the interrupt
+is raised again. A job killed outright (SIGKILL) leaves ``out`` as it was; its temporary
+sibling ``.<name>.pcseg-tmp-*`` is removed by the next run into ``out``. ``pcseg batch``
+stages its item folders itself and runs the jobs with ``staged=False``.
 """
 
 from __future__ import annotations
 
 import gc
-import itertools
 import json
 import logging
 import resource
+import shutil
+import signal
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -30,9 +43,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pcseg.atomic import write_text
-from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError
+from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError, Interrupted
+from pcseg.io.headers import set_max_pixels
 from pcseg.output import colorize, timeline_image, write_image, write_labels_png
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
+from pcseg.output.run_folder import RunFolder, check_out, summary_head
 from pcseg.pipeline import options as opts
 from pcseg.pipeline.frame import label_frame
 from pcseg.pipeline.modes import mode_model, structure_model_maker
@@ -83,7 +98,8 @@ def _load_model(path: str | None) -> LabelModel | None:
     return models.load_model(path) if path else None
 
 
-def label_frame_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
+def label_frame_job(options: Mapping[str, Any], out: str | Path, *,
+                    staged: bool = True) -> JobResult:
     """``pcseg label``: label one RGB-D frame and write its files into ``out``.
 
     Parameters
@@ -94,7 +110,10 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
     out : str or Path
         Output folder: labels.png, overlay.png, cloud.ply, render.png (structure mode:
         views.png, structure.glb / .ply, legend.json), regions/ with ``per_region``, and
-        summary.json (see :func:`pcseg.output.frame_files.save_frame`).
+        summary.json (see :func:`pcseg.output.frame_files.save_frame`), put in place as
+        one folder when complete.
+    staged : bool
+        False: write into ``out`` directly (the caller stages it, as ``pcseg batch``).
 
     Returns
     -------
@@ -103,22 +122,28 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
     Raises
     ------
     InputError
-        For bad options or input, before anything is written.
+        For bad options or input, or an ``out`` that cannot take the run, before anything
+        is written.
     """
     from pcseg.io import Intrinsics, load_frame, read_depth_raw
+    from pcseg.io.images import invalid_depth_values
 
     t_start = time.perf_counter()
     o = opts.resolve("label", options)
+    set_max_pixels(o.max_pixels)
     config = opts.label_config(o)
     if o.min_region_points < 1:
         raise InputError(f"--min-region-points is {o.min_region_points}; expected >= 1")
     opts.check_labels_options(o)
+    if staged:
+        check_out(out, overwrite=o.overwrite, inputs=(o.color, o.depth, o.intrinsics, o.model))
     intr = opts.intrinsics_from_options(o)
     if isinstance(intr, tuple):  # fx fy cx cy: the size is the depth image's
         h, w = read_depth_raw(o.depth).shape
         intr = Intrinsics(w, h, *intr)
     t0 = time.perf_counter()
-    frame = load_frame(o.color, o.depth, intr, o.depth_scale, o.depth_max, o.byteswap)
+    frame = load_frame(o.color, o.depth, intr, o.depth_scale, o.depth_max, o.byteswap,
+                       invalid_depth_values(o.invalid_depth))
     read_ms = (time.perf_counter() - t0) * 1e3
     mode = mode_model(frame, config, o.labels, _load_model(o.model), o.max_walls)
     prev = read_prev_labels(o.prev_labels, frame.shape, mode.n_labels(config)) \
@@ -135,7 +160,7 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
     outputs = save_frame(out, frame, result, gravity=gravity, per_region=o.per_region,
                          min_region_points=o.min_region_points, render=not o.no_render,
                          inputs=summary_inputs, config=config, timings=timings,
-                         started=t_start)
+                         started=t_start, overwrite=o.overwrite, staged=staged)
     log_label.info("wrote %s (%.0f ms in all)", out, (time.perf_counter() - t_start) * 1e3)
     return JobResult(out, outputs.get("render_error"))
 
@@ -145,8 +170,12 @@ def _open_input(o: Any) -> Any:
     options = {k: v for k, v in (("depth_scale", o.depth_scale),
                                  ("color_glob", o.color_glob),
                                  ("depth_glob", o.depth_glob)) if v is not None}
-    return open_sequence(o.input, o.format, depth_max_m=o.depth_max,
-                         intrinsics=o.intrinsics, **options)
+    sequence = open_sequence(o.input, o.format, depth_max_m=o.depth_max,
+                             intrinsics=o.intrinsics, **options)
+    if o.invalid_depth is not None:
+        from pcseg.io.images import invalid_depth_values
+        sequence.invalid_depth = invalid_depth_values(o.invalid_depth)
+    return sequence
 
 
 def rss_mb() -> float:
@@ -158,7 +187,8 @@ def rss_mb() -> float:
         return float("nan")
 
 
-def label_sequence_job(options: Mapping[str, Any], out: str | Path) -> JobResult:
+def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
+                       staged: bool = True) -> JobResult:
     """``pcseg sequence``: label every frame of a sequence in order and write the files.
 
     Parameters
@@ -168,8 +198,12 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path) -> JobResult
         name; ``input`` (the sequence folder) is required, the others default.
     out : str or Path
         Output folder: labels/<index>.png per frame, frames/<index>/ every ``every``
-        frames, last/ (the label files and pictures of the last frame), timeline.png and
-        summary.json.
+        listed frames, last/ (the label files and pictures of the last frame),
+        timeline.png and summary.json. ``<index>`` is the frame's index in the listed
+        sequence (six digits), so a skipped frame leaves a gap. The frames stream into a
+        temporary sibling of ``out`` that is put in place at the end, or at an interrupt.
+    staged : bool
+        False: write into ``out`` directly (the caller stages it, as ``pcseg batch``).
 
     Returns
     -------
@@ -178,118 +212,219 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path) -> JobResult
     Raises
     ------
     InputError
-        For bad options, a folder with no readable layout or no frame to label.
+        For bad options, an ``out`` that cannot take the run, a folder with no readable
+        layout or no frame to label; before anything is written.
+    KeyboardInterrupt, pcseg.errors.Interrupted
+        Raised again after the frames done so far were put in place with an
+        ``"interrupted"`` summary (nothing is put in place before the first frame is done).
     """
-    from pcseg.pipeline.sequence import label_sequence, summarize_flicker
+    from pcseg.pipeline.sequence import ListedFrames, label_sequence
 
     o = opts.resolve("sequence", options)
+    set_max_pixels(o.max_pixels)
     config = opts.label_config(o)
     opts.check_labels_options(o)
     if o.every < 0 or o.start < 0 or (o.max_frames is not None and o.max_frames < 1):
         raise InputError("--every and --start must be >= 0 and --max-frames >= 1")
+    folder = RunFolder(out, o.overwrite, staged, inputs=(o.input, o.intrinsics, o.model))
     model = _load_model(o.model)
     seq = _open_input(o)
     stop = None if o.max_frames is None else o.start + o.max_frames
-    n_total = len(range(len(seq))[o.start:stop])
-    if n_total == 0:
+    listed = ListedFrames(seq, o.start, stop)
+    if len(listed) == 0:
         raise InputError(f"{o.input}: no frame to label (sequence has {len(seq)} frames, "
                          f"--start {o.start})")
-    frames = itertools.islice(iter(seq), o.start, stop)
-    out = Path(out)
     make_model = structure_model_maker(config, o.max_walls) if o.labels == "structure" \
         else None
-
-    steps = label_sequence(frames, config, o.clique, model=model,
+    steps = label_sequence(listed, config, o.clique, model=model,
                            later_rounds=o.later_rounds, use_poses=not o.no_poses,
                            make_model=make_model)
-    progress = None
-    if not o.no_progress:
-        from tqdm import tqdm
-        progress = tqdm(total=n_total, unit="frame", desc="pcseg sequence", file=sys.stderr)
-    per_frame, fractions, thumbs = [], [], []
-    thumb_every = max(1, n_total // THUMBNAILS)
-    last = None
-    t_start = time.perf_counter()
-    peak_rss = 0.0
-    for step in steps:
-        res, frame = step.result, step.frame
-        stem = f"{step.index + o.start:06d}"
-        write_labels_png(out / "labels" / f"{stem}.png", res.output_labels()[0])
-        if o.every and step.index % o.every == 0:
-            write_label_files(out / "frames" / stem, frame, res)
-        counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
-        fractions.append(counts / max(counts.sum(), 1))
-        if step.index % thumb_every == 0 and len(thumbs) < THUMBNAILS:
-            thumbs.append(colorize(res.labels)[::4, ::4])
-        rss = rss_mb()
-        peak_rss = max(peak_rss, rss)
-        per_frame.append({
-            "index": step.index + o.start, "name": frame.name, "timestamp": frame.timestamp,
-            "energy": res.energy, "ms": step.ms, "timings_ms": res.timings_ms,
-            "clique": step.clique, "tied_fraction": step.tied_fraction,
-            "flicker": None if not np.isfinite(step.flicker) else step.flicker,
-            "motion": None if step.motion is None else
-            {"method": step.motion.method, "ok": step.motion.ok, "fitness": step.motion.fitness},
-            "label_counts": counts.tolist(), "rss_mb": rss})
-        last = step
-        if step.index == 0:
-            # Everything alive now (modules, the first frame's model) lives as long as the
-            # run: out of the garbage collector's full passes, which otherwise scan it
-            # all (about 70 ms a pass on this machine) and stall a frame.
-            gc.freeze()
-        if progress:
-            progress.update(1)
-            progress.set_postfix(flicker=f"{step.flicker:.3f}" if np.isfinite(step.flicker)
-                                 else "-")
-    if progress:
-        progress.close()
-    if last is None:
-        raise InputError(f"{o.input}: no frame could be read ({len(seq.skipped)} skipped: "
-                         + "; ".join(f"{n}: {r}" for n, r in seq.skipped[:3]) + ")")
-    total_s = time.perf_counter() - t_start
-    names = last.result.names
-    # Structure sequences can gain wall labels on the way: pad earlier frames' fractions.
-    fractions = [np.pad(f, (0, len(names) - len(f))) for f in fractions]
-    write_image(out / "timeline.png", timeline_image(fractions, thumbs, names))
-    write_label_files(out / "last", last.frame, last.result)
-    gravity = last.result.model.gravity if o.labels == "structure" else None
-    pictures = write_pictures(out / "last", last.frame, last.result, gravity,
-                              render=not o.no_render)
-    ms = np.array([f["ms"] for f in per_frame])
-    summary = {
-        "input": str(o.input), "format": seq.format, "frames_listed": len(seq),
-        "frames_labeled": len(per_frame),
-        "skipped": [{"name": n, "reason": r} for n, r in seq.skipped],
-        "clique_mode": o.clique, "parameters": config.to_dict(),
-        "later_rounds": o.later_rounds,
-        "labels": names,
-        "flicker": summarize_flicker([f["flicker"] if f["flicker"] is not None else np.nan
-                                      for f in per_frame]),
-        "fallbacks": sum(1 for f in per_frame if f["motion"] and not f["motion"]["ok"]),
-        "ms_per_frame": {"median": float(np.median(ms)), "mean": float(ms.mean()),
-                         "first": float(ms[0])},
-        "total_s": total_s,
-        "peak_rss_mb": peak_rss,
-        "frames": per_frame,
-    }
-    if pictures.render_error:
-        summary["render_error"] = pictures.render_error
-    if pictures.structure is not None:
-        summary["structure_last_frame"] = pictures.structure
-    write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    fl = summary["flicker"]["mean"]
-    log_sequence.info("labeled %d frames (%d skipped) in %.1f s; flicker %s; peak RSS %.0f MiB",
-                      len(per_frame), len(seq.skipped), total_s,
-                      "n/a" if fl is None else f"{fl:.4f}", peak_rss)
-    return JobResult(out, pictures.render_error)
+    run = _SequenceRun(o, config, seq, listed, folder.open())
+    try:
+        run.label(steps)
+    except (KeyboardInterrupt, Interrupted) as exc:
+        run.close_progress()
+        if not run.per_frame:
+            folder.discard()  # nothing done: out keeps its previous state
+            raise
+        try:
+            run.finish(interrupted=exc)
+            folder.commit()
+        except BaseException:
+            folder.discard()
+            raise
+        log_sequence.warning("interrupted at frame %d: %d frames labeled are in %s",
+                             run.interrupted_at, len(run.per_frame), folder.out)
+        raise
+    except BaseException:
+        run.close_progress()
+        folder.discard()
+        raise
+    try:
+        pictures = run.finish()
+        folder.commit()
+    except BaseException:
+        folder.discard()
+        raise
+    return JobResult(Path(out), pictures.render_error)
+
+
+class _SequenceRun:
+    """The outputs of one sequence job as the frames come: per-frame files, then the rest."""
+
+    def __init__(self, o: Any, config: Any, seq: Any, listed: Any, path: Path) -> None:
+        self.o, self.config, self.seq, self.listed, self.path = o, config, seq, listed, path
+        self.per_frame: list[dict[str, Any]] = []
+        self.fractions: list[np.ndarray] = []
+        self.thumbs: list[np.ndarray] = []
+        self.last = None
+        self.peak_rss = 0.0
+        self.interrupted_at: int | None = None
+        self.progress = None
+        self._writing: str | None = None  # a frame's files being written, not yet recorded
+        self._t_start = time.perf_counter()
+
+    def close_progress(self) -> None:
+        if self.progress is not None:
+            self.progress.close()
+            self.progress = None
+
+    def label(self, steps: Any) -> None:
+        """Label and write every frame (labels/, frames/)."""
+        o, out, n_total = self.o, self.path, len(self.listed)
+        if not o.no_progress:
+            from tqdm import tqdm
+            self.progress = tqdm(total=n_total, unit="frame", desc="pcseg sequence",
+                                 file=sys.stderr)
+        thumb_every = max(1, n_total // THUMBNAILS)
+        self._t_start = time.perf_counter()
+        for step in steps:
+            res, frame, index = step.result, step.frame, step.source_index
+            stem = f"{index:06d}"
+            self._writing = stem
+            write_labels_png(out / "labels" / f"{stem}.png", res.output_labels()[0])
+            if o.every and (index - o.start) % o.every == 0:
+                write_label_files(out / "frames" / stem, frame, res)
+            counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
+            rss = rss_mb()
+            self.peak_rss = max(self.peak_rss, rss)
+            record = {
+                "index": index, "name": frame.name, "timestamp": frame.timestamp,
+                "energy": res.energy, "ms": step.ms, "timings_ms": res.timings_ms,
+                "clique": step.clique, "tied_fraction": step.tied_fraction,
+                "flicker": None if not np.isfinite(step.flicker) else step.flicker,
+                "motion": None if step.motion is None else
+                {"method": step.motion.method, "ok": step.motion.ok,
+                 "fitness": step.motion.fitness},
+                "label_counts": counts.tolist(), "rss_mb": rss}
+            self.fractions.append(counts / max(counts.sum(), 1))
+            if step.index % thumb_every == 0 and len(self.thumbs) < THUMBNAILS:
+                self.thumbs.append(colorize(res.labels)[::4, ::4])
+            self.per_frame.append(record)
+            self.last = step
+            self._writing = None
+            if step.index == 0:
+                # Everything alive now (modules, the first frame's model) lives as long as
+                # the run: out of the garbage collector's full passes, which otherwise scan
+                # it all (about 70 ms a pass on this machine) and stall a frame.
+                gc.freeze()
+            if self.progress:
+                self.progress.update(1)
+                self.progress.set_postfix(flicker=f"{step.flicker:.3f}"
+                                          if np.isfinite(step.flicker) else "-")
+        self.close_progress()
+        if self.last is None:
+            skipped = self.listed.skipped
+            raise InputError(f"{o.input}: no frame could be read ({len(skipped)} skipped: "
+                             + "; ".join(f"{n}: {r}" for _, n, r in skipped[:3]) + ")")
+
+    def _drop_unrecorded(self) -> None:
+        """Remove the files of a frame cut short by an interrupt (not in the summary)."""
+        if self._writing is None:
+            return
+        (self.path / "labels" / f"{self._writing}.png").unlink(missing_ok=True)
+        shutil.rmtree(self.path / "frames" / self._writing, ignore_errors=True)
+        self._writing = None
+
+    def finish(self, interrupted: BaseException | None = None) -> Any:
+        """timeline.png, last/ and summary.json (last); the pictures of last/.
+
+        With ``interrupted``, the summary says where and last/ has no render (the run is
+        being stopped: no slow work).
+        """
+        from pcseg.output.frame_files import Pictures
+        from pcseg.pipeline.sequence import summarize_flicker
+
+        o, out, seq, last = self.o, self.path, self.seq, self.last
+        total_s = time.perf_counter() - self._t_start
+        self._drop_unrecorded()
+        names = last.result.names
+        # Structure sequences can gain wall labels on the way: pad earlier frames' fractions.
+        fractions = [np.pad(f, (0, len(names) - len(f))) for f in self.fractions]
+        write_image(out / "timeline.png", timeline_image(fractions, self.thumbs, names))
+        write_label_files(out / "last", last.frame, last.result)
+        gravity = last.result.model.gravity if o.labels == "structure" else None
+        pictures = Pictures() if interrupted is not None else \
+            write_pictures(out / "last", last.frame, last.result, gravity,
+                           render=not o.no_render)
+        per_frame = self.per_frame
+        ms = np.array([f["ms"] for f in per_frame])
+        head = summary_head("complete" if interrupted is None else "interrupted")
+        if interrupted is not None:
+            done = {f["index"] for f in per_frame}
+            at = self.listed.current if self.listed.current is not None else o.start
+            self.interrupted_at = at + 1 if at in done else at
+            head["interrupted_at_frame"] = self.interrupted_at
+            head["interrupted_by"] = _signal_name(interrupted)
+        summary = {
+            **head,
+            "input": str(o.input), "format": seq.format, "frames_listed": len(seq),
+            "frames_labeled": len(per_frame),
+            "skipped": [{"index": i, "name": n, "reason": r} for i, n, r in self.listed.skipped],
+            "reordered_by_time": bool(getattr(seq, "reordered", False)),
+            "clique_mode": o.clique, "parameters": self.config.to_dict(),
+            "later_rounds": o.later_rounds,
+            "labels": names,
+            "flicker": summarize_flicker([f["flicker"] if f["flicker"] is not None else np.nan
+                                          for f in per_frame]),
+            "fallbacks": sum(1 for f in per_frame if f["motion"] and not f["motion"]["ok"]),
+            "ms_per_frame": {"median": float(np.median(ms)), "mean": float(ms.mean()),
+                             "first": float(ms[0])},
+            "total_s": total_s,
+            "peak_rss_mb": self.peak_rss,
+            "frames": per_frame,
+        }
+        if pictures.render_error:
+            summary["render_error"] = pictures.render_error
+        if pictures.structure is not None:
+            summary["structure_last_frame"] = pictures.structure
+        write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+        if interrupted is None:
+            fl = summary["flicker"]["mean"]
+            log_sequence.info("labeled %d frames (%d skipped) in %.1f s; flicker %s; peak RSS "
+                              "%.0f MiB", len(per_frame), len(self.listed.skipped), total_s,
+                              "n/a" if fl is None else f"{fl:.4f}", self.peak_rss)
+        return pictures
+
+
+def _signal_name(exc: BaseException) -> str:
+    """``SIGINT`` for a KeyboardInterrupt, the signal's name for an Interrupted."""
+    number = getattr(exc, "signal_number", None)
+    if number is None:
+        return "SIGINT"
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
 
 
 #: The job of each command.
-JOBS: dict[str, Callable[[Mapping[str, Any], str | Path], JobResult]] = {
+JOBS: dict[str, Callable[..., JobResult]] = {
     "label": label_frame_job, "sequence": label_sequence_job}
 
 
-def run_job(command: str, options: Mapping[str, Any], out: str | Path) -> JobResult:
+def run_job(command: str, options: Mapping[str, Any], out: str | Path, *,
+            staged: bool = True) -> JobResult:
     """Run the job of ``command`` (``"label"`` or ``"sequence"``).
 
     Parameters
@@ -297,6 +432,8 @@ def run_job(command: str, options: Mapping[str, Any], out: str | Path) -> JobRes
     command : {"label", "sequence"}
     options : mapping of str -> object
     out : str or Path
+    staged : bool
+        False: write into ``out`` directly (``pcseg batch`` stages its item folders).
 
     Returns
     -------
@@ -304,4 +441,4 @@ def run_job(command: str, options: Mapping[str, Any], out: str | Path) -> JobRes
     """
     if command not in JOBS:
         raise ValueError(f"unknown job {command!r}; expected one of {', '.join(JOBS)}")
-    return JOBS[command](options, out)
+    return JOBS[command](options, out, staged=staged)

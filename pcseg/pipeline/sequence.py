@@ -12,6 +12,11 @@ the sequence length. For each frame:
    means the same surface family throughout the sequence;
 4. flicker against the warped previous labels is measured whatever the clique mode, so
    that runs with different modes compare.
+
+:class:`ListedFrames` reads a :class:`pcseg.io.Sequence`'s frames by their index in its
+list, skipping (and recording) those that cannot be read or do not fit, so that every
+labeled frame keeps its identity (:attr:`FrameStep.source_index`): a skipped frame leaves
+a gap in the numbering, not a shift.
 """
 
 from __future__ import annotations
@@ -23,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcseg.errors import check_choice
-from pcseg.io import Frame
+from pcseg.errors import InputError, check_choice
+from pcseg.io import Frame, Sequence
 from pcseg.pipeline.config import LabelConfig
 from pcseg.pipeline.frame import FrameInputs, FrameResult, LabelModel, frame_inputs, label_frame
 from pcseg.temporal import (
@@ -37,6 +42,62 @@ from pcseg.temporal import (
 )
 
 log = logging.getLogger(__name__)
+
+__all__ = ["FrameStep", "ListedFrames", "label_sequence", "summarize_flicker"]
+
+#: ``Frame.meta`` key of a frame's index in its listed sequence (set by :class:`ListedFrames`).
+INDEX_KEY = "index"
+
+
+class ListedFrames:
+    """The frames of a sequence in listed order, each tagged with its index in the list.
+
+    A frame that cannot be read, or does not fit the sequence (a size other than the first
+    frame's), is skipped with a warning and recorded; the others are yielded with
+    ``frame.meta["index"]``, their index in the listed sequence.
+
+    Parameters
+    ----------
+    sequence : pcseg.io.Sequence
+    start : int
+        First listed index.
+    stop : int, optional
+        One past the last listed index (default: the end).
+
+    Attributes
+    ----------
+    indices : range
+        The listed indices visited.
+    skipped : list of (int, str, str)
+        (listed index, frame name, reason) of the frames skipped so far.
+    current : int or None
+        The listed index being read or labeled (the last one yielded), None before the
+        first.
+    """
+
+    def __init__(self, sequence: Sequence, start: int = 0, stop: int | None = None) -> None:
+        self.sequence = sequence
+        self.indices = range(len(sequence))[start:stop]
+        self.skipped: list[tuple[int, str, str]] = []
+        self.current: int | None = None
+
+    def __len__(self) -> int:
+        """Listed frames visited (skipped ones included)."""
+        return len(self.indices)
+
+    def __iter__(self) -> Iterator[Frame]:
+        self.skipped = []
+        for i in self.indices:
+            self.current = i
+            try:
+                frame = self.sequence[i]
+            except InputError as exc:
+                name = self.sequence.refs[i].name
+                log.warning("skipping frame %d (%s) of %s: %s", i, name, self.sequence.name, exc)
+                self.skipped.append((i, name, str(exc)))
+                continue
+            frame.meta[INDEX_KEY] = i
+            yield frame
 
 
 @dataclass
@@ -61,6 +122,9 @@ class FrameStep:
         Fraction of valid pixels with an inter-frame clique.
     ms : float
         Wall time for the frame (motion, labeling, flicker).
+    source_index : int
+        (property) The frame's index in its listed sequence (:class:`ListedFrames`), or
+        :attr:`index` for frames given otherwise.
     """
 
     index: int
@@ -71,6 +135,11 @@ class FrameStep:
     flicker: float
     tied_fraction: float
     ms: float
+
+    @property
+    def source_index(self) -> int:
+        """The frame's index in its listed sequence, or :attr:`index`."""
+        return int(self.frame.meta.get(INDEX_KEY, self.index))
 
 
 @dataclass
