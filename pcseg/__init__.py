@@ -31,6 +31,7 @@ _LAZY = {
     "label": "pcseg.api",
     "label_sequence": "pcseg.api",
     "LabelResult": "pcseg.api",
+    "map": "pcseg.fusion",
     "Intrinsics": "pcseg.io",
     "Frame": "pcseg.io",
     "load_frame": "pcseg.io",

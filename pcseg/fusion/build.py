@@ -1,0 +1,229 @@
+"""Labeling a capture frame by frame and fusing it into a :class:`LabelGrid`
+(:func:`fuse_capture`).
+
+Each frame is labeled by :func:`pcseg.pipeline.label_sequence` (the code ``pcseg
+sequence`` runs: inter-frame cliques, carried class or structure models, so that a label
+means the same surface family in every frame), given its pose by a
+:class:`~pcseg.fusion.trajectory.PoseTracker` (layout poses, or chained odometry), and
+fused: depth and colour into the TSDF, its labels as votes. Only the previous frame and
+the voxel map are held, so memory grows with the mapped volume, not with the frames.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pcseg.errors import InputError
+from pcseg.fusion.grid import LabelGrid
+from pcseg.fusion.trajectory import PoseTracker
+from pcseg.io import Frame, Intrinsics
+from pcseg.pipeline.config import LabelConfig
+from pcseg.pipeline.frame import FrameInputs, LabelModel
+from pcseg.pipeline.sequence import FrameStep, label_sequence
+
+log = logging.getLogger(__name__)
+
+__all__ = ["FusedCapture", "FusedFrame", "fuse_capture", "auto_label_stride"]
+
+
+@dataclass
+class FusedFrame:
+    """A frame fused into the map.
+
+    Attributes
+    ----------
+    index : int
+        Position in the input stream.
+    name : str
+    timestamp : float or None
+    pose : (4, 4) float64
+        Camera-to-world.
+    """
+
+    index: int
+    name: str
+    timestamp: float | None
+    pose: np.ndarray
+
+
+@dataclass
+class FusedCapture:
+    """What :func:`fuse_capture` built.
+
+    Attributes
+    ----------
+    grid : LabelGrid
+        In world coordinates.
+    frames : list of FusedFrame
+    skipped : list of (str, str)
+        (frame name, reason) of the frames labeled but not fused.
+    names : list of str
+        Label names by index (the last frame's model's).
+    up_hint : (3,) float64
+        Mean gravity-up of the frames, world coordinates.
+    intrinsics : pcseg.io.Intrinsics
+    pose_source : str
+        ``"poses"`` or ``"odometry"``.
+    labeled : int
+        Frames labeled.
+    timings_ms : dict of str -> list of float
+        Per-frame milliseconds of each stage (``label``, ``track``, ``fuse``, ``votes``).
+    peak_rss_mb : float
+    last_step : FrameStep or None
+        The last labeled frame.
+    """
+
+    grid: LabelGrid
+    frames: list[FusedFrame]
+    skipped: list[tuple[str, str]]
+    names: list[str]
+    up_hint: np.ndarray
+    intrinsics: Intrinsics
+    pose_source: str
+    labeled: int
+    timings_ms: dict[str, list[float]] = field(default_factory=dict)
+    peak_rss_mb: float = float("nan")
+    last_step: FrameStep | None = None
+
+
+def auto_label_stride(voxel_size_m: float, fx: float, range_m: float = 2.5) -> int:
+    """Pixel stride of the label votes: about one vote per voxel at ``range_m``.
+
+    A 640x480 Kinect frame (fx 585) at 2 cm voxels votes from every 4th pixel: 19 200
+    votes a frame, a few milliseconds.
+    """
+    return int(np.clip(np.floor(voxel_size_m * fx / range_m), 1, 8))
+
+
+def _up_world(step: FrameStep, pose: np.ndarray) -> np.ndarray | None:
+    gravity = getattr(step.result.model, "gravity", None)
+    if gravity is None:
+        return None
+    return pose[:3, :3] @ np.asarray(gravity.up, np.float64)
+
+
+def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
+                 n_labels: int, model: LabelModel | None = None,
+                 make_model: Callable[[Frame, FrameInputs], LabelModel] | None = None,
+                 clique_mode: str = "warped", later_rounds: int = 1, use_poses: bool = True,
+                 voxel_size_m: float = 0.02, sdf_trunc_m: float | None = None,
+                 depth_max_m: float = 5.0, label_stride: int | None = None,
+                 fuse_every: int = 1,
+                 on_step: Callable[[FrameStep], Any] | None = None,
+                 progress: Any = None) -> FusedCapture:
+    """Label frames in order and fuse them into one labeled voxel map.
+
+    Parameters
+    ----------
+    frames : iterable of pcseg.io.Frame
+    config : pcseg.pipeline.LabelConfig, optional
+    n_labels : int
+        Label vote channels (the most labels the model can reach: 3 + max walls in
+        structure mode, the segments or the trained classes otherwise).
+    model, make_model, clique_mode, later_rounds
+        As for :func:`pcseg.pipeline.label_sequence`.
+    use_poses : bool
+        The layout's poses when the first frame has one; else chained odometry.
+    voxel_size_m : float
+    sdf_trunc_m : float, optional
+        Default 4 voxels.
+    depth_max_m : float
+        Farther depths are not fused.
+    label_stride : int, optional
+        Votes from every n-th pixel; default :func:`auto_label_stride`.
+    fuse_every : int
+        Fuse every n-th tracked frame (keyframes); all frames are labeled and tracked.
+    on_step : callable, optional
+        Called with every labeled :class:`~pcseg.pipeline.sequence.FrameStep`.
+    progress : object, optional
+        With ``update(n)`` (a tqdm bar).
+
+    Returns
+    -------
+    FusedCapture
+
+    Raises
+    ------
+    InputError
+        For bad parameters, or when no frame could be labeled.
+    """
+    from pcseg.pipeline.jobs import rss_mb
+
+    if fuse_every < 1:
+        raise InputError(f"fuse_every is {fuse_every}; expected >= 1")
+    if label_stride is not None and label_stride < 1:
+        raise InputError(f"label stride is {label_stride}; expected >= 1")
+    if not depth_max_m > 0:
+        raise InputError(f"depth_max_m is {depth_max_m}; expected > 0")
+    grid = LabelGrid(n_labels, voxel_size_m, sdf_trunc_m)
+    tracker = PoseTracker(use_poses, depth_max_m=min(depth_max_m, 5.0))
+    steps = label_sequence(frames, config, clique_mode, model=model,
+                           later_rounds=later_rounds, use_poses=use_poses,
+                           make_model=make_model)
+    fused: list[FusedFrame] = []
+    skipped: list[tuple[str, str]] = []
+    ups: list[np.ndarray] = []
+    timings: dict[str, list[float]] = {"label": [], "track": [], "fuse": [], "votes": []}
+    last_step = None
+    intr = None
+    names: list[str] = []
+    peak = 0.0
+    tracked = 0
+    for step in steps:
+        frame = step.frame
+        timings["label"].append(step.ms)
+        t0 = time.perf_counter()
+        pose, reason = tracker.track(step.index, frame, step.motion)
+        timings["track"].append((time.perf_counter() - t0) * 1e3)
+        if pose is None:
+            log.warning("%s: not fused: %s", frame.name, reason)
+            skipped.append((frame.name, reason))
+        else:
+            tracked += 1
+            if (tracked - 1) % fuse_every == 0:
+                intr = frame.intrinsics if intr is None else intr
+                stride = label_stride or auto_label_stride(voxel_size_m, frame.intrinsics.fx)
+                t1 = time.perf_counter()
+                grid.integrate(frame.depth_m, frame.color, None, frame.intrinsics.matrix,
+                               pose, depth_max_m)
+                t2 = time.perf_counter()
+                grid.add_votes(frame.depth_m, step.result.labels, frame.intrinsics.matrix, pose,
+                               depth_max_m, stride)
+                t3 = time.perf_counter()
+                timings["fuse"].append((t2 - t1) * 1e3)
+                timings["votes"].append((t3 - t2) * 1e3)
+                fused.append(FusedFrame(step.index, frame.name, frame.timestamp, pose))
+                up = _up_world(step, pose)
+                if up is not None:
+                    ups.append(up)
+        if step.index == 0 and not ups and getattr(step.result.model, "gravity", None) is None:
+            ups.append(_segments_up(step, pose))
+        names = list(step.result.names)
+        last_step = step
+        peak = max(peak, rss_mb())
+        if on_step is not None:
+            on_step(step)
+        if progress is not None:
+            progress.update(1)
+    if last_step is None:
+        raise InputError("no frame could be labeled")
+    up = np.mean(ups, axis=0) if ups else np.array([0.0, -1.0, 0.0])
+    up = up / max(np.linalg.norm(up), 1e-12)
+    names = names + [f"label-{k}" for k in range(len(names), n_labels)]
+    return FusedCapture(grid, fused, skipped, names[:n_labels], up,
+                        intr or last_step.frame.intrinsics, tracker.source or "poses",
+                        last_step.index + 1, timings, peak, last_step)
+
+
+def _segments_up(step: FrameStep, pose: np.ndarray | None) -> np.ndarray:
+    """Gravity-up of a segments-mode frame in world coordinates (camera -y without one)."""
+    from pcseg.cloud.gravity import estimate_gravity
+    g = estimate_gravity(step.result.features)
+    rot = np.eye(3) if pose is None else pose[:3, :3]
+    return rot @ np.asarray(g.up, np.float64)

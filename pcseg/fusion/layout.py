@@ -1,0 +1,248 @@
+"""The room's layout decided on the fused map (structure mode): :func:`map_layout`.
+
+Per frame, the structure model sees only part of the room: a row of cabinets with no wall
+behind it in view looks like a wall. On the map all frames are together, so the layout
+is decided there, in the map frame (z up, floor at z = 0):
+
+floor
+    Upward-facing surface at the floor plane's height.
+ceiling
+    Downward-facing surface above the highest camera (by ``ceiling_clearance_m``).
+walls
+    The large vertical planes that bound the room: per wall direction (normals point into
+    the room) the outermost well-supported plane; another plane of the same direction is
+    a wall only where it does not stand in front of that one (an L-shaped room). Each
+    gets its own label ``wall-1..N`` (by area), for the whole capture. Vertical surface
+    in front of a wall (cabinet fronts, bookcases, furniture sides) is ``other``; points
+    just behind a wall plane (a window recess, a door frame) stay wall.
+other
+    Everything else. Where geometry does not decide (on a wall plane, within the margin),
+    the frames' votes do: a flat picture voted ``other`` stays ``other``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pcseg.structure.params import CEILING, FIRST_WALL, FLOOR, OTHER
+
+log = logging.getLogger(__name__)
+
+__all__ = ["MapWall", "MapLayout", "map_layout", "LAYOUT_NAMES"]
+
+#: Labels of the map layout before the walls.
+LAYOUT_NAMES = ("floor", "ceiling", "other")
+
+
+@dataclass
+class MapWall:
+    """One wall plane of the map.
+
+    Attributes
+    ----------
+    name : str
+        ``wall-j``.
+    normal : (3,) float64
+        Unit normal into the room (horizontal), map frame.
+    offset_m : float
+        Plane ``normal . p = offset_m``.
+    area_m2 : float
+        Surface assigned to it.
+    extent_m : (2,) float64
+        Range along the wall's horizontal axis (``up x normal``).
+    """
+
+    name: str
+    normal: np.ndarray
+    offset_m: float
+    area_m2: float
+    extent_m: np.ndarray
+
+    def to_json(self) -> dict[str, Any]:
+        return {"name": self.name, "normal": self.normal.tolist(), "offset_m": self.offset_m,
+                "area_m2": self.area_m2, "extent_m": self.extent_m.tolist()}
+
+
+@dataclass
+class MapLayout:
+    """Labels of the map's points after :func:`map_layout`.
+
+    Attributes
+    ----------
+    labels : (N,) int32
+        0 floor, 1 ceiling, 2 other, 3.. walls.
+    names : list of str
+    walls : list of MapWall
+    info : dict
+    """
+
+    labels: np.ndarray
+    names: list[str]
+    walls: list[MapWall]
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _peaks_1d(values, weights, bin_size, min_weight, smooth=1):
+    """Local maxima of a weighted histogram: (centre, weight) with weight >= min_weight."""
+    if not len(values):
+        return []
+    lo, hi = float(values.min()) - bin_size, float(values.max()) + 2 * bin_size
+    hist, edges = np.histogram(values, bins=np.arange(lo, hi, bin_size), weights=weights)
+    if smooth:
+        hist = np.convolve(hist, np.ones(2 * smooth + 1), mode="same")
+    out = []
+    for i in range(len(hist)):
+        left = hist[i - 1] if i else -1
+        right = hist[i + 1] if i + 1 < len(hist) else -1
+        if hist[i] >= min_weight and hist[i] >= left and hist[i] > right:
+            out.append(((edges[i] + edges[i + 1]) / 2, float(hist[i])))
+    return out
+
+
+def _directions(normals, areas, vertical, min_area_m2):
+    """Wall directions: area-weighted peaks of the vertical normals' headings."""
+    n = normals[vertical]
+    w = areas[vertical]
+    heading = np.degrees(np.arctan2(n[:, 1], n[:, 0]))
+    bins = np.arange(-180, 181, 3.0)
+    hist, _ = np.histogram(heading, bins=bins, weights=w)
+    hist = np.convolve(np.concatenate([hist[-2:], hist, hist[:2]]), np.ones(5), "same")[2:-2]
+    found = []
+    order = np.argsort(-hist)
+    for i in order:
+        if hist[i] < min_area_m2:
+            break
+        c = (bins[i] + bins[i + 1]) / 2
+        if any(abs(((c - f) + 180) % 360 - 180) < 25 for f in found):
+            continue
+        found.append(c)
+    dirs = []
+    for c in found:
+        near = np.abs(((heading - c) + 180) % 360 - 180) < 12
+        m = (n[near] * w[near, None]).sum(axis=0)
+        m[2] = 0.0
+        if np.linalg.norm(m) > 0:
+            dirs.append(m / np.linalg.norm(m))
+    return dirs
+
+
+def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
+               vote_labels: np.ndarray, vote_confidence: np.ndarray, camera_top_m: float,
+               voxel_size_m: float = 0.02, min_wall_area_m2: float = 0.25,
+               min_wall_height_m: float = 0.5, ceiling_clearance_m: float = 0.3,
+               floor_tolerance_m: float | None = None) -> MapLayout:
+    """Floor, ceiling, walls and other of a fused map (see the module docstring).
+
+    Parameters
+    ----------
+    points : (N, 3) float, metres
+        Map frame (z up, floor at z = 0).
+    normals : (N, 3) float
+        Unit normals, map frame.
+    areas : (N,) float, m^2
+        Surface each point stands for.
+    vote_labels : (N,) int
+        The frames' structure labels (0 floor, 1 ceiling, 2 other, 3.. walls; -1 none).
+    vote_confidence : (N,) float
+        Their share of the votes.
+    camera_top_m : float
+        Height of the highest camera.
+    voxel_size_m : float
+    min_wall_area_m2 : float
+        Smallest plane that counts as a wall.
+    min_wall_height_m : float
+        Smallest vertical extent of a wall plane.
+    ceiling_clearance_m : float
+    floor_tolerance_m : float, optional
+        Default ``max(0.05, 2.5 voxels)``.
+
+    Returns
+    -------
+    MapLayout
+    """
+    p = np.asarray(points, np.float64)
+    n = np.asarray(normals, np.float64)
+    areas = np.asarray(areas, np.float64)
+    votes = np.asarray(vote_labels)
+    conf = np.asarray(vote_confidence, np.float64)
+    z, nz = p[:, 2], n[:, 2]
+    tol = floor_tolerance_m or max(0.05, 2.5 * voxel_size_m)
+    margin = max(0.05, 2.5 * voxel_size_m)
+    labels = np.full(len(p), OTHER, np.int32)
+
+    # The floor's rim in the mesh bends its normals: near enough to z = 0 it is floor.
+    floor = (np.abs(z) < tol) & ((nz > math.cos(math.radians(30)))
+                                 | ((votes == FLOOR) & (nz > 0.3))
+                                 | ((np.abs(z) < 0.4 * tol) & (nz > 0.3)))
+    ceiling_zone = z > camera_top_m + ceiling_clearance_m
+    ceiling = ceiling_zone & ((nz < -math.cos(math.radians(25)))
+                              | ((votes == CEILING) & (nz < -0.3)))
+    vertical = np.abs(nz) < math.sin(math.radians(25))
+
+    # ---- wall planes: per direction, the outermost well-supported plane(s)
+    walls: list[MapWall] = []
+    dirs = _directions(n, areas, vertical & ~floor & ~ceiling, min_wall_area_m2)
+    plane_list = []
+    for d in dirs:
+        member = vertical & (n @ d > math.cos(math.radians(20)))
+        s = p[member] @ d
+        peaks = _peaks_1d(s, areas[member], 0.02, min_wall_area_m2 / 2)
+        axis = np.cross([0.0, 0.0, 1.0], d)
+        chosen = []
+        for offset, _ in sorted(peaks):
+            on = member & (np.abs(p @ d - offset) < margin)
+            if areas[on].sum() < min_wall_area_m2:
+                continue
+            # The histogram bin's centre, refined to the points' median offset.
+            offset = float(np.median(p[on] @ d))
+            on = member & (np.abs(p @ d - offset) < margin)
+            zs = z[on]
+            if np.percentile(zs, 98) - np.percentile(zs, 2) < min_wall_height_m:
+                continue
+            t = p[on] @ axis
+            extent = np.percentile(t, [1, 99])
+            # A plane in front of a chosen one, over its extent, is furniture.
+            if any(offset > o + margin and
+                   min(extent[1], e[1]) - max(extent[0], e[0]) > 0.2 * (extent[1] - extent[0])
+                   for o, e in chosen):
+                continue
+            chosen.append((offset, extent))
+        for offset, extent in chosen:
+            plane_list.append((d, float(offset), extent, axis))
+
+    # ---- assign: each vertical point to the wall plane it lies on (or just behind)
+    best = np.full(len(p), -1, np.int64)
+    best_e = np.full(len(p), np.inf)
+    for j, (d, offset, extent, axis) in enumerate(plane_list):
+        e = p @ d - offset
+        t = p @ axis
+        inside = (t > extent[0] - margin) & (t < extent[1] + margin)
+        aligned = (n @ d > math.cos(math.radians(35))) | \
+            ((votes >= FIRST_WALL) & (np.abs(nz) < 0.5))
+        cand = inside & aligned & (e < margin) & (e > -0.3) & ~floor & ~ceiling
+        better = cand & (np.abs(e) < best_e)
+        best[better] = j
+        best_e[better] = np.abs(e[better])
+    # Flat objects on a wall (pictures) that the frames call "other" stay "other".
+    flat_other = (votes == OTHER) & (conf >= 0.6) & (best_e > max(0.012, 0.5 * voxel_size_m))
+    on_wall = (best >= 0) & ~flat_other
+    areas_by_plane = np.bincount(best[on_wall], weights=areas[on_wall],
+                                 minlength=len(plane_list))
+    order = [j for j in np.argsort(-areas_by_plane) if areas_by_plane[j] >= min_wall_area_m2]
+    for rank, j in enumerate(order):
+        d, offset, extent, _ = plane_list[j]
+        walls.append(MapWall(f"wall-{rank + 1}", d, offset, float(areas_by_plane[j]),
+                             np.asarray(extent, np.float64)))
+        labels[on_wall & (best == j)] = FIRST_WALL + rank
+    labels[floor] = FLOOR
+    labels[ceiling] = CEILING
+    names = list(LAYOUT_NAMES) + [w.name for w in walls]
+    info = {"wall_directions": len(dirs), "wall_planes_considered": len(plane_list),
+            "floor_tolerance_m": tol, "wall_margin_m": margin}
+    log.info("map layout: %d walls from %d directions", len(walls), len(dirs))
+    return MapLayout(labels, names, walls, info)
