@@ -42,3 +42,55 @@ def random_terms(h, w, k, seed=0, invalid_frac=0.1):
     wr = (rng.random((h, w - 1)) * (valid[:, :-1] & valid[:, 1:])).astype(np.float32)
     wd = (rng.random((h - 1, w)) * (valid[:-1] & valid[1:])).astype(np.float32)
     return EnergyTerms(unary, wr, wd, valid)
+
+
+def small_sequence(folder, frames=4, width=160, odd=()):
+    """A ``folders`` sequence of the NYU frame at ``width`` x 3/4 ``width``, shifted a pixel a
+    frame; frames whose index is in ``odd`` are written at half that size.
+
+    Returns the options of ``pcseg sequence`` that read it (input, format, globs, depth
+    scale, intrinsics) as a dict of job option names.
+    """
+    import json
+
+    import cv2
+    import numpy as np
+
+    folder = Path(folder)
+    (folder / "rgb").mkdir(parents=True, exist_ok=True)
+    (folder / "depth").mkdir(exist_ok=True)
+    f = nyu_frame()
+    height = width * 3 // 4
+    for k in range(frames):
+        w, h = (width // 2, height // 2) if k in odd else (width, height)
+        color = cv2.resize(np.roll(f.color, k, axis=1), (w, h), interpolation=cv2.INTER_AREA)
+        depth = cv2.resize(np.roll(f.depth_m, k, axis=1), (w, h),
+                           interpolation=cv2.INTER_NEAREST)
+        cv2.imwrite(str(folder / "rgb" / f"{k:03d}.png"), color[:, :, ::-1])
+        cv2.imwrite(str(folder / "depth" / f"{k:03d}.png"), (depth * 1000).astype(np.uint16))
+    intr = f.intrinsics.scaled(width, height)
+    (folder / "cam.json").write_text(json.dumps(
+        {"width": width, "height": height,
+         "intrinsic_matrix": [intr.fx, 0, 0, 0, intr.fy, 0, intr.cx, intr.cy, 1]}))
+    return {"input": str(folder), "format": "folders", "color_glob": "rgb/*.png",
+            "depth_glob": "depth/*.png", "depth_scale": 1000.0,
+            "intrinsics": str(folder / "cam.json")}
+
+
+def sequence_args(options):
+    """``small_sequence``'s options as ``pcseg sequence`` arguments."""
+    args = [options["input"]]
+    for name in ("format", "color_glob", "depth_glob", "depth_scale", "intrinsics"):
+        args += ["--" + name.replace("_", "-"), str(options[name])]
+    return args
+
+
+def synth_capture(folder, n_frames=16, seed=3, width=160, fps=2.0):
+    """A small synthetic capture written to ``folder`` (a rectangular room, true poses,
+    no depth noise); returns ``(folder, room)``, the room for ground truth."""
+    from pcseg import synth
+    room = synth.make_room(seed, shape="rect")
+    frames = synth.make_sequence(seed, n_frames, width=width, height=width * 3 // 4, fps=fps,
+                                 room=room, noise=False)
+    synth.write_sequence(folder, frames)
+    return Path(folder), room

@@ -45,3 +45,28 @@ def test_warm_levels_skips_coarse_levels_after_the_first_frame():
     assert set(steps[0].result.level_ms) == {0, 1, 2}
     assert all(set(s.result.level_ms) == {0} for s in steps[1:])
     assert all(s.flicker < 0.2 for s in steps[1:])
+
+
+def test_listed_frames_keep_their_index_and_skip_odd_frames(tmp_path):
+    from pcseg.io import open_sequence
+    from pcseg.pipeline.sequence import ListedFrames
+    from tests.helpers import small_sequence
+
+    o = small_sequence(tmp_path / "s", frames=5, width=64, odd=(1,))
+    (tmp_path / "s" / "rgb" / "003.png").write_bytes(b"\x89PNG truncated")
+    seq = open_sequence(o["input"], "folders", color_glob=o["color_glob"],
+                        depth_glob=o["depth_glob"], depth_scale=1000.0,
+                        intrinsics=o["intrinsics"])
+    listed = ListedFrames(seq, stop=5)
+    assert len(listed) == 5 and listed.current is None
+    steps = list(label_sequence(listed, LabelConfig(segments=2, levels=1, rounds=1), "none"))
+    # frame 1 has another size, frame 3 cannot be read: gaps, not a shift
+    assert [s.source_index for s in steps] == [0, 2, 4] and [s.index for s in steps] == [0, 1, 2]
+    assert [s.frame.name for s in steps] == ["000", "002", "004"]
+    assert [(i, n) for i, n, _ in listed.skipped] == [(1, "001"), (3, "003")]
+    assert "32x24 but frame '000' is 64x48" in listed.skipped[0][2] and listed.current == 4
+    assert [s.source_index for s in label_sequence(ListedFrames(seq, 3, 5), LabelConfig(
+        segments=2, levels=1, rounds=1), "none")] == [4]  # --start 3
+    # frames given as a plain list count from 0
+    frames = synthetic_frames(2)
+    assert [s.source_index for s in label_sequence(frames, LabelConfig(segments=2))] == [0, 1]
