@@ -21,6 +21,12 @@ Both paths give the same results (tests run both through the ``backend`` fixture
 Kernels that call each other must sit in one source file: numba resolves a called
 kernel through the caller's module globals, and its on-disk cache does not notice edits
 to kernels in other files.
+
+Compiled kernels are cached on disk in a user-writable folder (:func:`cache_dir`:
+``$PCSEG_CACHE_DIR``, else ``$XDG_CACHE_HOME/pcseg/numba`` or ``~/.cache/pcseg/numba``),
+not beside the sources, which an installed package may not be allowed to write. The
+first run compiles each kernel it calls once (and says so in one INFO log line); later
+runs load them from the cache.
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ import functools
 import inspect
 import logging
 import os
-from collections.abc import Callable, Iterator
+import tempfile
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
 from typing import Any, TypeVar
 
 from pcseg.errors import InputError, check_choice
@@ -42,15 +51,91 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: Every backend name, in order of preference.
 BACKENDS = ("numba", "numpy")
 
+
+
+def cache_dir(environ: Mapping[str, str] | None = None) -> Path | None:
+    """The folder the compiled kernels are cached in, created if needed.
+
+    ``$PCSEG_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/pcseg/numba``, else
+    ``~/.cache/pcseg/numba``; when that folder cannot be created or written, a folder of
+    this user in the temporary directory.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to read (default ``os.environ``).
+
+    Returns
+    -------
+    Path or None
+        None when no candidate is writable (the kernels are then compiled in every run).
+    """
+    env = os.environ if environ is None else environ
+    if env.get("PCSEG_CACHE_DIR"):
+        first = Path(env["PCSEG_CACHE_DIR"]).expanduser()
+    else:
+        base = env.get("XDG_CACHE_HOME") or str(Path(env.get("HOME") or "~") / ".cache")
+        first = Path(base).expanduser() / "pcseg" / "numba"
+    uid = os.getuid() if hasattr(os, "getuid") else os.getpid()
+    for folder in (first, Path(tempfile.gettempdir()) / f"pcseg-numba-{uid}"):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            log.debug("kernel cache folder %s not usable: %s", folder, exc)
+            continue
+        if os.access(folder, os.W_OK | os.X_OK):
+            return folder
+        log.debug("kernel cache folder %s is not writable", folder)
+    return None
+
+
+#: Where the compiled kernels are cached (None: not cached; see :func:`cache_dir`).
+CACHE_DIR: Path | None = None
+
 try:
     if os.environ.get("PCSEG_NO_NUMBA"):
         raise ImportError("disabled by PCSEG_NO_NUMBA")
     import numba
+    from numba.core import event as _numba_event
     AVAILABLE = True
 except ImportError as exc:  # numba is optional: the numpy paths are the reference
     numba = None
     AVAILABLE = False
     log.debug("numba kernels unavailable (%s); using numpy", exc)
+
+if AVAILABLE:
+    # Must be set before the first kernel is decorated: numba picks a kernel's cache
+    # folder then. An explicit NUMBA_CACHE_DIR is the user's choice and is kept.
+    if os.environ.get("NUMBA_CACHE_DIR") and not os.environ.get("PCSEG_CACHE_DIR"):
+        CACHE_DIR = Path(numba.config.CACHE_DIR)
+    else:
+        CACHE_DIR = cache_dir()
+        numba.config.CACHE_DIR = str(CACHE_DIR) if CACHE_DIR is not None else ""
+
+    class _FirstCompile(_numba_event.Listener):
+        """Says once per process, when a pcseg kernel is compiled rather than loaded
+        from the cache, that this happens once."""
+
+        def __init__(self) -> None:
+            self.said = False
+            self.lock = threading.Lock()
+
+        def on_start(self, event: Any) -> None:
+            func = getattr(event.data.get("dispatcher"), "py_func", None)
+            if self.said or not getattr(func, "__module__", "").startswith("pcseg"):
+                return
+            with self.lock:
+                if self.said:
+                    return
+                self.said = True
+            where = f"cached in {CACHE_DIR}" if CACHE_DIR else "not cached: no writable folder"
+            log.info("compiling the numba kernels once (some seconds; %s, later runs "
+                     "load them)", where)
+
+        def on_end(self, event: Any) -> None:
+            pass
+
+    _numba_event.register("numba:compile", _FirstCompile())
 
 # Process-wide, not per thread: switched only by use_backend (tests, benchmarks).
 _active = "numba" if AVAILABLE else "numpy"
@@ -100,6 +185,9 @@ def use_backend(name: str) -> Iterator[str]:
 def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
     """Compile ``func`` with ``numba.njit(cache=True, nogil=True)``; None without numba.
 
+    Compiled at its first call (for the argument types of that call), so a run compiles
+    only the kernels it uses; cached in :data:`CACHE_DIR`.
+
     Use as ``@kernel`` or ``@kernel(inline=True)``; ``inline=True`` is for small
     per-pixel helpers called by other kernels, so that the call costs nothing.
 
@@ -111,7 +199,8 @@ def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
     def compile_(f: Callable) -> Callable | None:
         if not AVAILABLE:
             return None
-        return numba.njit(cache=True, nogil=True, inline="always" if inline else "never")(f)
+        return numba.njit(cache=CACHE_DIR is not None, nogil=True,
+                          inline="always" if inline else "never")(f)
     return compile_ if func is None else compile_(func)
 
 

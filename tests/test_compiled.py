@@ -1,5 +1,9 @@
 """The one place where the compiled or the numpy path is chosen."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -65,3 +69,45 @@ def test_every_public_kernel_operation_keeps_its_docstring():
     assert lbp_codes.__name__ == "lbp_codes"
     gray = np.arange(12, dtype=np.uint8).reshape(3, 4)
     assert (lbp_codes(gray) == lbp_codes.reference(gray)).all()
+
+
+def test_cache_dir_follows_the_environment(tmp_path):
+    assert compiled.cache_dir({"PCSEG_CACHE_DIR": str(tmp_path / "a")}) == tmp_path / "a"
+    assert (tmp_path / "a").is_dir()
+    xdg = compiled.cache_dir({"XDG_CACHE_HOME": str(tmp_path / "x")})
+    assert xdg == tmp_path / "x" / "pcseg" / "numba" and xdg.is_dir()
+    home = compiled.cache_dir({"HOME": str(tmp_path / "h")})
+    assert home == tmp_path / "h" / ".cache" / "pcseg" / "numba"
+
+
+def test_cache_dir_falls_back_when_the_folder_cannot_be_made(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    got = compiled.cache_dir({"PCSEG_CACHE_DIR": str(blocker / "numba")})
+    assert got is not None and got != blocker / "numba" and got.is_dir()
+
+
+_FIRST_RUN = """
+import logging, numpy as np
+logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+from pcseg.crf.features import lbp_codes
+from pcseg.crf.features.regions import edge_regions
+lbp_codes(np.zeros((5, 6), np.uint8))
+edge_regions(np.zeros((5, 6), bool), np.ones((5, 6), bool))
+"""
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed or disabled")
+def test_a_fresh_cache_compiles_once_and_says_so_in_one_line(tmp_path):
+    env = {**os.environ, "PCSEG_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("NUMBA_CACHE_DIR", None)
+
+    def run() -> list[str]:
+        out = subprocess.run([sys.executable, "-c", _FIRST_RUN], env=env, capture_output=True,
+                             text=True, timeout=120, check=True)
+        return [line for line in out.stderr.splitlines() if line.startswith("pcseg.compiled")]
+
+    first = run()
+    assert len(first) == 1 and "once" in first[0] and str(tmp_path / "cache") in first[0]
+    assert list((tmp_path / "cache").rglob("*.nbi"))
+    assert run() == []

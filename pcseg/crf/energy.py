@@ -114,7 +114,7 @@ class EnergyTerms:
         return replace(self, ties=tuple(ties))
 
     def tie_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """The ties stacked: labels (T, H, W) int32 and weights (T, H, W) float32.
+        """The ties stacked: labels (T, H, W) int32 and weights (max(T, 1), H, W) float32.
 
         Computed once per terms (see the class docstring).
         """
@@ -133,8 +133,11 @@ class EnergyTerms:
         if all(np.ndim(tie.weight) == 0 for tie in self.ties):
             # Constant weights: a broadcast view, so the kernels read one cached value
             # per tie instead of a whole plane.
-            weights = np.broadcast_to(np.array([t.weight for t in self.ties], np.float32)
-                                      [:, None, None], labels.shape)
+            # With no ties, one unused zero plane: the kernels take the tie count from the
+            # labels, and one array type (strided, read-only) means one compilation.
+            values = [t.weight for t in self.ties] or [0.0]
+            weights = np.broadcast_to(np.array(values, np.float32)[:, None, None],
+                                      (len(values), h, w))
         else:
             weights = np.empty((len(self.ties), h, w), dtype=np.float32)
             for i, tie in enumerate(self.ties):
