@@ -6,23 +6,43 @@ parsers from that table, and :func:`add_declared` adds declared options to the p
 the other commands (``train``, ``eval``, ``ablation``). The exit statuses are the library's
 (:mod:`pcseg.errors`). The library is imported only where it is needed, so that a
 command's ``--help`` stays quick.
+
+Every failure that reaches a command ends in ONE line on stderr and an exit status
+(:func:`run`): bad input (:class:`~pcseg.errors.InputError`, a bad command line) 2;
+Ctrl-C 130; SIGTERM (turned into :class:`~pcseg.errors.Interrupted` by
+:func:`install_signal_handlers`) 143; anything else, including running out of memory or a
+disk that fills up, 1, with the traceback at ``-vv``.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
+import signal
 import sys
+import tempfile
+import threading
+import traceback
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pcseg.errors import EXIT_BAD_INPUT, InputError
+from pcseg.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_SIGINT,
+    InputError,
+    Interrupted,
+    raise_interrupted,
+)
 
 if TYPE_CHECKING:
     from pcseg.pipeline.options import Option
 
-__all__ = ["Formatter", "parser", "command_parser", "add_declared", "job_options",
-           "add_logging_args", "setup_logging", "run"]
+__all__ = ["Formatter", "Parser", "parser", "command_parser", "add_declared", "job_options",
+           "add_logging_args", "setup_logging", "install_signal_handlers", "check_out_writable",
+           "run"]
 
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 
@@ -31,10 +51,18 @@ class Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionH
     """Shows defaults and keeps the examples' line breaks."""
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (not the whole usage) and exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(EXIT_BAD_INPUT)
+
+
 def parser(prog: str, description: str, examples: str) -> argparse.ArgumentParser:
     """An argument parser with pcseg's help layout: defaults shown, examples at the end."""
-    return argparse.ArgumentParser(prog=prog, description=description,
-                                   epilog="examples:\n" + examples, formatter_class=Formatter)
+    return Parser(prog=prog, description=description, epilog="examples:\n" + examples,
+                  formatter_class=Formatter)
 
 
 def _add_option(p: argparse.ArgumentParser | argparse._ArgumentGroup,
@@ -129,17 +157,111 @@ def setup_logging(args: argparse.Namespace) -> None:
     logging.basicConfig(level=level, format=LOG_FORMAT)
 
 
-def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
-    """Call ``func(args)``; its exit status.
+def install_signal_handlers() -> None:
+    """SIGTERM raises :class:`~pcseg.errors.Interrupted` (as Ctrl-C raises
+    KeyboardInterrupt), so that a job can mark its output and the command exits 143 with
+    one line instead of dying silently. Only from the main thread (Python's rule)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, raise_interrupted)
 
-    Bad input (:class:`~pcseg.errors.InputError`) becomes one line on stderr and
-    :data:`pcseg.errors.EXIT_BAD_INPUT`; an interrupt, 130 (128 + SIGINT).
+
+def check_out_writable(out: str | Path, folder: bool = True) -> None:
+    """Refuse, before any work, an output that cannot be written.
+
+    The nearest existing ancestor of ``out`` must be a folder in which a file can be
+    created (a probe file is made and removed: this catches read-only file systems and
+    permissions, which ``os.access`` misses for root), and its file system must have
+    free space.
+
+    Parameters
+    ----------
+    out : str or Path
+    folder : bool
+        ``out`` is an output folder (an existing file there is refused); False: an output
+        file (``pcseg train``'s model), which may exist and is replaced.
+
+    Raises
+    ------
+    InputError
+        Naming the path and why.
     """
+    out = Path(out)
+    if str(out) == "":
+        raise InputError("--out is empty; expected an output folder")
+    probe = out if folder else out.parent
+    while not probe.exists() and not probe.is_symlink() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.exists():  # a dangling symlink on the way
+        raise InputError(f"--out {str(out)!r}: {str(probe)!r} is a broken symbolic link")
+    if not probe.is_dir():
+        what = "is" if probe == out else f"is under {str(probe)!r}, which is"
+        raise InputError(f"--out {str(out)!r} {what} an existing file; expected a folder")
     try:
+        fd, name = tempfile.mkstemp(prefix=".pcseg-probe-", dir=probe)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise InputError(f"--out {str(out)!r}: cannot write in {str(probe)!r} "
+                         f"({exc.strerror or exc})") from None
+    try:
+        st = os.statvfs(probe)
+    except OSError:
+        return
+    if st.f_bavail * st.f_frsize < 2 ** 20:
+        raise InputError(f"--out {str(out)!r}: no free space on the file system of "
+                         f"{str(probe)!r}")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+#: Commands whose ``--out`` is a file, not a folder.
+FILE_OUTPUTS = ("pcseg train",)
+
+
+def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
+    """Call ``func(args)``; its exit status. Every failure becomes one line on stderr.
+
+    - bad input (:class:`~pcseg.errors.InputError`, an ``--out`` that cannot be written,
+      checked first by :func:`check_out_writable`): :data:`pcseg.errors.EXIT_BAD_INPUT`;
+    - Ctrl-C: 130 (128 + SIGINT); SIGTERM (:class:`~pcseg.errors.Interrupted`): 143;
+    - anything else (a full disk, out of memory, a bug): :data:`pcseg.errors.EXIT_FAILED`,
+      with the traceback at ``-vv``.
+    """
+    verbose = getattr(args, "verbose", 0) or 0
+    install_signal_handlers()
+    try:
+        out = getattr(args, "out", None)
+        if isinstance(out, (str, Path)):
+            check_out_writable(out, folder=prog not in FILE_OUTPUTS)
         return func(args)
     except InputError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_SIGINT
+    except Interrupted as exc:
+        print(f"{prog}: {_one_line(exc)}", file=sys.stderr)
+        return exc.exit_status
+    except BrokenPipeError:
+        raise  # pcseg.apps.main's: the reader of stdout went away
+    except MemoryError:
+        if verbose > 1:
+            traceback.print_exc()
+        print(f"{prog}: error: out of memory (try a smaller image, --max-pixels, fewer "
+              "--segments or --levels)", file=sys.stderr)
+        return EXIT_FAILED
+    except OSError as exc:  # a full or read-only disk while writing, a vanished file
+        if verbose > 1:
+            traceback.print_exc()
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as exc:
+        if verbose > 1:
+            traceback.print_exc()
+        hint = "" if verbose > 1 else " (run with -vv for the traceback)"
+        print(f"{prog}: internal error: {type(exc).__name__}: {_one_line(exc)}{hint}",
+              file=sys.stderr)
+        return EXIT_FAILED

@@ -1,16 +1,31 @@
-"""``pcseg`` command: one subcommand per user job, each in its own module of ``pcseg.apps``."""
+"""``pcseg`` command: one subcommand per user job, each in its own module of ``pcseg.apps``.
+
+SIGTERM is turned into :class:`pcseg.errors.Interrupted` first thing, and a Ctrl-C or
+SIGTERM that arrives while a command's modules are still being imported (before the
+command's own error handling, :func:`pcseg.apps.common.run`) ends quietly too: one line,
+exit 130 or 143.
+"""
 
 from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 
-from pcseg.errors import EXIT_BAD_INPUT, EXIT_OK
+from pcseg.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_OK,
+    EXIT_SIGINT,
+    Interrupted,
+    raise_interrupted,
+)
 
 COMMANDS = {
     "label": ("pcseg.apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
     "sequence": ("pcseg.apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
+    "map": ("pcseg.apps.map", "fuse a labeled sequence into one labeled 3D map (mesh, plan)"),
     "train": ("pcseg.apps.train", "fit a class model (per-class Gaussians) from labeled frames"),
     "eval": ("pcseg.apps.eval", "score labelings against ground truth: CSV, markdown, chart"),
     "ablation": ("pcseg.apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
@@ -46,9 +61,23 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``pcseg COMMAND ...``; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
+        signal.signal(signal.SIGTERM, raise_interrupted)
+    except ValueError:  # not the main thread: leave signals to the caller
+        pass
+    prog = "pcseg" + (f" {argv[0]}" if argv and argv[0] in COMMANDS else "")
+    try:
         status = _dispatch(argv)
         sys.stdout.flush()
         return status
+    except KeyboardInterrupt:  # during the imports, before the command's own handling
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return EXIT_SIGINT
+    except Interrupted as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except ImportError as exc:  # a broken installation: one line, not a traceback
+        print(f"{prog}: error: cannot import {exc.name or ''}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except BrokenPipeError:
         # The reader of stdout went away (`pcseg --help | head -1`): not an error of ours.
         # Point stdout at /dev/null so the interpreter's final flush does not fail again.

@@ -26,3 +26,14 @@ def test_check_choice_lists_the_valid_choices():
     message = "unknown solver 'x'; valid choices: icm, expansion"
     with pytest.raises(errors.InputError, match=message):
         errors.check_choice("solver", "x", ("icm", "expansion"))
+
+
+def test_interrupted_carries_the_signal_and_its_exit_status():
+    import signal
+    exc = errors.Interrupted(signal.SIGTERM)
+    assert isinstance(exc, BaseException) and not isinstance(exc, Exception)
+    assert exc.signal_number == 15 and exc.exit_status == 143 == errors.EXIT_SIGTERM
+    assert str(exc) == "stopped by SIGTERM"
+    assert errors.Interrupted(2, "interrupted at frame 3").exit_status == 130 == errors.EXIT_SIGINT
+    with pytest.raises(errors.Interrupted, match="SIGTERM"):
+        errors.raise_interrupted(signal.SIGTERM, None)

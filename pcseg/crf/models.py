@@ -49,6 +49,7 @@ FEATURES = {"color": "lab", "normal": "camera-unit"}
 # Lower bounds of the standard deviations: a perfectly uniform segment (saturated
 # white, an exactly planar wall) must not get a zero-width Gaussian.
 MIN_COLOR_STD = 2.0
+from pcseg.crf.model_checks import check_model_data
 MIN_NORMAL_STD = 0.03
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -383,7 +384,7 @@ def load_model(path: str | Path, n_labels: int | None = None) -> ClassModel:
         raise InputError(f"model file {str(path)!r} does not exist")
     try:
         data = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise InputError(f"model file {str(path)!r} is not JSON: {exc}") from None
     where = f"model file {str(path)!r}"
     if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:

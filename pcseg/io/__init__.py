@@ -12,6 +12,7 @@ expected.
 from __future__ import annotations
 
 from pcseg.io.frame import MAX_DEPTH_M, Frame, check_frame, check_metres, load_frame
+from pcseg.io.headers import DEFAULT_MAX_PIXELS, image_size, pixel_limit, set_max_pixels
 from pcseg.io.images import (
                              COLOR_SUFFIXES,
                              DEPTH_SUFFIXES,
@@ -43,6 +44,7 @@ __all__ = [
     "Intrinsics", "read_intrinsics",
     "COLOR_SUFFIXES", "DEPTH_SUFFIXES", "read_color", "read_depth_raw", "swap_bytes",
     "depth_to_metres", "read_depth",
+    "DEFAULT_MAX_PIXELS", "image_size", "pixel_limit", "set_max_pixels",
     "MAX_DEPTH_M", "Frame", "check_frame", "check_metres", "load_frame",
     # sequences
     "FORMATS", "list_formats", "detect_format", "open_sequence", "Sequence", "FrameRef",

@@ -1,7 +1,8 @@
 """Reading colour and depth images, and converting stored depth samples to metres.
 
 Every file is validated here, once: a missing or unreadable file, a wrong suffix or
-dtype, NaN or negative depth, a map with no valid pixel each raise
+dtype, an image larger than ``--max-pixels`` (from its header, before decoding:
+:mod:`pcseg.io.headers`), NaN or negative depth, a map with no valid pixel each raise
 :class:`pcseg.errors.InputError` naming the file and what was expected.
 :func:`read_depth` is :func:`read_depth_raw` (samples as stored), an optional
 :func:`swap_bytes`, then :func:`depth_to_metres`.
@@ -15,6 +16,7 @@ import cv2
 import numpy as np
 
 from pcseg.errors import InputError
+from pcseg.io.headers import check_image_size
 
 __all__ = ["COLOR_SUFFIXES", "DEPTH_SUFFIXES", "read_color", "read_depth_raw", "swap_bytes",
            "depth_to_metres", "read_depth"]
@@ -68,6 +70,8 @@ def read_color(path: str | Path) -> np.ndarray:
     if img.dtype != np.uint8:
         raise InputError(f"color file {str(path)!r} has dtype {img.dtype}; expected 8-bit")
     if img.ndim == 2:
+    # The header's size against --max-pixels first: decoding is what costs the memory.
+    check_image_size(path, what)
         img = np.repeat(img[:, :, None], 3, axis=2)
     elif img.shape[2] == 4:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
@@ -128,6 +132,7 @@ def read_depth_raw(path: str | Path) -> np.ndarray:
 
 def swap_bytes(raw: np.ndarray) -> np.ndarray:
     """Swap the byte order of 16-bit samples (NYU raw PGM files are little-endian).
+        check_image_size(path, "depth")
 
     Parameters
     ----------

@@ -1,13 +1,19 @@
 """Pinhole camera intrinsics: the :class:`Intrinsics` record and its Open3D JSON file.
 
-Values are validated when an :class:`Intrinsics` is made (finite numbers, a positive
-``fx``, a non-zero ``fy``, a positive image size); every problem raises
-:class:`pcseg.errors.InputError` naming the value and what was expected.
+Values are validated when an :class:`Intrinsics` is made: finite numbers, a positive
+image size, a positive ``fx`` and a non-zero ``fy`` that give a field of view between
+:data:`MIN_FOV_DEG` and :data:`MAX_FOV_DEG` degrees, a pixel aspect ``|fy| / fx`` within
+:data:`MAX_ASPECT` of 1, and a principal point inside the image or at most
+:data:`PRINCIPAL_MARGIN` of its size outside. A file's matrix must be a pinhole camera
+matrix (bottom row ``0 0 1``). Every problem raises :class:`pcseg.errors.InputError`
+naming the value and what was expected.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +22,24 @@ import numpy as np
 
 from pcseg.errors import InputError
 
-__all__ = ["Intrinsics", "read_intrinsics"]
+__all__ = ["Intrinsics", "read_intrinsics", "MIN_FOV_DEG", "MAX_FOV_DEG", "MAX_ASPECT",
+           "PRINCIPAL_MARGIN"]
+
+log = logging.getLogger(__name__)
+
+#: Narrowest field of view accepted (degrees, per axis): a long telephoto lens.
+MIN_FOV_DEG = 0.5
+#: Widest field of view accepted (degrees, per axis): beyond it a pinhole model is no
+#: longer what the camera did (a fisheye needs undistorting first).
+MAX_FOV_DEG = 170.0
+#: Largest ratio between the two focal lengths (non-square pixels).
+MAX_ASPECT = 4.0
+#: How far outside the image the principal point may be, as a fraction of its size.
+PRINCIPAL_MARGIN = 0.25
+
+
+def _fov_deg(focal_px: float, size_px: int) -> float:
+    return math.degrees(2.0 * math.atan(size_px / (2.0 * abs(focal_px))))
 
 
 @dataclass(frozen=True)
@@ -65,6 +88,25 @@ class Intrinsics:
         if self.width <= 0 or self.height <= 0:
             raise InputError(f"intrinsics size is {self.width}x{self.height}; "
                              "expected positive")
+        for name, focal, size in (("fx", self.fx, self.width), ("fy", self.fy, self.height)):
+            fov = _fov_deg(focal, size)
+            if not MIN_FOV_DEG <= fov <= MAX_FOV_DEG:
+                raise InputError(
+                    f"intrinsics {name} is {focal:g} pixels for an image of {size} pixels: a "
+                    f"field of view of {fov:.3g} degrees; expected {MIN_FOV_DEG:g} to "
+                    f"{MAX_FOV_DEG:g} (|{name}| between "
+                    f"{size / (2 * math.tan(math.radians(MAX_FOV_DEG / 2))):.3g} and "
+                    f"{size / (2 * math.tan(math.radians(MIN_FOV_DEG / 2))):.3g})")
+        aspect = abs(self.fy) / self.fx
+        if not 1 / MAX_ASPECT <= aspect <= MAX_ASPECT:
+            raise InputError(f"intrinsics |fy| / fx is {aspect:.3g} (fx {self.fx:g}, fy "
+                             f"{self.fy:g}); expected between {1 / MAX_ASPECT:g} and "
+                             f"{MAX_ASPECT:g}")
+        for name, c, size in (("cx", self.cx, self.width), ("cy", self.cy, self.height)):
+            margin = PRINCIPAL_MARGIN * size
+            if not -margin <= c <= size + margin:
+                raise InputError(f"intrinsics {name} is {c:g}; expected a principal point in "
+                                 f"the image (0..{size} pixels, at most {margin:g} outside)")
 
     @property
     def matrix(self) -> np.ndarray:
@@ -107,6 +149,12 @@ def read_intrinsics(path: str | Path) -> Intrinsics:
     Returns
     -------
     Intrinsics
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, a matrix that is not a pinhole camera matrix
+        (bottom row ``0 0 1``, no ``K[1][0]``), or implausible values (see the module).
     """
     path = Path(path)
     if not path.exists():
@@ -131,4 +179,15 @@ def read_intrinsics(path: str | Path) -> Intrinsics:
     if len(m) != 9:
         raise InputError(f"intrinsics file {str(path)!r} has an intrinsic_matrix of {len(m)} "
                          "elements; expected 9")
-    return Intrinsics(width, height, m[0], m[4], m[6], m[7])
+    # Column-major: m[2], m[5], m[8] are the bottom row K[2][0], K[2][1], K[2][2].
+    if not (m[8] == 1.0 and m[2] == 0.0 and m[5] == 0.0 and m[1] == 0.0):
+        raise InputError(f"intrinsics file {str(path)!r}: intrinsic_matrix is not a pinhole "
+                         "camera matrix (column-major [fx, 0, 0, s, fy, 0, cx, cy, 1]); its "
+                         f"bottom row is {m[2]:g} {m[5]:g} {m[8]:g}, expected 0 0 1, and K[1][0] "
+                         f"is {m[1]:g}, expected 0")
+    if m[3] != 0.0:
+        log.warning("intrinsics file %r has a skew of %g; it is ignored", str(path), m[3])
+    try:
+        return Intrinsics(width, height, m[0], m[4], m[6], m[7])
+    except InputError as exc:
+        raise InputError(f"intrinsics file {str(path)!r}: {exc}") from None

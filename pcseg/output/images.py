@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pcseg.atomic import atomic_path
+from pcseg.atomic import write_bytes
 from pcseg.errors import InputError
 from pcseg.output.checks import UINT8, check_array, check_labels
 from pcseg.output.palette import label_name, label_palette, palette_with_invalid
@@ -57,6 +57,9 @@ def labels_to_png_array(labels: np.ndarray) -> np.ndarray:
 def write_image(path: str | Path, image: np.ndarray) -> None:
     """Write an RGB (or single-channel) image atomically, in the format of its suffix.
 
+    The image is encoded in memory and written by Python, so any path works (any bytes,
+    as the file system allows).
+
     Parameters
     ----------
     path : str or Path
@@ -74,9 +77,12 @@ def write_image(path: str | Path, image: np.ndarray) -> None:
                              cv2.COLOR_RGB2BGR)
     else:
         check_array("image", image, ("H", "W"), ("uint8", "uint16"), "uint8 or uint16")
-    with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), image):
-            raise OSError(f"OpenCV could not write {str(path)!r}")
+    # Encoded in memory and written by Python: OpenCV's own file handling cannot take
+    # every path (a non-UTF-8 byte in a folder name crashed imwrite).
+    ok, encoded = cv2.imencode(path.suffix.lower(), image)
+    if not ok:
+        raise OSError(f"OpenCV could not encode {str(path)!r}")
+    write_bytes(path, encoded.tobytes())
     log.info("wrote %s", path)
 
 

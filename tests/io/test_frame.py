@@ -54,7 +54,8 @@ def test_bad_depth_rejected(tmp_path, make, message):
 
 def test_intrinsics_for_another_aspect_ratio(tmp_path):
     (tmp_path / "b.json").write_text(json.dumps({"width": 320, "height": 200,
-                                                 "intrinsic_matrix": [1] * 9}))
+                                                 "intrinsic_matrix": [300, 0, 0, 0, 300, 0,
+                                                                      160, 100, 1]}))
     with pytest.raises(InputError, match="aspect ratio"):
         load_frame(NYU / "rgb.png", NYU / "depth_filled.png", tmp_path / "b.json", 10000)
 
@@ -63,7 +64,8 @@ def test_intrinsics_for_another_aspect_ratio(tmp_path):
 
 def _arrays(depth):
     color = np.zeros(depth.shape + (3,), np.uint8)
-    return color, depth, Intrinsics(depth.shape[1], depth.shape[0], 10.0, 10.0, 4.0, 3.0)
+    h, w = depth.shape
+    return color, depth, Intrinsics(w, h, float(w), float(w), w / 2, h / 2)
 
 
 @pytest.mark.parametrize("dtype", [np.uint16, np.int32, np.uint8, bool])
