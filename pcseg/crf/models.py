@@ -412,3 +412,4 @@ def load_model(path: str | Path, n_labels: int | None = None) -> ClassModel:
     names = [str(c.get("name", f"class {i}")) for i, c in enumerate(classes)]
     ids = [int(c.get("id", i)) for i, c in enumerate(classes)]
     return ClassModel(names=names, ids=ids, supervised=True, **arrays)
+    check_model_data(data, where)
