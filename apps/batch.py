@@ -8,7 +8,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from pcseg import batch
+from pcseg import batch, errors
 from pcseg.apps import common
 
 EXAMPLES = """\
@@ -34,8 +34,10 @@ EXAMPLES = """\
   pcseg batch jobs.csv --out out/batch --retry-failed
 
 exit status: 0 every item done, 1 some item failed (or was not run), 2 bad manifest or
-options. Results: OUT/results.jsonl (one record per attempt), OUT/items/<id>/ (outputs of
-done items), OUT/failed/<id>/log.txt, OUT/report.md.
+options, 130 / 143 stopped by Ctrl-C / SIGTERM (items already done stay done: rerun to
+resume). Every item has a time limit (--timeout; default 600 s + 60 s per frame).
+Results: OUT/results.jsonl (one record per attempt), OUT/items/<id>/ (outputs of done
+items), OUT/failed/<id>/log.txt, OUT/report.md.
 """
 
 
@@ -64,7 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hash", default="content", dest="hash_mode",
                    help="what tells a changed input: content (SHA-256 of the files) or stat "
                    "(name, size, modification time)")
-    p.add_argument("--timeout", type=float, help="seconds an item may run before it fails")
+    p.add_argument("--timeout", type=float, metavar="SECONDS",
+                   help="seconds an item may run before it fails; 0: no limit (default: "
+                   f"{batch.ITEM_TIMEOUT_S:g} s + {batch.ITEM_TIMEOUT_PER_FRAME_S:g} s per "
+                   "frame of the item)")
     p.add_argument("--memory-limit", type=float, metavar="MIB",
                    help="resident memory (MiB) an item process may use before it fails")
     p.add_argument("--threads", type=int,
@@ -94,14 +99,26 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _terminate(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+    raise errors.Interrupted(signum)
+
+
+def _run_stoppable(args: argparse.Namespace) -> int:
+    """:func:`run`, a signal ending it with one line and 128 + the signal number."""
+    try:
+        return run(args)
+    except (KeyboardInterrupt, errors.Interrupted) as exc:
+        num = getattr(exc, "signal_number", signal.SIGINT)
+        how = "interrupted" if num == signal.SIGINT else f"stopped by {signal.Signals(num).name}"
+        print(f"pcseg batch: {how}; the items already done stay done (rerun to resume)",
+              file=sys.stderr)
+        return 128 + num
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     common.setup_logging(args)
     signal.signal(signal.SIGTERM, _terminate)
-    return common.run("pcseg batch", run, args)
+    return common.run("pcseg batch", _run_stoppable, args)
 
 
 if __name__ == "__main__":

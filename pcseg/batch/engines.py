@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import logging
+import signal
+import sys
+import threading
 from typing import Any
 
 from pcseg.batch.worker import failed_record, run_item, worker_init
 from pcseg.errors import InputError
 
-__all__ = ["ENGINES", "LocalEngine", "RayEngine", "start_engine"]
+__all__ = ["ENGINES", "LocalEngine", "RayEngine", "start_engine", "stop_ray"]
 
 ENGINES = ("local", "ray")
 
@@ -92,6 +95,12 @@ class RayEngine:
         self.ray = ray
         kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
                       configure_logging=False)
+        # Ray's core installs its own SIGINT / SIGTERM handlers (SIGTERM: a C++ stack dump
+        # and exit 1); the command's handlers are put back so that a signal stops the batch
+        # the same way on both engines.
+        main = threading.current_thread() is threading.main_thread()
+        handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} \
+            if main else {}
         try:
             if address:
                 ray.init(address=address, **kwargs)
@@ -101,6 +110,10 @@ class RayEngine:
             raise InputError(f"could not start or reach a Ray cluster "
                              f"({'address ' + repr(address) if address else 'local'}): {exc}") \
                 from None
+        finally:
+            for num, handler in handlers.items():
+                if handler is not None:
+                    signal.signal(num, handler)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.capacity = workers or max(1, cpus)
         self.remote = ray.remote(num_cpus=1, max_retries=0)(run_item)
@@ -131,6 +144,17 @@ class RayEngine:
                 except Exception:
                     pass
         self.ray.shutdown()
+
+
+def stop_ray() -> None:
+    """Shut down Ray if this process started or joined a cluster (a run interrupted while
+    the cluster was starting)."""
+    ray = sys.modules.get("ray")
+    try:
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
+    except Exception:  # stopping anyway: nothing more to do
+        pass
 
 
 def start_engine(engine: str, workers: int | None,

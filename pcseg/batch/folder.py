@@ -5,7 +5,8 @@ with ``item.json`` and ``log.txt``), ``failed/<id>/log.txt``, ``report.md`` and
 ``.batch/`` (the ``lock`` held while a run uses the folder, and ``run``, the token of the
 run allowed to put item folders in place). Item folders are written under temporary names
 (``.tmp-...``) and renamed into place when complete; :func:`clean_stale` removes those a
-killed run left behind.
+killed run left behind. When an item's latest attempt fails, its earlier outputs leave
+``items/`` (:func:`retire_item`), so every folder there is a done item's.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["RESULTS", "REPORT", "ITEMS", "FAILED", "STATE", "ITEM_JSON", "ITEM_LOG",
            "FolderLock", "clean_stale", "read_item_json", "write_run_token", "read_run_token",
-           "replace_dir", "fsync_dir"]
+           "replace_dir", "fsync_dir", "retire_item"]
 
 RESULTS = "results.jsonl"
 REPORT = "report.md"
@@ -129,3 +130,20 @@ def replace_dir(src: Path, dst: Path, tag: str) -> None:
     fsync_dir(dst.parent)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def retire_item(out: Path, item_id: str, tag: str) -> bool:
+    """Remove ``items/<item_id>/`` (renamed aside first, so it goes as a whole).
+
+    Called when the item's latest attempt failed: no folder under ``items/`` may say
+    ``done`` for an item that is not. Returns True if there was one.
+    """
+    folder = out / ITEMS / item_id
+    if not folder.exists():
+        return False
+    old = folder.with_name(f".old-{item_id}-{tag}")
+    os.rename(folder, old)
+    fsync_dir(folder.parent)
+    log.info("%s: removed items/%s, the outputs of an earlier attempt", item_id, item_id)
+    shutil.rmtree(old, ignore_errors=True)
+    return True

@@ -21,7 +21,8 @@ any option    of ``pcseg label`` (frames) or ``pcseg sequence`` (sequences), nam
 
 Empty cells (CSV) and ``null`` (JSON) leave an option at the command's default. Relative
 paths are relative to the manifest's folder. A manifest that does not parse, an unknown
-key (the message lists the valid ones), a value of the wrong type, an unknown choice
+key (the message lists the valid ones), a value of the wrong type, a number outside the
+option's valid range (the same ranges as the command line), an unknown choice
 (solver, clique, format, edges, labels), a missing required key or a repeated id raises
 :class:`pcseg.errors.InputError` naming the line, before anything is written. Problems
 with the input files themselves (missing, corrupt, bad intrinsics) are not manifest errors:
@@ -393,6 +394,14 @@ def _make_item(where: str, row: dict[str, Any], base: Path,
     for key in [k for k in opts if valid[k].type is bool and not opts[k]]:
         del opts[key]  # false flags are the commands' defaults
     for key, value in opts.items():
+        # The ranges of the command line (the declared table): ``rounds: 1e18`` is refused
+        # here, with the line, before anything runs.
+        check = getattr(valid[key], "check_value", None)
+        if check is not None:
+            try:
+                check(value)
+            except InputError as exc:
+                raise InputError(f"{where}: {exc}") from None
         choices = valid[key].valid_choices()
         if choices is not None:
             try:

@@ -26,7 +26,7 @@ from pcseg.batch.folder import FAILED, ITEM_JSON, ITEM_LOG, ITEMS, read_run_toke
 from pcseg.batch.item_process import ItemProcess, die_with_parent
 from pcseg.batch.results import utc_now
 
-__all__ = ["run_item", "worker_init", "failed_record", "ITEMS_PER_PROCESS"]
+__all__ = ["run_item", "worker_init", "failed_record", "refused_record", "ITEMS_PER_PROCESS"]
 
 #: Item processes are replaced after this many items (bounds any slow memory growth).
 ITEMS_PER_PROCESS = 25
@@ -170,3 +170,18 @@ def failed_record(spec: dict[str, Any], error: str) -> dict[str, Any]:
             "status": "failed", "error": error[:500], "frames": 0, "skipped_frames": 0,
             "outputs": None, "exit": None, "started": None, "finished": utc_now(),
             "seconds": None, "worker": None}
+
+
+def refused_record(spec: dict[str, Any], error: str) -> dict[str, Any]:
+    """Fail an item whose inputs were refused before it ran: ``failed/<id>/log.txt`` holds
+    the error line; the record is returned (exit status 2, bad input)."""
+    out = Path(spec["out_dir"])
+    item_id, attempt = spec["id"], spec["attempt"]
+    rec = failed_record(spec, error)
+    rec.update(exit=2, started=rec["finished"], seconds=0.0)
+    staging = out / FAILED / f".tmp-{item_id}-{attempt[:12]}"
+    staging.mkdir(parents=True)
+    write_text(staging / ITEM_LOG, f"pcseg {spec['job']}: error: {error}\n")
+    replace_dir(staging, out / FAILED / item_id, attempt[:12])
+    rec["outputs"] = {"log": f"{FAILED}/{item_id}/{ITEM_LOG}"}
+    return rec

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from pcseg.errors import InputError
-from pcseg.io.images import read_color, read_depth
+from pcseg.io.images import invalid_depth_values, read_color, read_depth
 from pcseg.io.intrinsics import Intrinsics, read_intrinsics
 
 __all__ = ["MAX_DEPTH_M", "Frame", "check_frame", "check_metres", "load_frame"]
@@ -68,6 +68,9 @@ class Frame:
     name : str
     meta : dict
         Where the frame came from (file paths, registration, timestamps of the source).
+    sources : tuple of Path
+        Every file the frame was read from (colour, depth, intrinsics, pose and the
+        sequence's lists); empty for a frame built from arrays.
     """
 
     color: np.ndarray
@@ -77,6 +80,7 @@ class Frame:
     pose: np.ndarray | None = None
     name: str = "frame"
     meta: dict = field(default_factory=dict)
+    sources: tuple[Path, ...] = ()
 
     def __post_init__(self) -> None:
         check_metres(self.depth_m)
@@ -128,7 +132,8 @@ def check_frame(color: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
 
 def load_frame(color_path: str | Path, depth_path: str | Path,
                intrinsics: Intrinsics | str | Path, depth_scale: float = 1000.0,
-               depth_max_m: float = 10.0, byteswap: bool = False) -> Frame:
+               depth_max_m: float = 10.0, byteswap: bool = False,
+               invalid_depth: tuple[float, ...] | None = None) -> Frame:
     """Read and validate one RGB-D frame.
 
     Parameters
@@ -142,16 +147,21 @@ def load_frame(color_path: str | Path, depth_path: str | Path,
         Farther depths become invalid.
     byteswap : bool
         Swap the byte order of 16-bit depth samples first.
+    invalid_depth : tuple of float, optional
+        Stored depth samples that are holes; default :data:`pcseg.io.images.INVALID_DEPTH`.
 
     Returns
     -------
     Frame
         Named after the colour file's stem.
     """
+    sources = (Path(color_path), Path(depth_path)) if isinstance(intrinsics, Intrinsics) \
+        else (Path(color_path), Path(depth_path), Path(intrinsics))
     color = read_color(color_path)
-    depth = read_depth(depth_path, depth_scale, depth_max_m, byteswap)
+    depth = read_depth(depth_path, depth_scale, depth_max_m, byteswap,
+                       invalid_depth_values(invalid_depth))
     if not isinstance(intrinsics, Intrinsics):
         intrinsics = read_intrinsics(intrinsics)
     intrinsics = check_frame(color, depth, intrinsics, f"color {str(color_path)!r}",
                              f"depth {str(depth_path)!r}")
-    return Frame(color, depth, intrinsics, name=Path(color_path).stem)
+    return Frame(color, depth, intrinsics, name=Path(color_path).stem, sources=sources)

@@ -28,7 +28,11 @@ def test_item_hash_content_and_stat(tmp_path):
     pose.write_bytes(bytes(data))
     h2 = batch.item_hash(item)
     assert h2 != h["content"]
+    # a file the item does not read changes nothing; a new frame does
     (seq / "notes.txt").write_text("x")
+    assert batch.item_hash(item) == h2
+    for suffix in ("color.jpg", "depth.png", "pose.txt"):
+        shutil.copy(seq / f"frame-000002.{suffix}", seq / f"frame-000003.{suffix}")
     assert batch.item_hash(item) != h2
     other = batch.BatchItem("s", "sequence", {"input": str(seq), "segments": 4})
     assert batch.item_hash(other) != batch.item_hash(item)

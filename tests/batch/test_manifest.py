@@ -41,7 +41,7 @@ def test_jsonl_manifest_and_defaults(tmp_path):
     m = write_jsonl(tmp_path / "m.jsonl", [
         {"id": "a", "input": "s", "segments": 7},
         {"id": "b", "color": "c.png", "depth": "d.png", "fx": 525, "fy": 525, "cx": 319.5,
-         "cy": 239.5, "depth_scale": "5000", "beta": -0.5, "labels": None}])
+         "cy": 239.5, "depth_scale": "5000", "beta": 0.5, "labels": None}])
     items = batch.read_manifest(m, defaults=batch.parse_defaults(
         ["segments=3", "no-render=yes", "clique=none", "per_region=1"]))
     a, b = items
@@ -49,7 +49,7 @@ def test_jsonl_manifest_and_defaults(tmp_path):
     assert "per_region" not in a.options  # a frame-only option
     assert b.options["segments"] == 3 and b.options["per_region"] is True
     assert "clique" not in b.options and "labels" not in b.options
-    assert "--beta=-0.5" in b.argv()  # negative numbers survive argparse
+    assert "--beta=0.5" in b.argv()
     # a JSON array works too
     (tmp_path / "m.json").write_text(json.dumps([{"input": "s"}]))
     assert batch.read_manifest(tmp_path / "m.json")[0].kind == "sequence"
@@ -65,6 +65,9 @@ def test_jsonl_manifest_and_defaults(tmp_path):
     ("id,kind,input\na,video,s\n", "unknown kind 'video'; valid choices: frame, sequence"),
     ("id,input,segments\na,s,three\n", "line 2: segments is 'three'; expected an integer"),
     ("id,input,beta\na,s,nan\n", "beta is 'nan'; expected a finite number"),
+    # the command line's ranges, from the declared table
+    ("id,input,rounds\na,s,1000000000000000000\n", "line 2: --rounds is 10000000000000000"),
+    ("id,input,beta\na,s,-1\n", "line 2: --beta is -1.0; expected"),
     ("id,input,no_render\na,s,maybe\n", "expected true or false"),
     ("id,input\na,s\na,t\n", "id 'a' is also used at"),
     ("id,input\n../x,s\n", "id '../x' is not a valid item id"),
@@ -93,6 +96,8 @@ def test_bad_csv_manifests(tmp_path, text, message):
     ('{"input": "s", "segments": [3]}\n', "expected a single value, not a list"),
     ('{"input": "s", "segments": true}\n', "expected an integer"),
     ('{"input": "s", "segments": 1e400}\n', "expected an integer"),
+    ('{"input": "s", "later_rounds": 100000000}\n', "line 1: --later-rounds is 100000000"),
+    ('{"input": "s", "rounds": 1e18}\n', "line 1: --rounds is 1000000000000000000; expected"),
     ('{"input": 5}\n', "input is 5; expected text"),
     ('{"input": "a\\u0000b"}\n', "contains the control character"),
     ('{"input": "s", "Input": "t"}\n', "is given twice"),
@@ -123,7 +128,9 @@ def test_bad_manifest_files_and_set(tmp_path):
 def test_manifest_keys_are_the_declared_options():
     from pcseg.pipeline.options import options_of
     keys = batch.manifest_options()
-    assert set(keys["frame"]) == set(options_of("label")) - {"out"}
-    assert set(keys["sequence"]) == set(options_of("sequence")) - {"out", "no_progress"}
+    # every declared option but those the batch sets itself (out, no_progress, overwrite)
+    batch_set = {"out", "no_progress", "overwrite"}
+    assert set(keys["frame"]) == set(options_of("label")) - batch_set
+    assert set(keys["sequence"]) == set(options_of("sequence")) - batch_set
     assert keys["frame"]["depth_scale"].type is float and keys["frame"]["byteswap"].type is bool
     assert keys["sequence"]["input"].flag is None

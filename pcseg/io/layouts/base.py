@@ -2,10 +2,16 @@
 are), :class:`Sequence` (the frames, read lazily and validated one at a time) and
 :class:`Layout` (the reader base class: ``detect``, ``open`` with checked options).
 
-Bad frames in the middle of a sequence (missing, truncated, undecodable, no valid depth)
-are skipped with a logged warning and recorded in :attr:`Sequence.skipped`; structural
-problems (frames of different sizes, colour and depth of different sizes, malformed pose
-files) raise :class:`pcseg.errors.InputError`.
+Bad frames in the middle of a sequence (missing, truncated, undecodable, no valid depth,
+or a size other than the first frame's) are skipped with a logged warning and recorded in
+:attr:`Sequence.skipped`; structural problems (colour and depth of different sizes,
+malformed pose files) raise :class:`pcseg.errors.InputError`.
+
+A sequence whose frames all have timestamps is ordered by time (with a warning when the
+layout listed them otherwise), so the inter-frame terms tie neighbours in time. It knows
+every file it reads (:meth:`Sequence.files`): the frames' files and what the layout read
+when it was opened (:attr:`Sequence.sources`); each frame carries its own
+(:attr:`pcseg.io.Frame.sources`).
 """
 
 from __future__ import annotations
@@ -21,10 +27,10 @@ import numpy as np
 
 from pcseg.errors import InputError
 from pcseg.io.frame import Frame, check_frame
-from pcseg.io.images import depth_to_metres, read_color, read_depth_raw
+from pcseg.io.images import INVALID_DEPTH, depth_to_metres, read_color, read_depth_raw
 from pcseg.io.intrinsics import Intrinsics
 from pcseg.io.layouts.camera import matrix_intrinsics, user_intrinsics
-from pcseg.io.layouts.files import check_folder, read_numbers
+from pcseg.io.layouts.files import check_folder, read_numbers, recording_reads
 from pcseg.io.layouts.poses import check_pose
 
 __all__ = ["FrameRef", "DepthDecoder", "scale_decoder", "Sequence", "Layout", "scale_option",
@@ -61,6 +67,11 @@ class FrameRef:
     pose_path: Path | None = None
     intrinsics_path: Path | None = None
     meta: dict = field(default_factory=dict)
+
+    def files(self) -> tuple[Path, ...]:
+        """The files this frame reads: colour, depth, and its pose and intrinsics files."""
+        extra = (p for p in (self.pose_path, self.intrinsics_path) if p is not None)
+        return (Path(self.color_path), Path(self.depth_path), *map(Path, extra))
 
 
 #: ``decode(raw, ref) -> (samples, units per metre)``: how a layout's stored depth samples
@@ -113,6 +124,12 @@ class Sequence:
     registered : bool
         False when depth and colour come from two cameras and are not registered
         (7-Scenes, NYU raw).
+    sources : tuple of Path
+        The files the layout read when the sequence was detected and opened (lists, pose
+        files, intrinsics, a probed image), set by :meth:`Layout.open`.
+    reordered : bool
+        True when the layout listed the frames out of timestamp order and they were
+        ordered by time.
     """
 
     def __init__(self, name: str, format: str, intrinsics: Intrinsics,
@@ -128,7 +145,11 @@ class Sequence:
         self.depth_max_m = float(depth_max_m)
         self.registered = registered
         self.skipped: list[tuple[str, str]] = []
+        self.sources: tuple[Path, ...] = ()
+        self.reordered = self._order_by_time()
         self._decode = decode_depth or scale_decoder(1000.0)
+        # Stored samples that are holes (after decoding); a layout or the caller may set more.
+        self.invalid_depth: tuple[float, ...] = INVALID_DEPTH
         self._same_size = same_size
         self._override = intrinsics_override
         self._size = None  # ((h, w), frame name) of the first frame read
@@ -143,6 +164,35 @@ class Sequence:
     def __repr__(self) -> str:
         return (f"Sequence(name={self.name!r}, format={self.format!r}, frames={len(self)}, "
                 f"intrinsics={self.intrinsics})")
+
+    def _order_by_time(self) -> bool:
+        """Order the frames by timestamp when all have one; True if that moved any."""
+        times = [r.timestamp for r in self.refs]
+        if any(t is None for t in times):
+            return False
+        late = next((k for k in range(1, len(times)) if times[k] < times[k - 1]), None)
+        if late is None:
+            return False
+        log.warning("%s sequence %r lists its frames out of timestamp order (frame %r at "
+                    "t=%.6f s comes after %r at t=%.6f s); labeling them in time order",
+                    self.format, self.name, self.refs[late].name, times[late],
+                    self.refs[late - 1].name, times[late - 1])
+        order = sorted(range(len(times)), key=times.__getitem__)  # stable: ties keep order
+        self.refs = [self.refs[k] for k in order]
+        return True
+
+    def files(self) -> tuple[Path, ...]:
+        """Every file the sequence reads, each once: :attr:`sources`, then each frame's.
+
+        Returns
+        -------
+        paths : tuple of Path
+            As the layout names them (not resolved); files listed but missing included.
+        """
+        out = dict.fromkeys(self.sources)
+        for ref in self.refs:
+            out.update(dict.fromkeys(ref.files()))
+        return tuple(out)
 
     @property
     def names(self) -> list[str]:
@@ -178,7 +228,8 @@ class Sequence:
         raw = read_depth_raw(ref.depth_path)
         units, scale = self._decode(raw, ref)
         depth = depth_to_metres(units, scale, self.depth_max_m,
-                                name=f"depth file {str(ref.depth_path)!r}")
+                                name=f"depth file {str(ref.depth_path)!r}",
+                                invalid_values=self.invalid_depth)
         return color, depth
 
     def _pose(self, ref, meta):
@@ -217,9 +268,13 @@ class Sequence:
                 self._size = ((h, w), ref.name)
             elif self._size[0] != (h, w):
                 (h0, w0), first = self._size
-                raise InputError(f"frame {ref.name!r} of {self.name} is {w}x{h} but frame "
-                                 f"{first!r} is {w0}x{h0}; expected every frame of a sequence "
-                                 "to have the same size")
+                msg = (f"frame {ref.name!r} of {self.name} is {w}x{h} but frame {first!r} is "
+                       f"{w0}x{h0}; expected every frame of a sequence to have the same size")
+                if not skip:
+                    raise InputError(msg)
+                log.warning("skipping frame %s of %s: %s", ref.name, self.name, msg)
+                self.skipped.append((ref.name, msg))
+                return None
         intr = check_frame(color, depth, self._intrinsics(ref, w, h),
                            f"color {str(ref.color_path)!r}", f"depth {str(ref.depth_path)!r}")
         if self._same_size and ref.intrinsics_path is None:
@@ -227,8 +282,10 @@ class Sequence:
         meta = dict(ref.meta, color_path=str(ref.color_path), depth_path=str(ref.depth_path),
                     registered=self.registered)
         pose = self._pose(ref, meta)
+        sources = tuple(dict.fromkeys((*ref.files(), *self.sources)))
         return Frame(color, depth, intr, timestamp=ref.timestamp,
-                     pose=None if pose is None else pose.copy(), name=ref.name, meta=meta)
+                     pose=None if pose is None else pose.copy(), name=ref.name, meta=meta,
+                     sources=sources)
 
 
 class Layout(abc.ABC):
@@ -259,7 +316,10 @@ class Layout(abc.ABC):
                              f"valid options: {valid}")
         opts = {k: v[0] for k, v in cls.options.items()}
         opts.update(options)
-        return cls._open(check_folder(path), depth_max_m, intrinsics, opts)
+        with recording_reads() as reads:
+            seq = cls._open(check_folder(path), depth_max_m, intrinsics, opts)
+            seq.sources = tuple(dict.fromkeys(reads))
+        return seq
 
     @classmethod
     @abc.abstractmethod

@@ -16,7 +16,7 @@ import numpy as np
 
 from pcseg.errors import InputError
 from pcseg.io.intrinsics import Intrinsics, read_intrinsics
-from pcseg.io.layouts.files import image_size, listing, natural_key, read_numbers
+from pcseg.io.layouts.files import image_size, listing, natural_key, note_read, read_numbers
 
 __all__ = ["matrix_intrinsics", "first_size", "user_intrinsics", "default_intrinsics",
            "json_intrinsics_in"]
@@ -92,6 +92,7 @@ def user_intrinsics(intrinsics: object, refs: SequenceType) -> Intrinsics | None
         return intrinsics
     if isinstance(intrinsics, (str, Path)):
         p = Path(intrinsics)
+        note_read(p)
         if p.suffix.lower() == ".json":
             return read_intrinsics(p)
         if not p.is_file():
@@ -123,6 +124,9 @@ def json_intrinsics_in(folder: str | Path) -> Intrinsics | None:
     jsons = sorted((f for f in files if f.lower().endswith(".json")),
                    key=lambda f: (not re.search(r"intrinsic|camera", f, re.I), natural_key(f)))
     for f in jsons:
+        note_read(Path(folder) / f)  # every one tried: one becoming readable changes the answer
+        if not (Path(folder) / f).is_file():  # reading a FIFO would block forever
+            continue
         try:
             intr = read_intrinsics(Path(folder) / f)
         except InputError:

@@ -3,12 +3,20 @@ text files of numbers, the size of an image, and the check that a sequence path 
 
 Listing never follows into a subfolder and never raises for an unreadable entry, so
 detection of a layout (:mod:`pcseg.io.layouts.registry`) is safe on any folder.
+
+Every file a reader reads while a sequence is detected and opened (lists, pose files,
+intrinsics, a probed image) is noted (:func:`note_read`) into the list of the innermost
+:func:`recording_reads`, which becomes :attr:`pcseg.io.layouts.base.Sequence.sources`: with
+the frames' own files, every file the labels of the sequence depend on.
 """
 
 from __future__ import annotations
 
+import contextvars
 import os
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
@@ -17,7 +25,40 @@ import numpy as np
 from pcseg.errors import InputError
 
 __all__ = ["natural_key", "listing", "files_with_suffix", "describe_folder", "read_numbers",
-           "image_size", "check_folder"]
+           "image_size", "check_folder", "recording_reads", "note_read"]
+
+# The list the files read are noted into (None: nobody records).
+_READS: contextvars.ContextVar[list[Path] | None] = contextvars.ContextVar(
+    "pcseg_layout_reads", default=None)
+
+
+@contextmanager
+def recording_reads() -> Iterator[list[Path]]:
+    """Collect the paths of the files the layout helpers read inside the ``with`` block.
+
+    Yields
+    ------
+    reads : list of Path
+        In the order read, repeats included. Nested blocks share the outermost list, so a
+        layout opened inside :func:`pcseg.io.open_sequence` also lists what detection read.
+    """
+    current = _READS.get()
+    if current is not None:
+        yield current
+        return
+    reads: list[Path] = []
+    token = _READS.set(reads)
+    try:
+        yield reads
+    finally:
+        _READS.reset(token)
+
+
+def note_read(path: str | Path) -> None:
+    """Note that ``path`` is read (a no-op outside :func:`recording_reads`)."""
+    reads = _READS.get()
+    if reads is not None:
+        reads.append(Path(path))
 
 
 def natural_key(text: object) -> list[int | str]:
@@ -96,6 +137,7 @@ def read_numbers(path: str | Path, what: str) -> list[float]:
     -------
     values : list of float
     """
+    note_read(path)
     if not Path(path).is_file():  # reading a FIFO would block forever
         raise InputError(f"{what} file {str(path)!r} is not a regular file")
     try:
@@ -111,6 +153,7 @@ def read_numbers(path: str | Path, what: str) -> list[float]:
 
 def image_size(path: str | Path) -> tuple[int, int] | None:
     """(width, height) of an image file, or None if it cannot be read."""
+    note_read(path)
     data = np.fromfile(str(path), dtype=np.uint8) if Path(path).is_file() else np.zeros(0)
     try:
         img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None

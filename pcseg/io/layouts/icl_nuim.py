@@ -10,7 +10,7 @@ from typing import Any
 
 from pcseg.io.layouts.base import Layout, Sequence, scale_decoder, scale_option
 from pcseg.io.layouts.camera import default_intrinsics, json_intrinsics_in
-from pcseg.io.layouts.files import listing
+from pcseg.io.layouts.files import listing, note_read
 from pcseg.io.layouts.pairing import subfolder_frames
 from pcseg.io.layouts.poses import (
     attach_index_poses,
@@ -46,6 +46,7 @@ class ICLNUIM(Layout):
               opts: dict[str, Any]) -> Sequence:
         scale = scale_option(opts["depth_scale"], "depth units per metre")
         refs, _ = subfolder_frames(path, ("color",), "depth", (".png",), stem_re=cls._num)
+        note_read(path / "pose.txt")  # its appearing counts too
         if (path / "pose.txt").is_file():
             attach_index_poses(refs, read_quaternion_poses(path / "pose.txt"), path / "pose.txt")
         seq_intr, override = cls._intrinsics_for(

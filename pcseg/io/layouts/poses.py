@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from pcseg.errors import InputError
+from pcseg.io.layouts.files import note_read
 
 __all__ = ["POSE_ORTHONORMAL_TOL", "check_pose", "quaternion_pose", "read_quaternion_poses",
            "looks_like_quaternion_poses", "attach_index_poses"]
@@ -94,6 +95,9 @@ def read_quaternion_poses(path: str | Path) -> list[np.ndarray | None]:
         One per pose line, in file order.
     """
     poses = []
+    note_read(path)
+    if not Path(path).is_file():  # reading a FIFO would block forever
+        raise InputError(f"pose file {str(path)!r} is not a regular file")
     try:
         lines = Path(path).read_text().splitlines()
     except (OSError, UnicodeDecodeError) as exc:
@@ -115,6 +119,9 @@ def read_quaternion_poses(path: str | Path) -> list[np.ndarray | None]:
 
 def looks_like_quaternion_poses(path: str | Path) -> bool:
     """True if the first pose line of ``path`` has 7 fields (without parsing the file)."""
+    note_read(path)
+    if not Path(path).is_file():
+        return False
     try:
         with open(path) as fh:
             for line in fh:

@@ -13,7 +13,7 @@ import numpy as np
 from pcseg.errors import InputError
 from pcseg.io.layouts.base import Layout, Sequence, scale_decoder, scale_option
 from pcseg.io.layouts.camera import default_intrinsics, json_intrinsics_in
-from pcseg.io.layouts.files import listing, natural_key
+from pcseg.io.layouts.files import listing, natural_key, note_read
 from pcseg.io.layouts.pairing import subfolder_frames
 from pcseg.io.layouts.poses import check_pose
 
@@ -37,6 +37,9 @@ def read_redwood_log(path: str | Path) -> dict[int, np.ndarray | None]:
     poses : dict of int -> (4, 4) float64 or None
         Frame id -> pose.
     """
+    note_read(path)
+    if not Path(path).is_file():  # reading a FIFO would block forever
+        raise InputError(f"trajectory file {str(path)!r} is not a regular file")
     try:
         lines = [(no, ln.split()) for no, ln in
                  enumerate(Path(path).read_text().splitlines(), 1) if ln.strip()]

@@ -13,7 +13,7 @@ from typing import Any
 
 from pcseg.errors import InputError, check_choice
 from pcseg.io.layouts.base import Layout, Sequence
-from pcseg.io.layouts.files import check_folder, describe_folder
+from pcseg.io.layouts.files import check_folder, describe_folder, recording_reads
 from pcseg.io.layouts.folders import Folders
 from pcseg.io.layouts.icl_nuim import ICLNUIM
 from pcseg.io.layouts.nyu_raw import NYURaw
@@ -106,9 +106,11 @@ def open_sequence(path: str | Path, format: str = "auto", depth_max_m: float = 1
     """
     check_choice("format", format, ["auto", *FORMATS])
     path = check_folder(path)
-    if format == "auto":
-        format = detect_format(path)
-        log.info("%s: detected format %s", path, format)
-    seq = FORMATS[format].open(path, depth_max_m=depth_max_m, intrinsics=intrinsics, **options)
+    with recording_reads():  # what detection reads is a source of the sequence too
+        if format == "auto":
+            format = detect_format(path)
+            log.info("%s: detected format %s", path, format)
+        seq = FORMATS[format].open(path, depth_max_m=depth_max_m, intrinsics=intrinsics,
+                                   **options)
     log.info("opened %s (%s): %d frames", seq.name, seq.format, len(seq))
     return seq

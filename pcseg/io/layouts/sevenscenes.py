@@ -12,7 +12,7 @@ from typing import Any
 from pcseg.errors import InputError
 from pcseg.io.layouts.base import FrameRef, Sequence, scale_decoder, scale_option
 from pcseg.io.layouts.camera import default_intrinsics, first_size, matrix_intrinsics
-from pcseg.io.layouts.files import describe_folder
+from pcseg.io.layouts.files import describe_folder, note_read
 from pcseg.io.layouts.pairing import NumberedPairs
 
 __all__ = ["SevenScenes"]
@@ -50,6 +50,7 @@ class SevenScenes(NumberedPairs):
 
         def fallback():
             for folder in (path, path.parent):
+                note_read(folder / "camera-intrinsics.txt")  # its appearing counts too
                 if (folder / "camera-intrinsics.txt").is_file():
                     return matrix_intrinsics(folder / "camera-intrinsics.txt",
                                              *first_size(refs))

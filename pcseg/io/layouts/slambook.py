@@ -9,7 +9,7 @@ from typing import Any
 
 from pcseg.io.layouts.base import Layout, Sequence
 from pcseg.io.layouts.camera import default_intrinsics, json_intrinsics_in
-from pcseg.io.layouts.files import listing
+from pcseg.io.layouts.files import listing, note_read
 from pcseg.io.layouts.pairing import subfolder_frames
 from pcseg.io.layouts.pgm import pgm_decoder
 from pcseg.io.layouts.poses import attach_index_poses, read_quaternion_poses
@@ -38,6 +38,7 @@ class SlambookPGM(Layout):
     def _open(cls, path: Path, depth_max_m: float, intrinsics: object,
               opts: dict[str, Any]) -> Sequence:
         refs, _ = subfolder_frames(path, ("color",), "depth", (".pgm",))
+        note_read(path / "pose.txt")  # its appearing counts too
         if (path / "pose.txt").is_file():
             attach_index_poses(refs, read_quaternion_poses(path / "pose.txt"), path / "pose.txt")
         decode, _ = pgm_decoder(opts["encoding"], refs, f"slambook {path.name}")

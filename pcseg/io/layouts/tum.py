@@ -22,7 +22,7 @@ from pcseg.io.layouts.base import (
     scale_option,
 )
 from pcseg.io.layouts.camera import default_intrinsics, json_intrinsics_in
-from pcseg.io.layouts.files import describe_folder, listing
+from pcseg.io.layouts.files import describe_folder, listing, note_read
 from pcseg.io.layouts.pairing import associate_timestamps, sorted_refs
 from pcseg.io.layouts.poses import check_pose, quaternion_pose
 
@@ -65,6 +65,7 @@ class TUM(Layout):
     def _read_list(path):
         """[(timestamp, relative path)] of a TUM rgb.txt / depth.txt / groundtruth.txt."""
         out = []
+        note_read(path)
         if not Path(path).is_file():  # reading a FIFO would block forever
             raise InputError(f"TUM list {str(path)!r} is not a regular file")
         try:
@@ -85,6 +86,18 @@ class TUM(Layout):
                                  "'timestamp filename'")
             out.append((t, parts[1:]))
         return out
+
+    @staticmethod
+    def _time_order(refs: list[FrameRef]) -> list[FrameRef]:
+        """N.png pairs in order of N as a number when every N is one (TUM names frames by
+        timestamp: ``1305031102.2`` comes after ``1305031102.175304``), else by name."""
+        try:
+            keys = [float(r.name) for r in refs]
+        except ValueError:
+            keys = []
+        if keys and all(np.isfinite(keys)):
+            return [r for _, r in sorted(zip(keys, refs), key=lambda kr: kr[0])]
+        return sorted_refs(refs)
 
     @classmethod
     def _camera(cls, path: Path, camera: str) -> Intrinsics:
@@ -109,7 +122,7 @@ class TUM(Layout):
             if not refs:
                 raise InputError(f"TUM folder {str(path)!r} has neither rgb.txt + depth.txt nor "
                                  f"N.png + N_depth.png pairs; it holds {describe_folder(path)}")
-            refs = sorted_refs(refs)
+            refs = cls._time_order(refs)
 
         def fallback():
             return json_intrinsics_in(path) or cls._camera(path, opts["camera"])
@@ -136,6 +149,7 @@ class TUM(Layout):
             log.info("TUM %s: %d of %d rgb frames have a depth frame within %.3f s",
                      path.name, len(pairs), len(rgb), max_dt)
         gt = {}
+        note_read(path / "groundtruth.txt")  # its appearing counts too
         if (path / "groundtruth.txt").is_file():
             gt = cls._groundtruth(path / "groundtruth.txt", [rgb[i][0] for i, _ in pairs], max_dt)
         refs = []

@@ -55,3 +55,50 @@ def test_tum_timestamps_that_do_not_associate(tmp_path, make_tum):
     (tmp_path / "depth.txt").write_text("5.0\n")
     with pytest.raises(InputError, match="line 1 is '5.0'; expected 'timestamp filename'"):
         open_sequence(tmp_path)
+
+
+def test_tum_out_of_order_list_is_labeled_in_time_order(tmp_path, make_tum, caplog):
+    root = tmp_path / "tum"
+    rgb = [10.0, 10.1, 10.2, 10.3]
+    make_tum(root, rgb, rgb, gt=[(t, x) for x, t in enumerate(rgb)])
+    lines = (root / "rgb.txt").read_text().splitlines()
+    # the list out of order: 10.2 before 10.1
+    (root / "rgb.txt").write_text("\n".join(lines[:4] + [lines[5], lines[4], lines[6]]) + "\n")
+    with caplog.at_level("WARNING"):
+        seq = open_sequence(root)
+    assert seq.reordered and "out of timestamp order" in caplog.text
+    assert "'10.100000'" in caplog.text and "10.200000" in caplog.text
+    frames = list(seq)
+    assert [f.timestamp for f in frames] == rgb
+    # each frame keeps its own pose (x = its index in time)
+    assert [f.pose[0, 3] for f in frames] == [0.0, 1.0, 2.0, 3.0]
+    caplog.clear()
+    make_tum(tmp_path / "ordered", rgb, rgb)
+    with caplog.at_level("WARNING"):
+        assert not open_sequence(tmp_path / "ordered").reordered
+    assert "out of timestamp order" not in caplog.text
+
+
+def test_tum_pairs_named_by_timestamp_sort_by_value(tmp_path, write_color, write_png16):
+    # "1.2" comes after "1.175304" in time, though 2 < 175304 as digit runs
+    for name in ("1.2", "1.175304", "1.05"):
+        write_color(tmp_path / f"{name}.png")
+        write_png16(tmp_path / f"{name}_depth.png", np.full((6, 8), 5000))
+    assert open_sequence(tmp_path).names == ["1.05", "1.175304", "1.2"]
+
+
+def test_tum_files_include_lists_and_entries_outside_the_folder(tmp_path, make_tum,
+                                                                 write_color):
+    root = tmp_path / "seq"
+    make_tum(root, [1.0, 2.0], [1.0, 2.0], gt=[(1.0, 0.0)])
+    write_color(tmp_path / "other" / "x.png")
+    (root / "rgb.txt").write_text("1.000000 rgb/1.000000.png\n2.000000 ../other/x.png\n")
+    seq = open_sequence(root)
+    files = {str(p.relative_to(tmp_path)) if p.is_absolute() else str(p)
+             for p in map(lambda q: q.resolve(), seq.files())}
+    assert {"seq/rgb.txt", "seq/depth.txt", "seq/groundtruth.txt", "other/x.png",
+            "seq/rgb/1.000000.png", "seq/depth/2.000000.png"} <= files
+    assert "seq/rgb/2.000000.png" not in files  # no longer listed
+    frames = list(seq)
+    assert (tmp_path / "other" / "x.png").resolve() in {p.resolve() for p in frames[1].sources}
+    assert root / "rgb.txt" in frames[1].sources
