@@ -531,3 +531,107 @@ def test_cli_batch_hostile_items_fail_alone(tmp_path):
         assert r["status"] == "failed" and r["exit"] == 2, r
         assert r["error"].startswith(("pcseg label: error:", "pcseg sequence: error:")), r["error"]
     assert not list((out / batch.ITEMS).iterdir())  # no item folder, no temporary left
+
+
+# --------------------------------------------------------------------------- bounded work
+
+from pcseg.crf import models as class_models  # noqa: E402
+from pcseg.io.headers import image_size, pixel_limit  # noqa: E402
+from pcseg.pipeline import options as option_table  # noqa: E402
+
+NUMBER_OPTIONS = sorted({o.name for o in option_table.OPTIONS if o.type in (int, float)})
+option_values = st.one_of(st.integers(-2 ** 70, 2 ** 70), st.floats(), st.booleans(),
+                          st.none(), st.text(max_size=4),
+                          st.sampled_from([0, -1, 1, 1e300, -1e300, 5e-324, 2 ** 64, 10 ** 9]))
+
+
+@FAST
+@given(values=st.dictionaries(st.sampled_from(NUMBER_OPTIONS), option_values, max_size=6),
+       command=st.sampled_from(list(option_table.COMMANDS)))
+def test_option_ranges(values, command):
+    """Whatever is accepted is finite and inside the declared range; the rest is one error."""
+    accepted = outcome("check_option_values", option_table.check_option_values, values,
+                       command) is None
+    declared = option_table.options_of(command)
+    try:
+        option_table.check_option_values(values, command)
+    except InputError:
+        return
+    assert accepted
+    for name, v in values.items():
+        o = declared.get(name)
+        if o is None or v is None:
+            continue
+        assert not isinstance(v, bool) and isinstance(v, (int, float))
+        assert math.isfinite(float(v))
+        assert o.minimum is None or v >= o.minimum
+        assert o.maximum is None or v <= o.maximum
+        assert o.above is None or v > o.above
+
+
+@FAST
+@given(data=hostile_bytes, suffix=st.sampled_from([".png", ".jpg", ".ppm", ".pgm", ".bmp",
+                                                    ".tiff", ".npy", ".bin"]))
+def test_image_headers(data, suffix):
+    """The header parser never raises on hostile bytes and never reads the whole file."""
+    with scratch() as d:
+        size = outcome("image_size", image_size, write(d, "x" + suffix, data))
+    if size is not None:
+        assert len(size) == 2 and all(isinstance(v, int) for v in size)
+
+
+@SLOW
+@given(width=st.integers(1, 2 ** 31), height=st.integers(1, 2 ** 31),
+       bit_depth=st.sampled_from([8, 16]), color_type=st.sampled_from([0, 2]))
+def test_declared_size_is_checked_before_decoding(width, height, bit_depth, color_type):
+    """A PNG header declaring more than the limit is refused at once, whatever its body."""
+    with scratch() as d, pixel_limit(10 ** 6):
+        path = write(d, "c.png", png(width, height, bit_depth, color_type, b"\0" * 64))
+        with alarm(2):
+            img = outcome("read_color huge", read_color, path)
+    if width * height > 10 ** 6:
+        assert img is None
+    elif img is not None:
+        assert img.shape[:2] == (height, width)
+
+
+finite_or_not = st.one_of(st.floats(), st.sampled_from([1e-300, 1e300, 0.0, -1.0, 2.0, 50.0]),
+                          st.integers(-10, 10), st.booleans(), st.none(), st.text(max_size=2))
+model_classes = st.lists(st.fixed_dictionaries(
+    {"id": st.one_of(st.integers(-5, 70000), st.floats(), st.booleans(), st.text(max_size=2)),
+     "name": st.one_of(st.text(max_size=5), st.integers()),
+     "color_mean": st.lists(finite_or_not, min_size=2, max_size=4),
+     "color_std": st.lists(finite_or_not, min_size=3, max_size=3),
+     "normal_mean": st.lists(finite_or_not, min_size=3, max_size=3),
+     "normal_std": st.lists(finite_or_not, min_size=3, max_size=3)}), min_size=0, max_size=6)
+
+
+@FAST
+@given(classes=st.one_of(model_classes, json_values), nested=st.sampled_from([0, 0, 0, 50000]))
+def test_model_files(classes, nested):
+    """A model file is loaded with bounded, finite, positive Gaussians or refused in one line."""
+    data = {"format": class_models.MODEL_FORMAT, "version": class_models.MODEL_VERSION,
+            "features": dict(class_models.FEATURES), "classes": classes}
+    text = json.dumps(data) if not nested else '{"classes": ' + "[" * nested + "]" * nested + "}"
+    with scratch() as d:
+        model = outcome("load_model", class_models.load_model,
+                        write(d, "m.json", text.encode("utf-8", "surrogatepass")))
+    if model is not None:
+        assert 1 <= model.n_labels <= 256
+        assert all(isinstance(i, int) and 0 <= i <= 65534 for i in model.ids)
+        for arr in (model.color_mean, model.color_std, model.normal_mean, model.normal_std):
+            assert np.isfinite(arr).all()
+        assert (model.color_std >= 1e-3).all() and (model.normal_std >= 1e-4).all()
+
+
+@FAST
+@given(width=st.integers(1, 5000), height=st.integers(1, 5000), fx=absurd_float,
+       fy=absurd_float, cx=absurd_float, cy=absurd_float)
+def test_intrinsics_plausible(width, height, fx, fy, cx, cy):
+    intr = outcome("Intrinsics plausible", Intrinsics, width, height, fx, fy, cx, cy)
+    if intr is not None:
+        fov_x = math.degrees(2 * math.atan(width / (2 * intr.fx)))
+        fov_y = math.degrees(2 * math.atan(height / (2 * abs(intr.fy))))
+        assert 0.5 <= fov_x <= 170 and 0.5 <= fov_y <= 170
+        assert -0.25 * width <= intr.cx <= 1.25 * width
+        assert -0.25 * height <= intr.cy <= 1.25 * height
