@@ -42,3 +42,10 @@ def numba_backend():
         pytest.skip("numba not installed or disabled by PCSEG_NO_NUMBA")
     with compiled.use_backend("numba"):
         yield "numba"
+
+
+@pytest.fixture(scope="session")
+def synth_capture(tmp_path_factory):
+    """A small synthetic capture on disk and its room: (folder, room); see
+    :func:`tests.helpers.synth_capture`."""
+    return helpers.synth_capture(tmp_path_factory.mktemp("synth_capture") / "capture")

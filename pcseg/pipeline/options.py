@@ -33,8 +33,9 @@ __all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "MAX_PIXELS", 
            "resolve", "check_option_values", "label_config", "check_labels_options",
            "intrinsics_from_options"]
 
-#: The commands whose options are declared here: one frame, one sequence.
-COMMANDS = ("label", "sequence")
+#: The commands whose options are declared here: one frame, one sequence, one map of a
+#: sequence (``pcseg map``: the sequence's input options, its own output options).
+COMMANDS = ("label", "sequence", "map")
 #: What the labels are: unsupervised segments (or the classes of a trained model), or the
 #: structure labels (floor, ceiling, one per wall direction, other) from gravity.
 LABEL_MODES = ("segments", "structure")
@@ -205,7 +206,9 @@ class Option:
 
 
 _CONFIG = {f.name: f.default for f in dataclasses.fields(LabelConfig)}
-_LABEL, _SEQUENCE = ("label",), ("sequence",)
+_LABEL, _SEQUENCE, _MAP = ("label",), ("sequence",), ("map",)
+#: A sequence read and labeled: ``pcseg sequence`` and ``pcseg map``.
+_READ = ("sequence", "map")
 
 #: Every option, in ``--help`` order (per command: the options listed for it, in order).
 OPTIONS: tuple[Option, ...] = (
@@ -227,36 +230,40 @@ OPTIONS: tuple[Option, ...] = (
     Option("prev_labels", str, commands=_LABEL, group="input",
            help="labels.png of the previous frame, for the inter-frame term (beta3)"),
     # ---- pcseg sequence: the sequence folder and how to read it
-    Option("input", str, help="sequence folder", commands=_SEQUENCE, required=True,
+    Option("input", str, help="sequence folder", commands=_READ, required=True,
            positional=True),
-    Option("format", str, "auto", help="layout: auto or one of {choices}", commands=_SEQUENCE,
+    Option("format", str, "auto", help="layout: auto or one of {choices}", commands=_READ,
            choices=_formats),
     Option("intrinsics", str, help="intrinsics JSON overriding the layout's",
-           commands=_SEQUENCE),
+           commands=_READ),
     Option("depth_scale", float, help="depth units per metre (folders format)",
-           commands=_SEQUENCE, above=0, maximum=1e6),
-    Option("depth_max", float, 10.0, commands=_SEQUENCE, metavar="DEPTH_MAX_M",
+           commands=_READ, above=0, maximum=1e6),
+    Option("depth_max", float, 10.0, commands=_READ, metavar="DEPTH_MAX_M",
            above=0, maximum=1000, help="depths beyond this many metres are invalid"),
-    Option("color_glob", str, help="colour file glob (folders format)", commands=_SEQUENCE),
-    Option("depth_glob", str, help="depth file glob (folders format)", commands=_SEQUENCE),
-    Option("clique", str, "warped", help="inter-frame cliques: {choices}", commands=_SEQUENCE,
+    Option("color_glob", str, help="colour file glob (folders format)", commands=_READ),
+    Option("depth_glob", str, help="depth file glob (folders format)", commands=_READ),
+    Option("clique", str, "warped", help="inter-frame cliques: {choices}", commands=_READ,
            choices=_clique_modes),
-    Option("no_poses", bool, commands=_SEQUENCE,
+    Option("no_poses", bool, commands=_READ,
            help="estimate motion by RGB-D odometry even when the layout has poses"),
-    Option("start", int, 0, help="first frame index", commands=_SEQUENCE, minimum=0,
+    Option("start", int, 0, help="first frame index", commands=_READ, minimum=0,
            maximum=10 ** 9),
-    Option("max_frames", int, help="label at most this many frames", commands=_SEQUENCE,
+    Option("max_frames", int, help="label at most this many frames", commands=_READ,
            minimum=1, maximum=10 ** 9),
     Option("later_rounds", int, 1, help="unsupervised rounds for frames after the first",
-           commands=_SEQUENCE, minimum=1, maximum=100),
+           commands=_READ, minimum=1, maximum=100),
     # ---- both: how much may be read
     Option("max_pixels", int, MAX_PIXELS, group="input", minimum=1, maximum=10 ** 10,
            help="largest image read (width x height, from the file's header before "
                 "decoding)"),
     # ---- both: the model (defaults: LabelConfig's, the paper's)
     Option("labels", str, "segments", group="model", choices=_label_modes,
+           commands=_LABEL + _SEQUENCE,
            help="segments (unsupervised or --model classes) or structure (floor, "
                 "ceiling, one label per wall direction, other; from gravity)"),
+    Option("labels", str, "structure", group="model", choices=_label_modes, commands=_MAP,
+           help="structure (floor, ceiling, wall-1..wall-N, other; the layout decided on the "
+                "map) or segments (unsupervised or --model classes)"),
     Option("max_walls", int, 4, group="model", minimum=1, maximum=16,
            help="most wall directions (wall-1..wall-N) with --labels structure"),
     Option("solver", str, _CONFIG["solver"], help="icm or expansion", group="model",
@@ -294,14 +301,31 @@ OPTIONS: tuple[Option, ...] = (
            help="also write one PLY per connected labeled region into OUT/regions/"),
     Option("min_region_points", int, 500, commands=_LABEL, group="output", minimum=1,
            maximum=10 ** 9, help="smallest region written by --per-region"),
-    Option("every", int, 0, commands=_SEQUENCE, group="output", minimum=0, maximum=10 ** 9,
+    Option("every", int, 0, commands=_READ, group="output", minimum=0, maximum=10 ** 9,
            help="write overlay.png and cloud.ply for every N-th frame (0: none)"),
     Option("no_render", bool, commands=_LABEL, group="output",
            help="skip the offscreen render.png (and views.png)"),
     Option("no_render", bool, commands=_SEQUENCE, group="output",
            help="skip the render of the last frame"),
-    Option("no_progress", bool, help="no progress bar", commands=_SEQUENCE, group="output",
+    Option("no_progress", bool, help="no progress bar", commands=_READ, group="output",
            manifest=False),
+    # ---- pcseg map: the voxel map and its files
+    Option("voxel_size", float, 0.02, commands=_MAP, group="map", metavar="METRES",
+           minimum=0.002, maximum=0.5, help="voxel edge of the TSDF map"),
+    Option("sdf_trunc", float, None, commands=_MAP, group="map", metavar="METRES",
+           above=0, maximum=5, help="TSDF truncation distance (default: 4 voxels)"),
+    Option("fuse_every", int, 1, commands=_MAP, group="map", minimum=1, maximum=10 ** 6,
+           help="fuse every N-th tracked frame (keyframes; every frame is still labeled)"),
+    Option("label_stride", int, None, commands=_MAP, group="map", minimum=1, maximum=64,
+           help="label votes from every N-th pixel (default: about one a voxel at 2.5 m; "
+                "4 for 640x480 at 2 cm)"),
+    Option("weight_threshold", float, 1.0, commands=_MAP, group="map", minimum=0,
+           maximum=1e6, help="voxels seen by fewer frames are left out of the mesh"),
+    Option("ply_colors", str, "photo", commands=_MAP, group="output",
+           choices=lambda: ("labels",),
+           help="vertex colours of the PLY files: photo (fused RGB) or labels (palette)"),
+    Option("no_render", bool, commands=_MAP, group="output",
+           help="skip the offscreen views.png"),
 )
 
 
