@@ -67,11 +67,12 @@ def floorplan_image(points: np.ndarray, labels: np.ndarray, names: Sequence[str]
     if max_height_m is not None:
         keep &= p[:, 2] <= max_height_m
     p, lab = p[keep], lab[keep]
-    xy = np.concatenate([p[:, :2], cams[:, :2]]) if len(cams) else p[:, :2]
-    if not len(xy):
-        xy = np.zeros((1, 2))
-    lo = np.percentile(xy, 0.5, axis=0) - 0.3
-    hi = np.percentile(xy, 99.5, axis=0) + 0.3
+    xy = p[:, :2] if len(p) else np.zeros((1, 2))
+    # The map's extent without stray points, and every camera.
+    lo, hi = np.percentile(xy, 0.5, axis=0), np.percentile(xy, 99.5, axis=0)
+    if len(cams):
+        lo, hi = np.minimum(lo, cams[:, :2].min(axis=0)), np.maximum(hi, cams[:, :2].max(axis=0))
+    lo, hi = lo - 0.3, hi + 0.3
     span = np.maximum(hi - lo, 0.5)
     scale = (width_px - 40) / span[0]          # pixels per metre
     height_px = int(np.clip(span[1] * scale + 40, 200, 3 * width_px))

@@ -9,7 +9,8 @@ from typing import Any
 __all__ = ["map"]
 
 
-def map(input: str | Path, out: str | Path | None = None, **options: Any) -> Any:  # noqa: A001
+def map(input: str | Path, out: str | Path | None = None, return_map: bool = False,  # noqa: A001
+        **options: Any) -> Any:
     """A labeled 3D map of a whole capture.
 
     The same work as ``pcseg map``: every frame of the sequence folder is labeled (as
@@ -24,6 +25,10 @@ def map(input: str | Path, out: str | Path | None = None, **options: Any) -> Any
     out : str or Path, optional
         Also write the files of ``pcseg map`` there (map.ply, map_points.ply, objects/,
         trajectory.json, poses.txt, floorplan.png, views.png, summary.json).
+    return_map : bool
+        Return the :class:`pcseg.fusion.LabeledMap` instead (label ``names``,
+        ``confidence``, ``alignment`` with ``map_from_world``, camera poses, ...; its
+        ``to_open3d()`` is the mesh).
     **options
         Options of ``pcseg map`` by name (``labels="structure"`` (default) or
         ``"segments"``, ``voxel_size=0.02`` metres, ``depth_max``, ``fuse_every``,
@@ -31,10 +36,10 @@ def map(input: str | Path, out: str | Path | None = None, **options: Any) -> Any
 
     Returns
     -------
-    open3d.t.geometry.TriangleMesh
+    open3d.t.geometry.TriangleMesh or pcseg.fusion.LabeledMap
         Map frame; vertex attributes ``positions``, ``colors``, ``normals``, ``label``
-        (int32, index into the label names), ``confidence`` (float32), ``object``
-        (int32 connected region). The label names are in ``mesh.label_names`` (a list).
+        (int32, index into the label names: in structure mode floor, ceiling, other,
+        wall-1, ...), ``confidence`` (float32), ``object`` (int32 connected region).
 
     Raises
     ------
@@ -56,6 +61,4 @@ def map(input: str | Path, out: str | Path | None = None, **options: Any) -> Any
         lmap = map_job(opts, out).map
     else:
         lmap = build_labeled_map(opts)[0]
-    mesh = lmap.to_open3d()
-    mesh.label_names = list(lmap.names)
-    return mesh
+    return lmap if return_map else lmap.to_open3d()
