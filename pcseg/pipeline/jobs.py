@@ -21,7 +21,7 @@ sequence interrupted by SIGINT (:class:`KeyboardInterrupt`) or a signal turned i
 :class:`pcseg.errors.Interrupted` keeps the frames done: its summary says ``"status":
 "interrupted"`` and ``interrupted_at_frame``, the folder is put in place and the interrupt
 is raised again. A job killed outright (SIGKILL) leaves ``out`` as it was; its temporary
-sibling ``.<name>.pcseg-tmp-*`` is removed by the next run into ``out``. ``pcseg batch``
+sibling ``.<name>.pcseg-tmp-*`` is removed when the next run into ``out`` starts. ``pcseg batch``
 stages its item folders itself and runs the jobs with ``staged=False``.
 """
 
@@ -47,7 +47,7 @@ from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError, Inter
 from pcseg.io.headers import set_max_pixels
 from pcseg.output import colorize, timeline_image, write_image, write_labels_png
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
-from pcseg.output.run_folder import RunFolder, check_out, summary_head
+from pcseg.output.run_folder import RunFolder, check_out, clean_leftovers, summary_head
 from pcseg.pipeline import options as opts
 from pcseg.pipeline.frame import label_frame
 from pcseg.pipeline.modes import mode_model, structure_model_maker
@@ -94,8 +94,8 @@ class JobResult:
 
 
 def _load_model(path: str | None) -> LabelModel | None:
-    from pcseg.crf import models
-    return models.load_model(path) if path else None
+    from pcseg.crf.forest import load_label_model  # a forest (.npz) or Gaussians (JSON)
+    return load_label_model(path) if path else None
 
 
 def label_frame_job(options: Mapping[str, Any], out: str | Path, *,
@@ -136,7 +136,8 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path, *,
         raise InputError(f"--min-region-points is {o.min_region_points}; expected >= 1")
     opts.check_labels_options(o)
     if staged:
-        check_out(out, overwrite=o.overwrite, inputs=(o.color, o.depth, o.intrinsics, o.model))
+        clean_leftovers(check_out(out, overwrite=o.overwrite,
+                                  inputs=(o.color, o.depth, o.intrinsics, o.model)))
     intr = opts.intrinsics_from_options(o)
     if isinstance(intr, tuple):  # fx fy cx cy: the size is the depth image's
         h, w = read_depth_raw(o.depth).shape
@@ -227,6 +228,8 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
     if o.every < 0 or o.start < 0 or (o.max_frames is not None and o.max_frames < 1):
         raise InputError("--every and --start must be >= 0 and --max-frames >= 1")
     folder = RunFolder(out, o.overwrite, staged, inputs=(o.input, o.intrinsics, o.model))
+    if staged:
+        clean_leftovers(folder.out)
     model = _load_model(o.model)
     seq = _open_input(o)
     stop = None if o.max_frames is None else o.start + o.max_frames
@@ -253,8 +256,8 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
         except BaseException:
             folder.discard()
             raise
-        log_sequence.warning("interrupted at frame %d: %d frames labeled are in %s",
-                             run.interrupted_at, len(run.per_frame), folder.out)
+        log_sequence.info("interrupted at frame %d: the %d frames labeled are in %s",
+                          run.interrupted_at, len(run.per_frame), folder.out)
         raise
     except BaseException:
         run.close_progress()

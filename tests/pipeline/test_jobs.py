@@ -56,6 +56,7 @@ def test_a_rerun_replaces_the_earlier_output_as_a_whole(tmp_path):
     jobs.run_job("label", {**FRAME, "segments": 6, "per_region": True,
                            "min_region_points": 20}, out)
     assert any(name.startswith("regions/") for name in _files(out))
+    (tmp_path / f".o.pcseg-tmp-{2 ** 22 + 7}-beef").mkdir()  # a killed run's (no such pid)
     jobs.run_job("label", FRAME, out)
     assert _files(out) == ["cloud.ply", "labels.png", "overlay.png", "summary.json"]
     s = json.loads((out / "summary.json").read_text())
