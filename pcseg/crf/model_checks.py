@@ -90,6 +90,9 @@ def check_model_data(data: Any, where: str = "model file") -> None:
                 kind = "positive finite" if low > 0 else "finite"
                 raise InputError(f"{what} has {key} {v}; expected {kind} numbers in "
                                  f"{low:g}..{high:g}")
-    ids = [c["id"] for c in classes if "id" in c]
-    if len(set(ids)) != len(ids):
-        raise InputError(f"{where} has repeated class ids; expected one class per id")
+    # Components of one class share its id: pcseg train writes "wall#1", "wall#2", ...
+    ids = [(c["id"], str(c.get("name", "")).split("#")[0]) if "#" in str(c.get("name", ""))
+           else (c["id"], i) for i, c in enumerate(classes) if "id" in c]
+    if len({cid for cid, _ in ids}) != len(set(ids)):
+        raise InputError(f"{where} has repeated class ids; expected one class per id (or "
+                         "components name#1, name#2, ... of one class)")

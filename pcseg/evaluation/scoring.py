@@ -4,13 +4,17 @@ The labelings are either prediction PNGs (:func:`read_prediction`, scored by
 :func:`score_label_images`) or frames labeled here (:func:`label_and_score`). Their
 labels are unsupervised segments (matched to classes by the Hungarian algorithm), class
 ids, or the label indices of a trained model (:class:`ScoringModel`, which turns them into
-class ids of the scored kind). Each frame's scores are one row
-(:func:`pcseg.evaluation.report.score_frame`); :func:`write_eval` writes the rows, their
-mean and the per-class means as ``eval.csv``, ``eval.md`` and ``eval.png``.
+class ids of the scored kind). A trained model's ``labels.png`` holds its *output* labels
+(one per class, in the order of the model's class ids: several Gaussians of one class are
+merged), not the solver's label indices; :meth:`ScoringModel.output_classes` reads them so.
+Each frame's scores are one row (:func:`pcseg.evaluation.report.score_frame`);
+:func:`write_eval` writes the rows, their mean and the per-class means as ``eval.csv``,
+``eval.md`` and ``eval.png``.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Iterable, Sequence
@@ -22,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pcseg.atomic import write_text
-from pcseg.crf import models
+from pcseg.crf.forest import ForestModel, load_label_model
 from pcseg.crf.models import ClassModel
 from pcseg.errors import InputError
 from pcseg.evaluation import report, training
@@ -33,7 +37,8 @@ if TYPE_CHECKING:
     from pcseg.pipeline import LabelConfig
 
 __all__ = ["MATCH_MODES", "PRED_FORMATS", "MAIN_COLUMNS", "ScoringModel",
-           "load_scoring_model", "uses_matching", "read_prediction", "score_label_images",
+           "load_scoring_model", "uses_matching", "check_summary_ids", "read_prediction",
+           "score_label_images",
            "label_and_score", "eval_markdown", "write_eval"]
 
 # The command's name: the log lines read as before the scoring left the command.
@@ -56,7 +61,7 @@ class ScoringModel:
 
     Attributes
     ----------
-    model : ClassModel
+    model : ClassModel or ForestModel
     path : str
         The model file, as given (named in messages).
     pred_map : LabelMap or None
@@ -64,9 +69,35 @@ class ScoringModel:
         structure classes); None when the model is of the scored kind.
     """
 
-    model: ClassModel
+    model: ClassModel | ForestModel
     path: str
     pred_map: LabelMap | None = None
+
+    @property
+    def class_order(self) -> list[int]:
+        """Class id of each output label (``labels.png`` value - 1), in output order."""
+        return list(dict.fromkeys(self.model.ids))
+
+    def _mapped(self, ids: np.ndarray) -> np.ndarray:
+        if self.pred_map is not None:
+            ids = np.where(ids >= 0, self.pred_map.table[np.maximum(ids, 0)], -1)
+        return ids
+
+    def output_classes(self, labels: np.ndarray) -> np.ndarray:
+        """Output labels (``labels.png`` - 1) of this model -> class ids of the scored kind.
+
+        Parameters
+        ----------
+        labels : (H, W) int ndarray
+            Output label indices 0..C-1 (C classes of the model), -1 = none.
+
+        Returns
+        -------
+        (H, W) int ndarray
+            Class ids, -1 = none.
+        """
+        lut = np.asarray(self.class_order + [-1], dtype=np.int32)
+        return self._mapped(lut[np.where(labels >= 0, labels, len(lut) - 1)])
 
     def classes(self, labels: np.ndarray) -> np.ndarray:
         """Label indices of a labeling with this model -> class ids of the scored kind.
@@ -81,10 +112,7 @@ class ScoringModel:
         (H, W) int ndarray
             Class ids, -1 = none.
         """
-        ids = training.class_ids(labels, self.model)
-        if self.pred_map is not None:
-            ids = np.where(ids >= 0, self.pred_map.table[np.maximum(ids, 0)], -1)
-        return ids
+        return self._mapped(training.class_ids(labels, self.model))
 
 
 def load_scoring_model(path: str | None, kind: str,
@@ -113,7 +141,7 @@ def load_scoring_model(path: str | None, kind: str,
     """
     if not path:
         return None
-    model = models.load_model(path)
+    model = load_label_model(path)
     recorded = training.model_label_kind(path) or kind
     pred_map = None
     if recorded != kind:
@@ -147,6 +175,37 @@ def uses_matching(match_mode: str, model: ScoringModel | None, pred_format: str)
     """
     return match_mode == "hungarian" or (
         match_mode == "auto" and model is None and pred_format == "pcseg")
+
+
+def check_summary_ids(pred_path: str | PathLike, model: ScoringModel) -> None:
+    """Refuse a ``labels.png`` whose ``summary.json`` names other classes than ``model``'s.
+
+    ``pcseg label`` writes the class id of every output label into ``summary.json`` beside
+    ``labels.png``; when that file is there, its ids must be the model's output order
+    (:attr:`ScoringModel.class_order`), else the labels came from another model (or from
+    unsupervised segments) and would be scored as the wrong classes.
+
+    Parameters
+    ----------
+    pred_path : str or PathLike
+        The prediction PNG.
+    model : ScoringModel
+
+    Raises
+    ------
+    InputError
+        When the summary's label ids differ from the model's classes.
+    """
+    path = Path(pred_path).with_name("summary.json")
+    try:
+        labels = json.loads(path.read_text()).get("labels")
+        ids = [int(entry["id"]) for entry in labels]
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return                              # no readable summary: nothing to check against
+    if ids != model.class_order:
+        raise InputError(f"{str(path)!r} lists label ids {ids} but model {model.path!r} has "
+                         f"classes {model.class_order}; expected labels.png written with "
+                         "--model of that file")
 
 
 def read_prediction(path: str | PathLike, fmt: str, shape: tuple[int, int],
@@ -226,10 +285,12 @@ def score_label_images(gt_paths: Sequence[str], pred_paths: Sequence[str], label
         if model is not None:
             if pred_format != "pcseg":
                 raise InputError("--model maps pcseg label indices; it needs --pred-format pcseg")
-            if pred.max() >= model.model.n_labels:
+            n_out = len(model.class_order)
+            if pred.max() >= n_out:
                 raise InputError(f"prediction {pred_path!r} has label {int(pred.max())} but model "
-                                 f"{model.path!r} has {model.model.n_labels} labels")
-            pred = model.classes(pred)
+                                 f"{model.path!r} has {n_out} classes (labels 0..{n_out - 1})")
+            check_summary_ids(pred_path, model)
+            pred = model.output_classes(pred)
         elif not match and pred.max() >= len(names):
             raise InputError(f"prediction {pred_path!r} has class {int(pred.max())}, not a {kind} "
                              f"class (0..{len(names) - 1}); use --match hungarian for segments")
@@ -264,7 +325,8 @@ def label_and_score(frames: Iterable[LabeledFrame], config: LabelConfig, kind: s
         :func:`pcseg.evaluation.report.score_frame` (with the Hausdorff distances in
         metres too) and ``ms`` (labeling time).
     preds : list of (str, (H, W) int ndarray)
-        Each frame's file-safe name and its label indices (-1 = none).
+        Each frame's file-safe name and its output labels (as in ``labels.png`` - 1: one
+        label per class of a trained model; -1 = none).
     """
     from pcseg.pipeline import label_frame
     names = training.label_kind(kind)
@@ -280,7 +342,7 @@ def label_and_score(frames: Iterable[LabeledFrame], config: LabelConfig, kind: s
                                       names=names))
         row["ms"] = ms
         rows.append(row)
-        preds.append((lf.name.replace("/", "_"), result.labels))
+        preds.append((lf.name.replace("/", "_"), result.output_labels()[0]))
         log.info("%s: mIoU %.3f, H95 %.1f px, %.0f ms", lf.name, row["mean_iou"], row["h95_px"], ms)
     return rows, preds
 

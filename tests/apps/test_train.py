@@ -1,7 +1,9 @@
 """``pcseg train`` end to end: a model from labeled frames that ``pcseg label`` reads."""
 
+import csv
 import json
 
+import numpy as np
 import pytest
 
 from pcseg import synth
@@ -16,17 +18,45 @@ def synth_dir(tmp_path_factory):
 
 
 def test_train_cli_writes_a_model_label_reads(synth_dir, tmp_path):
-    model = tmp_path / "synth.json"
-    proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--out", model)
+    """The default forest (.npz) and the Gaussians (JSON) both load in pcseg label."""
+    forest = tmp_path / "synth.npz"
+    proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--trees", "6", "--max-depth",
+                 "8", "--out", forest)
     assert proc.returncode == 0, proc.stderr
-    data = json.loads(model.read_text())
+    assert "a forest of 6 trees" in proc.stderr
+    with np.load(forest, allow_pickle=False) as npz:
+        meta = json.loads(str(npz["meta"]))
+    assert meta["label_kind"] == "synth" and len(meta["training"]["frames"]) == 2
+    gauss = tmp_path / "synth.json"
+    proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--model-type", "gaussian",
+                 "--out", gauss)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(gauss.read_text())
     assert data["label_kind"] == "synth" and len(data["training"]["frames"]) == 2
-    out = tmp_path / "label"
-    proc = pcseg("label", "--color", synth_dir / "color" / "000000.png", "--depth",
-                 synth_dir / "depth" / "000000.png", "--intrinsics", synth_dir / "intrinsics.json",
-                 "--model", model, "--no-render", "--out", out)
-    assert proc.returncode == 0, proc.stderr
-    assert (out / "labels.png").is_file()
+    for model in (forest, gauss):
+        out = tmp_path / f"label_{model.suffix[1:]}"
+        proc = pcseg("label", "--color", synth_dir / "color" / "000000.png", "--depth",
+                     synth_dir / "depth" / "000000.png", "--intrinsics",
+                     synth_dir / "intrinsics.json", "--model", model, "--no-render",
+                     "--levels", "2", "--out", out)
+        assert proc.returncode == 0, proc.stderr
+        assert (out / "labels.png").is_file()
+        # eval --pred --model reads labels.png as the model's classes: nearly all right.
+        ev = tmp_path / f"ev_{model.suffix[1:]}"
+        proc = pcseg("eval", "--gt", synth_dir / "labels" / "000000.png", "--pred",
+                     out / "labels.png", "--labels-kind", "synth", "--model", model,
+                     "--out", ev)
+        assert proc.returncode == 0, proc.stderr
+        rows = list(csv.DictReader((ev / "eval.csv").open()))
+        assert float(rows[0]["pixel_accuracy"]) > 0.85, (model, rows[0])
+
+
+def test_train_cli_bad_model_type(synth_dir, tmp_path):
+    proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--model-type", "svm",
+                 "--out", tmp_path / "m.npz")
+    assert proc.returncode == 2
+    assert "unknown model type 'svm'; valid choices: forest, gaussian" in proc.stderr
+    assert not (tmp_path / "m.npz").exists()
 
 
 def test_train_cli_unknown_label_kind(synth_dir, tmp_path):

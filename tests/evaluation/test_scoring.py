@@ -79,3 +79,59 @@ def test_bad_pairs_fail_before_any_file(pair, tmp_path):
 
 def test_no_model_path_is_no_model():
     assert scoring.load_scoring_model(None, "structure", None) is None
+
+
+def gaussian_model(tmp_path, ids, kind="structure"):
+    """A trained-model file with several Gaussians per class (ids repeat), as train writes."""
+    from pcseg.crf import models
+    from pcseg.evaluation import training
+    k = len(ids)
+    m = models.ClassModel(np.zeros((k, 3)), np.ones((k, 3)), np.zeros((k, 3)), np.ones((k, 3)),
+                          [f"c{c}#{ids[:i + 1].count(c)}" for i, c in enumerate(ids)], ids,
+                          supervised=True)
+    path = tmp_path / "m.json"
+    training.save_trained_model(path, m, kind)
+    return str(path)
+
+
+def test_labels_png_of_a_model_are_its_output_classes(tmp_path):
+    """labels.png holds one label per class (components merged), in the order of first
+    appearance of the class ids: wall (3) is output label 0, floor (1) label 1."""
+    path = gaussian_model(tmp_path, [3, 3, 1, 3, 1])
+    model = scoring.load_scoring_model(path, "structure", None)
+    assert model.class_order == [3, 1]
+    out = np.array([[0, 1, -1]])
+    assert model.output_classes(out).tolist() == [[3, 1, -1]]
+    comp = np.array([[0, 1, 2, 3, 4, -1]])             # solver label indices
+    assert model.classes(comp).tolist() == [[3, 3, 1, 3, 1, -1]]
+
+    gt = np.zeros((20, 30), np.uint8)
+    gt[:10], gt[10:] = 3, 1
+    pred = np.zeros((20, 30), np.uint16)
+    pred[:10], pred[10:] = 1 + 0, 1 + 1
+    gt_path = write_png(tmp_path / "gt" / "a.png", gt)
+    pred_path = write_png(tmp_path / "p" / "labels.png", pred)
+    rows = scoring.score_label_images([gt_path], [pred_path], "structure", None, model,
+                                      "pcseg", match=False)
+    assert rows[0]["pixel_accuracy"] == pytest.approx(1.0)
+    too_big = write_png(tmp_path / "p2" / "labels.png", np.full((20, 30), 3, np.uint16))
+    with pytest.raises(InputError, match="has 2 classes"):
+        scoring.score_label_images([gt_path], [too_big], "structure", None, model, "pcseg",
+                                   match=False)
+
+
+def test_a_summary_of_another_model_is_refused(tmp_path):
+    import json
+    model = scoring.load_scoring_model(gaussian_model(tmp_path, [3, 1]), "structure", None)
+    gt_path = write_png(tmp_path / "gt" / "a.png", np.full((4, 4), 3, np.uint8))
+    pred_path = write_png(tmp_path / "p" / "labels.png", np.ones((4, 4), np.uint16))
+    (tmp_path / "p" / "summary.json").write_text(json.dumps(
+        {"labels": [{"label": 0, "id": 0}, {"label": 1, "id": 1}, {"label": 2, "id": 2}]}))
+    with pytest.raises(InputError, match=r"lists label ids \[0, 1, 2\] but model"):
+        scoring.score_label_images([gt_path], [pred_path], "structure", None, model, "pcseg",
+                                   match=False)
+    (tmp_path / "p" / "summary.json").write_text(json.dumps(
+        {"labels": [{"label": 0, "id": 3}, {"label": 1, "id": 1}]}))
+    rows = scoring.score_label_images([gt_path], [pred_path], "structure", None, model,
+                                      "pcseg", match=False)
+    assert rows[0]["pixel_accuracy"] == pytest.approx(1.0)

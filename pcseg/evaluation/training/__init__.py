@@ -5,11 +5,20 @@ names by id, 0 = unlabeled), :mod:`~pcseg.evaluation.training.label_images` (rea
 checking label PNGs), :mod:`~pcseg.evaluation.training.label_maps` (class merges from
 one kind to another), :mod:`~pcseg.evaluation.training.frames` (labeled frames from
 folders and triples), :mod:`~pcseg.evaluation.training.fit` (per-class Gaussians over the
-unaries' features, :func:`train`) and :mod:`~pcseg.evaluation.training.model_file`
-(writing and reading the trained model file that ``pcseg label --model`` reads).
+unaries' features, :func:`train`), :mod:`~pcseg.evaluation.training.forest_fit` (a
+random forest over colour and gravity-aware geometry, :func:`train_forest`) and
+:mod:`~pcseg.evaluation.training.model_file` (writing and reading the trained model files
+that ``pcseg label --model`` reads).
 """
 
 from pcseg.evaluation.training.fit import TrainingSummary, class_ids, lab_and_normals, train
+from pcseg.evaluation.training.forest_fit import (
+    DEFAULT_FEATURES,
+    FOREST_KINDS,
+    forest_from_sklearn,
+    frame_samples,
+    train_forest,
+)
 from pcseg.evaluation.training.frames import (
     LabeledFrame,
     frame_folder_files,
@@ -39,6 +48,8 @@ from pcseg.evaluation.training.model_file import model_json, model_label_kind, s
 
 __all__ = [
     "BUILTIN_MAPS",
+    "DEFAULT_FEATURES",
+    "FOREST_KINDS",
     "LABEL_KINDS",
     "LABEL_MAP_FORMAT",
     "LABEL_MAP_VERSION",
@@ -52,7 +63,9 @@ __all__ = [
     "TrainingSummary",
     "check_label_ids",
     "class_ids",
+    "forest_from_sklearn",
     "frame_folder_files",
+    "frame_samples",
     "lab_and_normals",
     "label_kind",
     "label_map_json",
@@ -65,4 +78,5 @@ __all__ = [
     "read_label_map",
     "save_trained_model",
     "train",
+    "train_forest",
 ]

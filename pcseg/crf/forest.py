@@ -1,0 +1,392 @@
+"""Learned class models: a random forest over colour and gravity-aware geometry.
+
+A :class:`ForestModel` is a trained classifier (scikit-learn's random forest, fitted by
+:func:`pcseg.evaluation.training.train_forest`) stored as plain arrays: for every tree
+the ``children_left``, ``children_right``, ``feature``, ``threshold`` and ``value`` arrays
+of scikit-learn's ``tree_``. It predicts with its own traversal (a numba kernel beside the
+numpy reference, chosen by :mod:`pcseg.compiled`), so a model file never holds code and is
+read without pickle (:func:`load_forest`).
+
+Its features are those of :func:`pcseg.crf.features.geometry.frame_features`: Lab colour,
+its local mean and texture, height above the floor, the normal against up, depth and
+image row, from the frame's own gravity estimate. The unary of class k at pixel s is
+
+    D(s, k) = -log max(p_k(s), p_min)
+
+with p_k(s) the forest's class probability (the mean of the trees' leaf class fractions).
+Unlike the Gaussian models' densities these unaries are already (negative)
+log-probabilities: a pixel's best two labels differ by log(p1 / p2), at most
+-log p_min (6.9 nats for the default p_min = 1e-3), which is the scale the CRF's Potts
+terms can overrule where the forest is unsure.
+
+Model files are ``.npz`` archives (:func:`save_forest`) of the tree arrays and one
+``meta`` string, JSON::
+
+    {"format": "pcseg-forest-model", "version": 1, "features": ["L", ...],
+     "classes": [{"id": 5, "name": "floor"}, ...], "settings": {...},
+     "label_kind": "nyu13", "training": {...}}
+
+:func:`load_label_model` reads either kind of model file (this one or the JSON Gaussian
+models of :mod:`pcseg.crf.models`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pcseg.atomic import write_bytes
+from pcseg.compiled import dispatch, kernel
+from pcseg.crf.features.geometry import (
+    DEFAULT_CAMERA_HEIGHT_M,
+    GEOMETRY_FEATURES,
+    frame_features,
+)
+from pcseg.errors import InputError
+
+if TYPE_CHECKING:
+    from pcseg.crf.features import Features
+    from pcseg.crf.models import ClassModel
+
+__all__ = ["FOREST_FORMAT", "FOREST_VERSION", "MAX_CLASSES", "MAX_NODES", "MAX_TREES",
+           "ForestModel", "forest_probabilities", "is_forest_file", "load_forest",
+           "load_label_model", "save_forest"]
+
+FOREST_FORMAT = "pcseg-forest-model"
+FOREST_VERSION = 1
+#: Bounds checked on load: a file beyond them is refused before its arrays are read.
+MAX_CLASSES = 256
+MAX_TREES = 2000
+MAX_NODES = 20_000_000
+_MAX_UNCOMPRESSED_BYTES = 2 * 1024 ** 3
+_ARRAYS = ("tree_nodes", "children_left", "children_right", "feature", "threshold", "value")
+_ZIP_MAGIC = b"PK\x03\x04"
+
+
+@dataclass
+class ForestModel:
+    """A random forest of decision trees, as flat arrays, with its classes.
+
+    Attributes
+    ----------
+    tree_nodes : (T,) int64
+        Nodes per tree; tree t's nodes are rows ``offset[t] .. offset[t] + tree_nodes[t]``
+        of the node arrays.
+    children_left, children_right : (N,) int32
+        Child of each node within its tree (scikit-learn's ``tree_`` numbering), -1 on leaves.
+    feature : (N,) int32
+        Feature tested at each split node (ignored on leaves).
+    threshold : (N,) float64
+        A pixel goes left when ``x[feature] <= threshold``.
+    value : (N, K) float32
+        Class fractions of each node (rows sum to 1).
+    names : list of str
+        Class names, one per label.
+    ids : list of int
+        Class id of each label (for example the NYU class number).
+    feature_names : tuple of str
+        The features the trees were fitted on (:data:`GEOMETRY_FEATURES`).
+    settings : dict
+        ``context_fraction``, ``camera_height_m``, ``min_probability`` (p_min).
+    extra : dict
+        Entries of the model file kept as they are (``label_kind``, ``training``).
+    """
+
+    tree_nodes: np.ndarray
+    children_left: np.ndarray
+    children_right: np.ndarray
+    feature: np.ndarray
+    threshold: np.ndarray
+    value: np.ndarray
+    names: list = field(default_factory=list)
+    ids: list = field(default_factory=list)
+    feature_names: tuple = GEOMETRY_FEATURES
+    settings: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+    supervised: bool = True
+
+    def __post_init__(self) -> None:
+        _check_arrays(self, "forest model")
+        self.settings = {"context_fraction": 0.025, "camera_height_m": DEFAULT_CAMERA_HEIGHT_M,
+                         "min_probability": 1e-3, **dict(self.settings)}
+        p_min = self.settings["min_probability"]
+        if not (isinstance(p_min, (int, float)) and 0 < p_min < 1):
+            raise InputError(f"forest model min_probability is {p_min!r}; expected 0 < p < 1")
+        k = self.value.shape[1]
+        self.names = [str(n) for n in self.names] or [f"class {i}" for i in range(k)]
+        self.ids = [int(i) for i in self.ids] if len(self.ids) else list(range(k))
+        if len(self.names) != k or len(self.ids) != k:
+            raise InputError(f"forest model has {k} classes but {len(self.names)} names and "
+                             f"{len(self.ids)} ids")
+        if len(set(self.ids)) != k:
+            raise InputError(f"forest model class ids {self.ids} repeat; expected one label "
+                             "per class")
+        self.feature_names = tuple(self.feature_names)
+        if self.feature_names != GEOMETRY_FEATURES:
+            raise InputError(f"forest model uses features {list(self.feature_names)}; this "
+                             f"pcseg computes {list(GEOMETRY_FEATURES)}")
+        self._roots = np.concatenate([[0], np.cumsum(self.tree_nodes)[:-1]]).astype(np.int64)
+        # Global child indices for the traversal (-1 stays -1 on leaves).
+        off = np.repeat(self._roots, self.tree_nodes)
+        self._left = np.where(self.children_left >= 0, self.children_left + off, -1)
+        self._right = np.where(self.children_right >= 0, self.children_right + off, -1)
+
+    @property
+    def n_labels(self) -> int:
+        """Number of classes K."""
+        return int(self.value.shape[1])
+
+    @property
+    def n_trees(self) -> int:
+        """Number of trees T."""
+        return len(self.tree_nodes)
+
+    def pixel_features(self, features: Features) -> np.ndarray:
+        """(H, W, F) float32 inputs of the trees for a frame's features (gravity estimated)."""
+        x, _ = frame_features(features.lab, features.points, features.normals,
+                              features.valid, self.settings["context_fraction"],
+                              self.settings["camera_height_m"])
+        return x
+
+    def probabilities(self, features: Features) -> np.ndarray:
+        """(H, W, K) float32 class probabilities of a frame (0 on invalid pixels)."""
+        return forest_probabilities(self, self.pixel_features(features), features.valid)
+
+    def unaries(self, features: Features) -> np.ndarray:
+        """(H, W, K) float32 unaries ``-log max(p, p_min)`` (0 on invalid pixels)."""
+        p = self.probabilities(features)
+        u = -np.log(np.maximum(p, np.float32(self.settings["min_probability"])))
+        u[~features.valid] = 0.0
+        return u
+
+    def refit(self, features: Features, labels: np.ndarray) -> ForestModel:
+        """A trained model is kept fixed: itself."""
+        return self
+
+    def meta(self) -> dict[str, Any]:
+        """The ``meta`` JSON of the model file (see the module docstring)."""
+        return {"format": FOREST_FORMAT, "version": FOREST_VERSION,
+                "features": list(self.feature_names),
+                "classes": [{"id": int(i), "name": n} for i, n in zip(self.ids, self.names)],
+                "settings": dict(self.settings), **self.extra}
+
+
+def _check_arrays(m: ForestModel, where: str) -> None:
+    """Coerce and validate the tree arrays (shapes, bounds, child order, finite values)."""
+    tn = np.asarray(m.tree_nodes)
+    if tn.ndim != 1 or not 1 <= len(tn) <= MAX_TREES or not np.issubdtype(tn.dtype, np.integer):
+        raise InputError(f"{where} has tree_nodes of shape {tn.shape}, dtype {tn.dtype}; "
+                         f"expected 1..{MAX_TREES} integer node counts")
+    if (tn < 1).any() or tn.sum() > MAX_NODES:
+        raise InputError(f"{where} has {int(tn.sum())} nodes in {len(tn)} trees (smallest "
+                         f"{int(tn.min())}); expected at least 1 per tree, {MAX_NODES} in all")
+    n = int(tn.sum())
+    value = np.asarray(m.value)
+    if value.ndim != 2 or value.shape[0] != n or not 1 <= value.shape[1] <= MAX_CLASSES:
+        raise InputError(f"{where} has value of shape {value.shape}; expected ({n}, K) with "
+                         f"1 <= K <= {MAX_CLASSES}")
+    for name in ("children_left", "children_right", "feature", "threshold"):
+        arr = np.asarray(getattr(m, name))
+        if arr.shape != (n,):
+            raise InputError(f"{where} has {name} of shape {arr.shape}; expected ({n},)")
+        if name != "threshold" and not np.issubdtype(arr.dtype, np.integer):
+            raise InputError(f"{where} has {name} of dtype {arr.dtype}; expected integers")
+    m.tree_nodes = tn.astype(np.int64)
+    m.children_left = np.asarray(m.children_left).astype(np.int32)
+    m.children_right = np.asarray(m.children_right).astype(np.int32)
+    m.feature = np.asarray(m.feature).astype(np.int32)
+    m.threshold = np.asarray(m.threshold, dtype=np.float64)
+    value = value.astype(np.float32)
+    if not (np.isfinite(value).all() and np.isfinite(m.threshold).all()):
+        raise InputError(f"{where} has non-finite thresholds or values")
+    if (value < 0).any():
+        raise InputError(f"{where} has negative class fractions")
+    local = np.arange(n) - np.repeat(np.concatenate([[0], np.cumsum(tn)[:-1]]), tn)
+    size = np.repeat(tn, tn)
+    left, right = m.children_left, m.children_right
+    leaf = left < 0
+    if ((right < 0) != leaf).any():
+        raise InputError(f"{where} has nodes with one child; expected 0 or 2")
+    # Children after their parent and inside their tree: every traversal ends at a leaf.
+    bad = ~leaf & ((left <= local) | (right <= local) | (left >= size) | (right >= size))
+    if bad.any():
+        raise InputError(f"{where} has {int(bad.sum())} child indices outside their tree or "
+                         "not after their parent")
+    if (~leaf & ((m.feature < 0) | (m.feature >= len(GEOMETRY_FEATURES)))).any():
+        raise InputError(f"{where} splits on features outside 0..{len(GEOMETRY_FEATURES) - 1}")
+    total = value.sum(axis=1, keepdims=True)
+    if (total[leaf] <= 0).any():
+        raise InputError(f"{where} has leaves without any class fraction")
+    m.value = value / np.maximum(total, 1e-12)
+
+
+@kernel
+def _forest_kernel(x, valid, left, right, feature, threshold, value, roots, out):
+    """Mean over trees of the leaf class fractions of every valid pixel; 0 elsewhere."""
+    h, w, _ = x.shape
+    k = value.shape[1]
+    inv = np.float32(1.0 / roots.shape[0])
+    for r in range(h):
+        for q in range(w):
+            for j in range(k):
+                out[r, q, j] = 0.0
+            if not valid[r, q]:
+                continue
+            for t in range(roots.shape[0]):
+                n = roots[t]
+                while left[n] >= 0:
+                    if x[r, q, feature[n]] <= threshold[n]:
+                        n = left[n]
+                    else:
+                        n = right[n]
+                for j in range(k):
+                    out[r, q, j] += value[n, j]
+            for j in range(k):
+                out[r, q, j] *= inv
+
+
+def _probabilities_numba(model: ForestModel, x: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    out = np.empty(valid.shape + (model.n_labels,), dtype=np.float32)
+    _forest_kernel(np.ascontiguousarray(x, dtype=np.float32), np.ascontiguousarray(valid),
+                   model._left, model._right, model.feature, model.threshold, model.value,
+                   model._roots, out)
+    return out
+
+
+@dispatch(_probabilities_numba)
+def forest_probabilities(model: ForestModel, x: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Class probabilities: the mean over trees of the class fractions of each pixel's leaf.
+
+    Parameters
+    ----------
+    model : ForestModel
+    x : (H, W, F) float32
+        The trees' inputs (:meth:`ForestModel.pixel_features`).
+    valid : (H, W) bool
+
+    Returns
+    -------
+    (H, W, K) float32
+        0 on invalid pixels; equal to scikit-learn's ``predict_proba`` of the fitted forest.
+    """
+    xs = np.asarray(x, dtype=np.float32)[valid]
+    acc = np.zeros((len(xs), model.n_labels), dtype=np.float64)
+    rows = np.arange(len(xs))
+    for root in model._roots:
+        node = np.full(len(xs), root, dtype=np.int64)
+        inner = model._left[node] >= 0
+        while inner.any():
+            nd = node[inner]
+            go_left = xs[rows[inner], model.feature[nd]] <= model.threshold[nd]
+            node[inner] = np.where(go_left, model._left[nd], model._right[nd])
+            inner = model._left[node] >= 0
+        acc += model.value[node]
+    out = np.zeros(valid.shape + (model.n_labels,), dtype=np.float32)
+    out[valid] = (acc / len(model._roots)).astype(np.float32)
+    return out
+
+
+def save_forest(path: str | PathLike, model: ForestModel) -> None:
+    """Write a model file (``.npz`` of the tree arrays and the ``meta`` JSON) atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, meta=np.array(json.dumps(model.meta())),
+                        **{name: getattr(model, name) for name in _ARRAYS})
+    write_bytes(path, buf.getvalue())
+
+
+def is_forest_file(path: str | PathLike) -> bool:
+    """Whether ``path`` is a zip archive (a forest model file) rather than JSON."""
+    try:
+        with open(path, "rb") as f:
+            return f.read(4) == _ZIP_MAGIC
+    except OSError:
+        return False
+
+
+def load_forest(path: str | PathLike) -> ForestModel:
+    """Read and validate a forest model file, without pickle.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    ForestModel
+
+    Raises
+    ------
+    InputError
+        For a missing or corrupt file, another format or version, or arrays outside the
+        bounds (:data:`MAX_TREES`, :data:`MAX_NODES`, :data:`MAX_CLASSES`, finite values).
+    """
+    path = Path(path)
+    where = f"model file {str(path)!r}"
+    if not path.is_file():
+        raise InputError(f"{where} does not exist")
+    try:
+        with zipfile.ZipFile(path) as z:
+            size = sum(i.file_size for i in z.infolist())
+        if size > _MAX_UNCOMPRESSED_BYTES:
+            raise InputError(f"{where} unpacks to {size / 1e6:.0f} MB; expected at most "
+                             f"{_MAX_UNCOMPRESSED_BYTES / 1e6:.0f} MB")
+        with np.load(path, allow_pickle=False) as npz:
+            missing = [k for k in ("meta", *_ARRAYS) if k not in npz.files]
+            if missing:
+                raise InputError(f"{where} lacks {', '.join(missing)}; expected a "
+                                 f"{FOREST_FORMAT} archive")
+            meta = json.loads(str(npz["meta"]))
+            arrays = {k: npz[k] for k in _ARRAYS}
+    except InputError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"{where} is not a readable forest model ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FOREST_FORMAT:
+        raise InputError(f"{where} is not a pcseg forest model (expected \"format\": "
+                         f"\"{FOREST_FORMAT}\")")
+    if meta.get("version") != FOREST_VERSION:
+        raise InputError(f"{where} has version {meta.get('version')!r}; this pcseg reads "
+                         f"version {FOREST_VERSION}")
+    classes = meta.get("classes")
+    if not isinstance(classes, list) or not all(isinstance(c, dict) for c in classes):
+        raise InputError(f"{where} has no class list; expected [{{\"id\", \"name\"}}, ...]")
+    try:
+        ids = [int(c["id"]) for c in classes]
+        names = [str(c.get("name", f"class {c['id']}")) for c in classes]
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{where}: every class needs an integer \"id\"") from None
+    settings = meta.get("settings", {})
+    if not isinstance(settings, dict):
+        raise InputError(f"{where} has settings {settings!r}; expected an object")
+    extra = {k: v for k, v in meta.items()
+             if k not in ("format", "version", "features", "classes", "settings")}
+    try:
+        return ForestModel(**arrays, names=names, ids=ids,
+                           feature_names=tuple(meta.get("features", ())), settings=settings,
+                           extra=extra)
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+def load_label_model(path: str | PathLike) -> ForestModel | ClassModel:
+    """Read a model file of either kind: a forest (``.npz``) or Gaussian classes (JSON).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    ForestModel or pcseg.crf.models.ClassModel
+    """
+    if is_forest_file(path):
+        return load_forest(path)
+    from pcseg.crf.models import load_model
+    return load_model(path)
