@@ -4,7 +4,9 @@ In structure mode the frame's gravity is estimated and a
 :class:`pcseg.structure.StructureModel` (floor, ceiling, one label per wall direction,
 other) is built from the frame's own features before
 :func:`pcseg.pipeline.label_frame` solves (:func:`mode_model`); in a sequence the first
-frame's model is built so and then carried (:func:`structure_model_maker`). ``pcseg.label``, the
+frame's model is built so and then tracked from frame to frame by the camera motion,
+refitted only when it stops explaining a frame (:func:`structure_model_maker`,
+:mod:`pcseg.structure.tracking`). ``pcseg.label``, the
 ``pcseg label`` / ``pcseg sequence`` jobs and batch items all go through here.
 """
 
@@ -70,7 +72,7 @@ def mode_model(frame: Frame, config: LabelConfig, labels: str = "segments",
     return ModeModel(model, gravity, inputs, ms)
 
 
-def structure_model_maker(config: LabelConfig, max_walls: int
+def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = True
                           ) -> Callable[[Frame, FrameInputs], LabelModel]:
     """``make_model`` for :func:`pcseg.pipeline.label_sequence`: the structure model of the
     first frame's gravity.
@@ -79,6 +81,11 @@ def structure_model_maker(config: LabelConfig, max_walls: int
     ----------
     config : LabelConfig
     max_walls : int
+    track : bool
+        Carry gravity and the planes by the camera motion from frame to frame, refitted
+        only when they stop explaining a frame
+        (:class:`pcseg.structure.tracking.TrackedStructureModel`); False: found again in
+        every frame (:meth:`pcseg.structure.StructureModel.for_frame`).
 
     Returns
     -------
@@ -86,8 +93,10 @@ def structure_model_maker(config: LabelConfig, max_walls: int
         ``make_model(frame, inputs) -> StructureModel``.
     """
     from pcseg.structure import prepare_structure
+    from pcseg.structure.tracking import tracked
 
     def make_model(frame: Frame, inputs: FrameInputs) -> LabelModel:
-        return prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
+        model = prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
+        return tracked(model, inputs.features) if track else model
 
     return make_model

@@ -213,6 +213,10 @@ def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker
         if prev is None and model is None and make_model is not None:
             inputs = frame_inputs(frame, cfg)
             model = make_model(frame, inputs)
+        elif prev is not None and hasattr(model, "track"):
+            # Moved by the camera motion, refitted only when it stops explaining the frame.
+            inputs = frame_inputs(frame, cfg)
+            model = model.track(inputs.features, motion)
         elif prev is not None and hasattr(model, "for_frame"):
             inputs = frame_inputs(frame, cfg)
             model = model.for_frame(inputs.features)

@@ -1,0 +1,190 @@
+"""Structure carried through a sequence by the camera motion instead of found again.
+
+Gravity, the floor and ceiling planes and the wall planes are fixed in the room, so from
+one frame to the next they move only by the camera motion (from the poses or odometry):
+:func:`moved_gravity` and :func:`moved_wall` carry them. :class:`TrackedStructureModel`
+is a :class:`pcseg.structure.StructureModel` that, at each new frame
+(:meth:`TrackedStructureModel.track`), moves its geometry by the motion and checks that it
+still explains the frame: the mean over valid pixels of the least geometric cost
+(:func:`explained_cost`) must not grow by more than ``max_cost_growth`` over its value
+at the last refit. Otherwise (and when the motion failed, and every ``max_age`` frames,
+so that surfaces coming into view are picked up) it is refitted as
+:meth:`pcseg.structure.StructureModel.for_frame` does: gravity with the tracked up as the
+prior, the walls found and matched. Label indices are kept either way.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pcseg.cloud.gravity import GravityEstimate
+from pcseg.structure.model import StructureModel, geometric_unaries
+from pcseg.structure.walls import Wall
+
+if TYPE_CHECKING:
+    from pcseg.crf.features import Features
+    from pcseg.temporal import Motion
+
+__all__ = ["moved_plane", "moved_gravity", "moved_wall", "explained_cost",
+           "TrackedStructureModel", "tracked"]
+
+log = logging.getLogger(__name__)
+
+
+def moved_plane(plane: np.ndarray, transform: np.ndarray) -> np.ndarray:
+    """A plane ``(n, d)`` (``n . p + d = 0``) in the coordinates of ``transform``'s target.
+
+    Parameters
+    ----------
+    plane : (4,) float
+    transform : (4, 4) float
+        Rigid map of points, ``p' = R p + t``.
+
+    Returns
+    -------
+    (4,) float64
+        ``(R n, d - (R n) . t)``.
+    """
+    rot, t = np.asarray(transform, np.float64)[:3, :3], np.asarray(transform, np.float64)[:3, 3]
+    n = rot @ np.asarray(plane[:3], np.float64)
+    return np.concatenate([n, [float(plane[3]) - float(n @ t)]])
+
+
+def moved_gravity(gravity: GravityEstimate, transform: np.ndarray) -> GravityEstimate:
+    """``gravity`` (up, floor and ceiling planes) carried by a camera motion.
+
+    Parameters
+    ----------
+    gravity : GravityEstimate
+        Of the previous frame.
+    transform : (4, 4) float
+        Previous-camera to current-camera coordinates
+        (:attr:`pcseg.temporal.Motion.transform`).
+
+    Returns
+    -------
+    GravityEstimate
+        ``method`` and ``message`` say it was tracked; the counts are the previous ones.
+    """
+    rot = np.asarray(transform, np.float64)[:3, :3]
+    up = rot @ np.asarray(gravity.up, np.float64)
+    up /= max(np.linalg.norm(up), 1e-12)
+    floor = None if gravity.floor_plane is None else moved_plane(gravity.floor_plane, transform)
+    ceiling = None if gravity.ceiling_plane is None else \
+        moved_plane(gravity.ceiling_plane, transform)
+    method = gravity.method if gravity.method.endswith("(tracked)") else \
+        f"{gravity.method} (tracked)"
+    return replace(gravity, up=up, floor_plane=floor, ceiling_plane=ceiling, method=method,
+                   message="tracked from the previous frame by the camera motion",
+                   extra=dict(gravity.extra))
+
+
+def moved_wall(wall: Wall, transform: np.ndarray) -> Wall:
+    """A wall direction and its planes carried by a camera motion (as :func:`moved_gravity`)."""
+    rot = np.asarray(transform, np.float64)[:3, :3]
+    planes = np.array([moved_plane(p, transform) for p in wall.planes]).reshape(-1, 4)
+    return Wall(wall.name, rot @ np.asarray(wall.direction, np.float64), planes, wall.area_m2)
+
+
+def explained_cost(geometric: np.ndarray, valid: np.ndarray) -> float:
+    """How well a structure geometry explains a frame: the mean least cost of its pixels.
+
+    Parameters
+    ----------
+    geometric : (H, W, K) float32
+        :func:`pcseg.structure.geometric_unaries` of the frame.
+    valid : (H, W) bool
+
+    Returns
+    -------
+    float
+        Mean over valid pixels of ``min_k G(s, k)`` (0 without valid pixels).
+    """
+    n = int(valid.sum())
+    if n == 0:
+        return 0.0
+    return float(geometric.min(axis=2)[valid].sum(dtype=np.float64) / n)
+
+
+@dataclass
+class TrackedStructureModel(StructureModel):
+    """A :class:`pcseg.structure.StructureModel` that follows the camera through a sequence.
+
+    Attributes
+    ----------
+    reference_cost : float
+        :func:`explained_cost` of the frame it was last refitted on.
+    age : int
+        Frames tracked since that refit.
+    max_cost_growth : float
+        Refit when :func:`explained_cost` exceeds ``reference_cost * (1 + growth)``.
+    max_age : int
+        Refit at least every this many frames.
+    refits : int
+        Refits so far (the first frame's fit not counted).
+    """
+
+    reference_cost: float = 0.0
+    age: int = 0
+    max_cost_growth: float = 0.15
+    max_age: int = 30
+    refits: int = 0
+
+    def track(self, features: Features, motion: Motion | None = None) -> TrackedStructureModel:
+        """This model in the next frame: moved by ``motion``, refitted when it must be.
+
+        Parameters
+        ----------
+        features : pcseg.crf.features.Features
+            Of the new frame.
+        motion : pcseg.temporal.Motion, optional
+            From the previous frame; None or failed: refitted.
+
+        Returns
+        -------
+        TrackedStructureModel
+            Its geometric unaries of ``features`` are cached (``label_frame`` uses them).
+        """
+        if motion is not None and motion.ok and self.age < self.max_age:
+            gravity = moved_gravity(self.gravity, motion.transform)
+            walls = [moved_wall(w, motion.transform) for w in self.walls]
+            geom = geometric_unaries(features, gravity, walls, self.params)
+            cost = explained_cost(geom, features.valid)
+            if cost <= self.reference_cost * (1.0 + self.max_cost_growth):
+                model = replace(self, gravity=gravity, walls=walls, age=self.age + 1,
+                                _cache={})
+                model._cache["geom"] = (features, geom)
+                return model
+            log.debug("structure no longer explains the frame (cost %.3f vs %.3f): refit",
+                      cost, self.reference_cost)
+        refitted = StructureModel.for_frame(self, features)
+        return tracked(refitted, features, max_cost_growth=self.max_cost_growth,
+                       max_age=self.max_age, refits=self.refits + 1)
+
+
+def tracked(model: StructureModel, features: Features, max_cost_growth: float = 0.15,
+            max_age: int = 30, refits: int = 0) -> TrackedStructureModel:
+    """``model`` (fitted on ``features``) as a :class:`TrackedStructureModel`.
+
+    Parameters
+    ----------
+    model : StructureModel
+    features : pcseg.crf.features.Features
+        The frame it was fitted on (its geometric unaries become the reference).
+    max_cost_growth, max_age, refits
+        See :class:`TrackedStructureModel`.
+
+    Returns
+    -------
+    TrackedStructureModel
+    """
+    base = {f.name: getattr(model, f.name) for f in fields(StructureModel)}
+    out = TrackedStructureModel(**base, max_cost_growth=max_cost_growth, max_age=max_age,
+                                refits=refits)
+    geom = out.geometric_unaries(features)
+    out.reference_cost = explained_cost(geom, features.valid)
+    return out
