@@ -9,12 +9,14 @@ foundation that depends on no other part of pcseg.
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes", "write_text"]
+__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "finite_json"]
 
 
 @contextlib.contextmanager
@@ -74,3 +76,41 @@ def write_text(path: str | Path, text: str) -> None:
     text : str
     """
     write_bytes(path, text.encode("utf-8"))
+
+
+def finite_json(value: object) -> object:
+    """``value`` with every NaN or infinite float replaced by None (JSON's null).
+
+    JSON has no NaN or Infinity; Python's ``json`` writes them as bare words that other
+    readers refuse. A measurement that is not a number is written as null instead.
+
+    Parameters
+    ----------
+    value : object
+        Dicts, lists, tuples, numbers, strings (numpy scalars: use ``.item()`` first).
+
+    Returns
+    -------
+    object
+        A copy of the containers; other values as they are.
+    """
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    return value
+
+
+def write_json(path: str | Path, data: object, indent: int | None = 1) -> None:
+    """Write ``data`` as JSON atomically, never with NaN or Infinity (:func:`finite_json`).
+
+    Parameters
+    ----------
+    path : str or Path
+    data : object
+        JSON-ready data.
+    indent : int or None
+    """
+    write_text(path, json.dumps(finite_json(data), indent=indent, allow_nan=False) + "\n")

@@ -18,7 +18,6 @@ the other files: the error is returned (and written into summary.json as
 
 from __future__ import annotations
 
-import json
 import logging
 import platform
 import time
@@ -29,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.atomic import write_text
+from pcseg.atomic import write_json
 from pcseg.errors import InputError
 from pcseg.output.components import label_components
 from pcseg.output.images import write_labels_png, write_overlay
@@ -353,7 +352,7 @@ def _write_frame(out: Path, frame, result, gravity, per_region, min_region_point
         summary["render_error"] = pictures.render_error
     if pictures.structure is not None:
         summary["structure"] = pictures.structure
-    write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    write_json(out / "summary.json", summary)
     if pictures.render_error:
         return {**outputs, "render_error": pictures.render_error}
     return outputs

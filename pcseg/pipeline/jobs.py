@@ -28,7 +28,6 @@ stages its item folders itself and runs the jobs with ``staged=False``.
 from __future__ import annotations
 
 import gc
-import json
 import logging
 import resource
 import shutil
@@ -42,7 +41,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pcseg.atomic import write_text
+from pcseg.atomic import write_json
 from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError, Interrupted
 from pcseg.io.headers import set_max_pixels
 from pcseg.output import colorize, timeline_image, write_image, write_labels_png
@@ -401,7 +400,7 @@ class _SequenceRun:
             summary["render_error"] = pictures.render_error
         if pictures.structure is not None:
             summary["structure_last_frame"] = pictures.structure
-        write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+        write_json(out / "summary.json", summary)
         if interrupted is None:
             fl = summary["flicker"]["mean"]
             log_sequence.info("labeled %d frames (%d skipped) in %.1f s; flicker %s; peak RSS "
