@@ -1,6 +1,14 @@
-"""Speed of the labeling per stage, with its baselines measured in the same run.
+"""Speed of the labeling as a user pays it (whole processes) and per stage, with its
+baselines measured in the same run.
 
-:func:`run_bench` is ``pcseg bench`` without the command line: it times the stages of
+:func:`process_bench` is ``pcseg bench``: every label mode (:data:`PROCESS_MODES`) run as a
+whole ``pcseg sequence`` (or ``pcseg map``) process on the 7-Scenes frames, the cost per
+frame taken as ``(time for n frames - time for 1 frame) / (n - 1)``, so that start-up and
+the first frame's k-means drop out; the first run with an empty kernel cache; peak memory;
+and single-scale alpha-expansion as the baseline, all in the same run
+(:func:`process_table` is the markdown table it prints).
+
+:func:`run_bench` is ``pcseg bench --stages``: it times the stages of
 :func:`pcseg.pipeline.label_frame` on real and synthetic frames in sequence mode (warm
 model, previous labels), whole sequences (:func:`sequence_times`), the solvers against
 single-scale alpha-expansion (:func:`solver_comparison`), the organized normal map against
@@ -21,10 +29,14 @@ is before this module is imported: ``pcseg bench --threads`` sets the environmen
 from __future__ import annotations
 
 import logging
+import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -41,7 +53,9 @@ if TYPE_CHECKING:
     from pcseg.pipeline import LabelConfig
     from pcseg.pipeline.frame import LabelModel
 
-__all__ = ["ROOT", "SAMPLES", "SHARED", "median_ms", "bench_frames", "stage_times",
+__all__ = ["ROOT", "SAMPLES", "SHARED", "PROCESS_MODES", "ProcessMode", "ProcessRun",
+           "run_process", "process_bench", "process_table", "median_ms", "bench_frames",
+           "stage_times",
            "sequence_times", "solver_comparison", "normals_baseline", "densecrf_baseline",
            "scaling", "run_bench", "results_table"]
 
@@ -56,6 +70,213 @@ SAMPLES = ROOT / "data_samples"
 SHARED = ROOT.parent / "shared" / "data"
 
 T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class ProcessMode:
+    """One row of the whole-process bench: a command and its options.
+
+    Attributes
+    ----------
+    name : str
+        The row's name.
+    command : str
+        ``"sequence"`` or ``"map"``.
+    options : tuple of str
+        Options after the input folder (``--out`` and ``--max-frames`` are added).
+    frames : int
+        Frames of the long run (the per-frame cost is its difference to a 1-frame run).
+    baseline : bool
+        The single-scale alpha-expansion baseline (not held to the camera-rate goal).
+    """
+
+    name: str
+    command: str
+    options: tuple[str, ...]
+    frames: int = 40
+    baseline: bool = False
+
+
+#: The rows of ``pcseg bench``: every label mode, then the baseline (fewer frames: slow).
+PROCESS_MODES = (
+    ProcessMode("segments, 3 levels", "sequence", ()),
+    ProcessMode("segments, --warm-levels 1", "sequence", ("--warm-levels", "1")),
+    ProcessMode("structure", "sequence", ("--labels", "structure")),
+    ProcessMode("map (structure, TSDF)", "map", ()),
+    ProcessMode("baseline: alpha-expansion, 1 level", "sequence",
+                ("--solver", "expansion", "--levels", "1"), frames=10, baseline=True),
+)
+
+
+@dataclass(frozen=True)
+class ProcessRun:
+    """One finished process: wall time, peak memory, exit status."""
+
+    seconds: float
+    peak_rss_mb: float
+    returncode: int
+    stderr_tail: str
+
+
+def run_process(argv: list[str], env: dict[str, str] | None = None,
+                timeout_s: float = 1800.0) -> ProcessRun:
+    """Run ``argv`` to its end; its wall time and its own peak RSS (``wait4``).
+
+    Parameters
+    ----------
+    argv : list of str
+    env : dict, optional
+        The environment (default: this process's).
+    timeout_s : float
+        Killed after this many seconds (returncode -9).
+
+    Returns
+    -------
+    ProcessRun
+    """
+    t0 = time.perf_counter()
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        deadline = t0 + timeout_s
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.perf_counter() > deadline:
+                proc.kill()
+                pid, status, usage = os.wait4(proc.pid, 0)
+                break
+            time.sleep(0.01)
+        seconds = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        tail = err.read().decode(errors="replace")[-2000:]
+    # ru_maxrss is in KiB on Linux.
+    return ProcessRun(seconds, usage.ru_maxrss / 1024, proc.returncode, tail)
+
+
+def _command_exists(command: str, env: dict[str, str]) -> bool:
+    out = subprocess.run([sys.executable, "-m", "pcseg", command, "--help"], env=env,
+                         capture_output=True, timeout=120)
+    return out.returncode == 0
+
+
+def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
+                  modes: tuple[ProcessMode, ...] = PROCESS_MODES,
+                  source: Path | None = None) -> dict[str, Any]:
+    """Every mode as a whole process: per-frame ms, first-run cost, peak RSS.
+
+    Each mode runs ``repeats`` times on 1 frame and on ``frames`` frames (alternating, so
+    that load on a shared machine hits both alike); the per-frame cost is the difference
+    of the medians over ``frames - 1``. The first run is a 1-frame run with an empty
+    kernel cache (``PCSEG_CACHE_DIR`` set to a new folder); its extra cost is its time
+    minus the median warm 1-frame run. Offscreen rendering is off (``--no-render``): it
+    happens once per run and would only add to the start-up.
+
+    Parameters
+    ----------
+    frames : int
+        Frames of the long runs (>= 2; a mode's own count when smaller).
+    repeats : int
+        Runs per median (>= 1).
+    threads : int
+        OMP / OpenBLAS / MKL / numba threads of the runs (1 = one core).
+    modes : tuple of ProcessMode
+    source : Path, optional
+        The sequence folder (default: 7-Scenes redkitchen beside the checkout, else the
+        3 shipped frames).
+
+    Returns
+    -------
+    dict
+        ``threads``, ``repeats``, ``source``, ``numba`` and ``modes``: by name,
+        ``command`` (the long run's command line), ``frames``, ``per_frame_ms``,
+        ``one_frame_s``, ``long_s`` (medians), ``first_run_s``, ``first_run_extra_s``,
+        ``peak_rss_mb`` and ``baseline``; or ``skipped`` with the reason.
+    """
+    source = source or _sequence_folder()
+    env = {**os.environ}
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                "NUMBA_NUM_THREADS"):
+        env[var] = str(threads)
+    env.pop("NUMBA_CACHE_DIR", None)
+    out: dict[str, Any] = {"threads": threads, "repeats": repeats, "source": str(source),
+                           "numba": compiled.AVAILABLE, "modes": {}}
+    with tempfile.TemporaryDirectory(prefix="pcseg-bench-") as tmp:
+        runs = 0
+
+        def argv(mode: ProcessMode, n: int) -> list[str]:
+            nonlocal runs
+            runs += 1
+            return [sys.executable, "-m", "pcseg", mode.command, str(source), *mode.options,
+                    "--max-frames", str(n), "--no-render", "--no-progress", "-q",
+                    "--out", str(Path(tmp) / f"run{runs}")]
+
+        for mode in modes:
+            if not _command_exists(mode.command, env):
+                out["modes"][mode.name] = {"skipped": f"no pcseg {mode.command} command"}
+                continue
+            n = min(frames, mode.frames)
+            log.info("bench: %s (%d runs of 1 and %d frames, then a first run)", mode.name,
+                     repeats, n)
+            ones, longs = [], []
+            for _ in range(repeats):
+                ones.append(run_process(argv(mode, 1), env))
+                longs.append(run_process(argv(mode, n), env))
+            fresh = run_process(argv(mode, 1), {**env, "PCSEG_CACHE_DIR": str(
+                Path(tmp) / f"cache{runs}")})
+            failed = [r for r in (*ones, *longs, fresh) if r.returncode != 0]
+            if failed:
+                out["modes"][mode.name] = {"skipped": f"exit {failed[0].returncode}: "
+                                           + failed[0].stderr_tail.strip()[-300:]}
+                continue
+            one = float(np.median([r.seconds for r in ones]))
+            long = float(np.median([r.seconds for r in longs]))
+            out["modes"][mode.name] = {
+                "command": " ".join(["pcseg", mode.command, source.name, *mode.options,
+                                     "--max-frames", str(n)]),
+                "frames": n, "per_frame_ms": (long - one) / (n - 1) * 1e3,
+                "one_frame_s": one, "long_s": long, "first_run_s": fresh.seconds,
+                "first_run_extra_s": fresh.seconds - one,
+                "peak_rss_mb": max(r.peak_rss_mb for r in longs), "baseline": mode.baseline}
+    return out
+
+
+def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
+    """The results of :func:`process_bench` as a markdown table (for the README).
+
+    Parameters
+    ----------
+    results : dict
+        As :func:`process_bench` returns it (or read back from its JSON).
+    goal_ms : float
+        The camera-rate goal per frame the modes are set against.
+
+    Returns
+    -------
+    str
+        A header line, the table, one line per skipped mode; no final newline.
+    """
+    lines = [f"Whole `pcseg` processes on {Path(results['source']).name}, "
+             f"{results['threads']} thread(s), medians of {results['repeats']} runs; per "
+             "frame = (time for n frames - time for 1 frame) / (n - 1).", "",
+             "| mode | ms / frame | first run, empty cache (s) | first-run extra (s) "
+             "| peak RSS (MiB) |", "|---|---:|---:|---:|---:|"]
+    base = next((r for r in results["modes"].values() if r.get("baseline") and
+                 "skipped" not in r), None)
+    notes = []
+    for name, r in results["modes"].items():
+        if "skipped" in r:
+            notes.append(f"{name}: skipped ({r['skipped']})")
+            continue
+        ms = f"{r['per_frame_ms']:.0f}"
+        if base is not None and r is not base:
+            ms += f" (x{r['per_frame_ms'] / base['per_frame_ms']:.2f} of the baseline)"
+        if not r["baseline"]:
+            ms += " ✓" if r["per_frame_ms"] <= goal_ms else f" (goal {goal_ms:.0f})"
+        lines.append(f"| {name} | {ms} | {r['first_run_s']:.1f} | "
+                     f"{r['first_run_extra_s']:+.1f} | {r['peak_rss_mb']:.0f} |")
+    return "\n".join(lines + ([""] + notes if notes else []))
 
 
 def median_ms(func: Callable[[], T], repeats: int) -> tuple[float, T]:
