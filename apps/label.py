@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from collections.abc import Sequence
 
 from pcseg.apps import common
@@ -25,6 +26,9 @@ EXAMPLES = """\
   pcseg label --color rgb.png --depth depth.png --depth-scale 5000 \\
       --fx 525 --fy 525 --cx 319.5 --cy 239.5 --segments 8 --out out/tum
 
+  # run again into the same --out: the earlier run's files (regions/, ...) are all replaced
+  pcseg label --color rgb.png --depth depth.png --intrinsics cam.json --out out/nyu_0001
+
   # with a trained class model instead of unsupervised segments
   pcseg label --color c.png --depth d.png --intrinsics cam.json --model nyu13.json --out out/m
 
@@ -36,11 +40,19 @@ EXAMPLES = """\
 """
 
 
+def _wrap(text: str) -> str:
+    """The description in lines of --help's width (the formatter keeps line breaks)."""
+    return textwrap.fill(text, 88)
+
+
 def build_parser() -> argparse.ArgumentParser:
     return common.command_parser(
-        "label", "Label one RGB-D frame with the multi-scale CRF of Hamedani & Harati (2014) "
+        "label", _wrap("Label one RGB-D frame with the multi-scale CRF of Hamedani & Harati (2014) "
         "and write labels.png, overlay.png, cloud.ply, render.png and summary.json into "
-        "--out.", EXAMPLES)
+        "--out. The files are written into a temporary folder beside --out that replaces it "
+        "when complete: an earlier pcseg output in --out is replaced as a whole, a folder "
+        "that is not a pcseg output is refused unless --overwrite, and an interrupted run "
+        "leaves --out as it was."), EXAMPLES)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from collections.abc import Sequence
 
 from pcseg.apps import common
@@ -32,11 +33,21 @@ EXAMPLES = """\
 """
 
 
+def _wrap(text: str) -> str:
+    """The description in lines of --help's width (the formatter keeps line breaks)."""
+    return textwrap.fill(text, 88)
+
+
 def build_parser() -> argparse.ArgumentParser:
     return common.command_parser(
-        "sequence", "Label every frame of an RGB-D sequence in order, tying each frame to "
-        "the previous frame's labels (beta3), and write per-frame labels, a sequence summary "
-        "and a label-over-time strip.", EXAMPLES)
+        "sequence", _wrap("Label every frame of an RGB-D sequence in order, tying each frame to "
+        "the previous frame's labels (beta3), and write per-frame labels (labels/NNNNNN.png, "
+        "NNNNNN the frame's index in the listed sequence: a skipped frame leaves a gap), a "
+        "sequence summary and a label-over-time strip. The frames stream into a temporary "
+        "folder beside --out that replaces it when complete (an earlier pcseg output as a "
+        "whole; a folder that is not a pcseg output only with --overwrite). Ctrl-C or SIGTERM "
+        "puts the frames done in place with summary.json saying \"status\": \"interrupted\" "
+        "and the frame it stopped at."), EXAMPLES)
 
 
 def run(args: argparse.Namespace) -> int:

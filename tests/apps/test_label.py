@@ -183,3 +183,16 @@ def test_trained_model_components_merge_into_classes(tmp_path):
     floor = names.index("floor")
     # Trained on this very frame: most floor pixels come back as floor.
     assert (labels[(gt == 5) & (labels >= 0)] == floor).mean() > 0.6
+
+
+def test_out_that_cannot_take_the_run_is_one_line_before_work(tmp_path):
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep me")
+    (tmp_path / "file").write_text("x")
+    for out, message in ((tmp_path / "mine", "not a pcseg output"),
+                         (tmp_path / "file", "file"), (tmp_path / "file" / "o", "file")):
+        proc = pcseg("label", *BASE, "--no-render", "--out", out)
+        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert (tmp_path / "mine" / "notes.txt").read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "mine"]

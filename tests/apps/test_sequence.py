@@ -6,7 +6,7 @@ import shutil
 import cv2
 import numpy as np
 
-from tests.helpers import SAMPLES, pcseg
+from tests.helpers import SAMPLES, pcseg, sequence_args, small_sequence
 
 
 def test_sequence_end_to_end(tmp_path):
@@ -76,3 +76,17 @@ def test_synth_then_sequence(tmp_path):
     assert "wall_floor_check" in s["structure_last_frame"]
     proc = pcseg("synth", "--frames", 0, "--out", tmp_path / "bad")
     assert proc.returncode == 2 and not (tmp_path / "bad").exists()
+
+
+def test_a_smaller_frame_in_the_middle_is_skipped_not_an_error(tmp_path):
+    seq = small_sequence(tmp_path / "seq", frames=4, width=96, odd=(1,))
+    out = tmp_path / "out"
+    proc = pcseg("sequence", *sequence_args(seq), "--levels", 1, "--rounds", 1, "--no-render",
+                 "--no-progress", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "complete" and s["frames_labeled"] == 3
+    assert [(k["index"], k["name"]) for k in s["skipped"]] == [(1, "001")]
+    assert sorted(p.name for p in (out / "labels").iterdir()) == \
+        ["000000.png", "000002.png", "000003.png"]  # a gap, not a shift
+    assert "skipping frame 1 (001)" in proc.stderr
