@@ -2,7 +2,11 @@
 
 Vertex properties, in order: float ``x y z``, uchar ``red green blue``, float ``nx ny
 nz``, int ``label``, float ``confidence`` and, when given, int ``object`` (connected
-region id); a mesh adds ``element face`` with ``property list uchar int vertex_indices``.
+region id); then the same values again under the names viewers read: ``scalar_label``,
+``scalar_confidence`` (and ``scalar_object``) for CloudCompare, which loads only
+``scalar_*`` properties as scalar fields (named without the prefix), and float
+``quality`` (the label) for MeshLab, which reads no other per-vertex value. A mesh adds
+``element face`` with ``property list uchar int vertex_indices``.
 The header names the labels as ``cloud.ply`` does (``comment label K NAME``). Files are
 written atomically.
 """
@@ -70,7 +74,10 @@ def write_map_ply(path: str | Path, points: np.ndarray, colors: np.ndarray,
              + [(c, "u1", "uchar") for c in ("red", "green", "blue")]
              + [(c, "<f4", "float") for c in ("nx", "ny", "nz")]
              + [("label", "<i4", "int"), ("confidence", "<f4", "float")]
-             + ([("object", "<i4", "int")] if objects is not None else []))
+             + ([("object", "<i4", "int")] if objects is not None else [])
+             + [("scalar_label", "<i4", "int"), ("scalar_confidence", "<f4", "float")]
+             + ([("scalar_object", "<i4", "int")] if objects is not None else [])
+             + [("quality", "<f4", "float")])
     vertex = np.empty(n, np.dtype([(c, t) for c, t, _ in props]))
     for i, c in enumerate("xyz"):
         vertex[c] = points[:, i]
@@ -82,6 +89,10 @@ def write_map_ply(path: str | Path, points: np.ndarray, colors: np.ndarray,
     vertex["confidence"] = confidence
     if objects is not None:
         vertex["object"] = objects
+        vertex["scalar_object"] = objects
+    vertex["scalar_label"] = labels
+    vertex["scalar_confidence"] = confidence
+    vertex["quality"] = labels
     lines = ["ply", "format binary_little_endian 1.0"]
     lines += ["comment " + " ".join(str(c).split())
               for c in [*label_comments(names), *comments]]

@@ -28,6 +28,9 @@ def test_mesh_round_trip(tmp_path):
     ply = plyfile.PlyData.read(str(path))
     v = ply["vertex"]
     assert np.array_equal(v["label"], labels) and np.allclose(v["confidence"], conf)
+    # The names CloudCompare (scalar_*) and MeshLab (quality) read.
+    assert np.array_equal(v["scalar_label"], labels) and np.array_equal(v["quality"], labels)
+    assert np.allclose(v["scalar_confidence"], conf)
     assert np.array_equal(np.stack([v["red"], v["green"], v["blue"]], 1), colors)
     assert np.array_equal(np.stack(ply["face"]["vertex_indices"]), tris)
     assert "label 3 wall-1" in ply.comments

@@ -66,3 +66,19 @@ def test_files_read_back(tmp_path):
     for row, p in zip(rows, poses):
         assert np.allclose(row[1:4], p[:3, 3], atol=1e-6)
         assert np.allclose(Rotation.from_quat(row[4:]).as_matrix(), p[:3, :3], atol=1e-5)
+
+
+def test_failed_odometry_skips_the_frame_and_the_next_is_tracked_against_the_last_good():
+    tracker = PoseTracker(use_poses=False)
+    rng = np.random.default_rng(0)
+    intr = Intrinsics(64, 48, 60.0, 60.0, 32.0, 24.0)
+    color = rng.integers(0, 255, (48, 64, 3)).astype(np.uint8)
+    depth = np.full((48, 64), 2.0, np.float32) + rng.uniform(0, 0.2, (48, 64)).astype(
+        np.float32)
+    good = Frame(color, depth, intr, name="good")
+    empty = Frame(color, np.zeros((48, 64), np.float32), intr, name="empty")
+    assert tracker.track(0, good)[0] is not None
+    pose, reason = tracker.track(1, empty)
+    assert pose is None and reason.startswith("odometry failed")
+    pose, _ = tracker.track(2, good)
+    assert pose is not None and np.allclose(pose, np.eye(4), atol=1e-3)
