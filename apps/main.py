@@ -75,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     except Interrupted as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return exc.exit_status
+    except MemoryError:  # while importing: the command's own handling is not there yet
+        print(f"{prog}: error: out of memory", file=sys.stderr)
+        return EXIT_FAILED
     except ImportError as exc:  # a broken installation: one line, not a traceback
         print(f"{prog}: error: cannot import {exc.name or ''}: {exc}", file=sys.stderr)
         return EXIT_FAILED

@@ -130,6 +130,9 @@ def run_step(step: Step, cwd: Path, timeout_s: float) -> Result:
 
     def preexec():
         os.setsid()  # its own process group: a kill reaches the workers too
+        # A shell's background job ignores SIGINT, and so would the child: then Python
+        # installs no KeyboardInterrupt and the SIGINT cases would test nothing.
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
         for name, value in limits.items():
             resource.setrlimit(getattr(resource, name), (value, value))
 
@@ -1186,8 +1189,15 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         print(f"{len(cases)} cases, {args.workers} at a time; calibration "
               + ", ".join(f"{k} {v:.1f} s" for k, v in durations.items()), file=sys.stderr)
-        # the slow kill / batch cases first, so that the pool ends on short ones
-        order = sorted(cases, key=lambda c: not c.name.startswith(("kill/", "resume/")))
+        # classes interleaved (a partial run still samples every class), the slow kill and
+        # batch cases early so that the pool ends on short ones
+        rank: Counter = Counter()
+        keyed = []
+        for c in cases:
+            keyed.append((rank[c.klass] // (1 if c.klass in ("kill / interrupt",
+                                                              "stale resume") else 3), c))
+            rank[c.klass] += 1
+        order = [c for _, c in sorted(keyed, key=lambda kc: kc[0])]
         with ThreadPoolExecutor(args.workers) as pool:
             for k, c in enumerate(pool.map(lambda c: run_case(c, base, args.timeout), order)):
                 print(f"[{k + 1}/{len(order)}] {c.outcome:24} {c.name} ({c.seconds:.1f} s)"

@@ -31,3 +31,15 @@ def test_outputs_get_the_usual_permissions(tmp_path):
     finally:
         os.umask(umask)
     assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
+
+
+def test_write_json_never_writes_nan_or_infinity(tmp_path):
+    import json
+    import math
+
+    from pcseg.atomic import finite_json, write_json
+    write_json(tmp_path / "s.json", {"beta": math.inf, "e": [1.5, math.nan], "n": "x", "k": 3})
+    text = (tmp_path / "s.json").read_text()
+    assert "Infinity" not in text and "NaN" not in text
+    assert json.loads(text) == {"beta": None, "e": [1.5, None], "n": "x", "k": 3}
+    assert finite_json((1.0, -math.inf)) == [1.0, None]
