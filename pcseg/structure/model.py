@@ -319,7 +319,9 @@ def geometric_unaries(features: Features, gravity: GravityEstimate, walls: Seque
         n = plane[:3].astype(np.float32)
         dist = points @ n + np.float32(plane[3])  # > 0 on the room side
         if one_sided:
-            dist = np.maximum(dist - np.float32(params.wall_front_margin_m), 0.0)
+            back = np.float32(min(params.wall_back_margin_m, 1e6))
+            dist = np.maximum(dist - np.float32(params.wall_front_margin_m), 0.0) + \
+                np.minimum(dist + back, 0.0)
         a = _angle_deg_map(normals, n) / sig_n
         return np.minimum(0.5 * a * a, cap) + np.minimum(0.5 * (dist / sig_d) ** 2, cap)
 
@@ -328,8 +330,12 @@ def geometric_unaries(features: Features, gravity: GravityEstimate, walls: Seque
         u[..., FLOOR] = plane_cost(gravity.floor_plane)
     else:
         u[..., FLOOR] = params.absent_cost
-    a = _angle_deg_map(normals, -up) / (np.float32(params.ceiling_sigma_factor) * sig_n)
+    tilt = _angle_deg_map(normals, -up)
+    a = tilt / (np.float32(params.ceiling_sigma_factor) * sig_n)
     ceiling_cost = np.minimum(0.5 * a * a, cap)
+    if params.ceiling_max_tilt_deg < 90.0:
+        ceiling_cost = np.where(tilt > np.float32(params.ceiling_max_tilt_deg), cap,
+                                ceiling_cost)
     h_cam = points @ up  # height above the camera
     low = np.float32(params.ceiling_min_height_m)
     below = np.maximum(low - h_cam, 0.0) / sig_d

@@ -26,6 +26,9 @@ CLASS_IDS = {"floor": 1, "ceiling": 2, "wall": 3, "other": 4}
 class StructureParams:
     """Weights and noise levels of the structure unaries.
 
+    The defaults were chosen on synthetic rooms and by leave-one-frame-out over the
+    labeled NYU frames (``benchmarks/structure_accuracy.py --loo``).
+
     Attributes
     ----------
     normal_sigma_deg, normal_sigma_per_m : float
@@ -40,7 +43,14 @@ class StructureParams:
         z the depth).
     wall_front_margin_m : float
         Points up to this far in front of a wall direction's reference (farthest) plane
-        are on it; points behind it (window recesses, doorways) are not penalised.
+        are on it.
+    wall_back_margin_m : float
+        Points up to this far behind the reference plane are on it too; farther behind
+        (a window recess with its blinds, a niche) they pay like points in front.
+    ceiling_max_tilt_deg : float
+        Surfaces whose normal is more than this from straight down are not ceiling
+        (vertical mirrors and pictures high up, the front of a soffit), whatever the
+        normal noise.
     other_cost : float
         Constant geometric cost of "other".
     absent_cost : float
@@ -66,11 +76,13 @@ class StructureParams:
     normal_sigma_per_m: float = 3.0
     ceiling_sigma_factor: float = 2.0
     plane_sigma_m: float = 0.03
-    plane_sigma_per_m2: float = 0.003
+    plane_sigma_per_m2: float = 0.001
     wall_front_margin_m: float = 0.1
-    other_cost: float = 4.5
+    wall_back_margin_m: float = 0.05
+    ceiling_max_tilt_deg: float = 60.0
+    other_cost: float = 6.0
     absent_cost: float = 40.0
-    color_weight: float = 1.0
+    color_weight: float = 2.0
     color_cap: float = 12.0
     ceiling_min_height_m: float = 0.3
     max_cost: float = 50.0

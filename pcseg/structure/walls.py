@@ -3,11 +3,15 @@
 Wall directions (:func:`find_walls`) are peaks of the azimuth of the horizontal normals,
 weighted by the surface area each pixel covers (:func:`pixel_area_m2`), at least
 ``min_wall_separation_deg`` apart: walls at right angles, and opposite walls facing each
-other, get separate labels. Along each direction, planes are extracted by RANSAC; the
-reference wall is the farthest one with a good share of the area (the room's boundary),
-and nearer planes that reach up to the ceiling (a soffit) are walls too; parallel planes
-in front (cupboard fronts, a sofa back) are left to "other". A reference plane with floor
-visible behind it is furniture standing in the room and is dropped.
+other, get separate labels. Walls are decided per plane, from the room's layout: along
+each direction, planes are extracted by RANSAC; the reference wall is the outermost one
+(the farthest with some area: the room's boundary), unless it is a recess in a nearer,
+larger plane just in front of it (a window with its blinds, a niche: that plane is the
+wall). Nearer planes that reach up to the ceiling (a soffit) or are cut off by the top of
+the view with no floor behind them (a chimney breast, a wall jog) are walls too; parallel
+planes in front that show their top edge (cupboard fronts, bookcases, a sofa back) are
+left to "other". A reference plane with floor visible behind it is furniture standing in
+the room and is dropped.
 """
 
 from __future__ import annotations
@@ -147,7 +151,10 @@ def _circular_peaks(angles_deg, weights, bin_deg=2.0, smooth_deg=4.0):
 def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                max_walls: int = 4, min_wall_separation_deg: float = 25.0,
                max_tilt_deg: float = 15.0, min_support: float = 0.04,
-               min_area_m2: float = 0.15, max_planes: int = 3) -> list[Wall]:
+               min_area_m2: float = 0.15, max_planes: int = 3,
+               reference_share: float = 0.05, min_plane_share: float = 0.05,
+               recess_max_m: float = 0.3, top_share: float = 0.04,
+               top_min_share: float = 0.03) -> list[Wall]:
     """Wall directions and their planes in one frame.
 
     Parameters
@@ -167,6 +174,22 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         Smallest direction (and wall plane), in square metres.
     max_planes : int
         Planes examined per direction.
+    reference_share : float
+        The reference (room boundary) plane of a direction is the farthest plane with at
+        least this share of the area of the direction's best-supported plane: a window
+        recess with its blinds or a niche behind the wall is smaller.
+    min_plane_share : float
+        Smallest plane considered, as a share of the direction's facing area.
+    recess_max_m : float
+        A reference plane at most this far behind a nearer plane of the direction with
+        more area is a recess in that wall (a window with its blinds, a niche): the nearer
+        plane is the wall. Window recesses are 10-30 cm deep; cupboards standing against
+        a wall are deeper (30-60 cm).
+    top_share, top_min_share : float
+        A nearer plane of the direction with no floor behind it and at least
+        ``top_min_share`` of its points in the top ``top_share`` of the image rows is a
+        wall too (a chimney breast or a wall jog cut off by the view); furniture shows
+        its top edge, with the wall above it. 1 disables the rule.
 
     Returns
     -------
@@ -192,6 +215,11 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
     total = av.sum()
     pa, na = points[valid].astype(np.float64), normals[valid].astype(np.float64)
     aa = area[valid].astype(np.float64)
+    # Which points are seen at the top edge of the image (a surface cut off by the view).
+    top_rows = max(2, int(round(top_share * valid.shape[0])))
+    at_top = np.zeros(valid.shape, bool)
+    at_top[:top_rows] = True
+    at_top = at_top[valid]
     ha = gravity.height_m(pa)
     floor_points = None
     if gravity.floor_plane is not None:
@@ -222,7 +250,11 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         direction -= (direction @ up) * up
         direction /= np.linalg.norm(direction)
         planes, plane_area = _wall_planes(pa, na, aa, ha, direction, up, ceiling_h,
-                                          min_area_m2, max_planes, floor_points)
+                                          min_area_m2, max_planes, floor_points,
+                                          reference_share=reference_share,
+                                          min_plane_share=min_plane_share,
+                                          recess_max_m=recess_max_m, at_top=at_top,
+                                          top_min_share=top_min_share)
         if not len(planes):
             continue
         # The reference plane's normal, levelled, is the better direction: the azimuth
@@ -240,16 +272,21 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
 
 
 def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max_planes,
-                 floor_points=None, max_floor_behind=0.1, max_angle_deg=25.0, inlier_m=0.04):
+                 floor_points=None, max_floor_behind=0.1, max_angle_deg=25.0, inlier_m=0.04,
+                 reference_share=0.05, min_plane_share=0.05, recess_max_m=0.3,
+                 parallel_max_deg=10.0, at_top=None, top_min_share=0.03):
     """Planes of one wall direction.
 
     Planes are extracted one after the other by RANSAC from the points whose normals are
     within ``max_angle_deg`` of the direction. The reference wall is the farthest plane
-    with at least a third of the best-supported plane's area (a window recess or a
-    doorway behind the wall plane is smaller); nearer planes that reach up to the ceiling
-    (a soffit) are walls too. A reference plane with more than ``max_floor_behind`` of
-    the ``floor_points`` more than 15 cm behind it is furniture, not a wall, and the
-    direction gets no plane.
+    with at least ``reference_share`` of the best-supported plane's area, or, while a
+    nearer plane with more area lies at most ``recess_max_m`` in front of it, that plane
+    (the farther one is a recess in it). Nearer planes that reach up to the ceiling (a
+    soffit), or that are within ``parallel_max_deg`` of the reference, have no floor
+    behind them and ``top_min_share`` of their points in the top rows ``at_top`` (cut
+    off by the view), are walls too. A reference plane with more than
+    ``max_floor_behind`` of the ``floor_points`` more than 15 cm behind it is furniture,
+    not a wall, and the direction gets no plane.
 
     Returns
     -------
@@ -262,6 +299,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     if facing.sum() < 30:
         return np.zeros((0, 4)), 0.0
     p, a, h = pv[facing], av[facing], heights[facing]
+    top = at_top[facing] if at_top is not None else np.zeros(len(p), bool)
     total = float(a.sum())
     left = np.ones(len(p), bool)
     found = []  # (plane, area, inlier mask)
@@ -274,7 +312,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         mask[idx[inliers]] = True
         left &= ~mask
         area = float(a[mask].sum())
-        if area < max(0.1 * total, min_area_m2) or mask.sum() < 30:
+        if area < max(min_plane_share * total, min_area_m2) or mask.sum() < 30:
             continue
         if plane[:3] @ direction < 0:
             plane = -plane
@@ -284,8 +322,15 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     if not found:
         return np.zeros((0, 4)), 0.0
     best = max(f[1] for f in found)
-    supported = [f for f in found if f[1] >= best / 3.0]
+    supported = [f for f in found if f[1] >= best * reference_share]
     reference = max(supported, key=lambda f: f[0][3])  # farthest: largest offset d
+    while True:
+        # A recess: a nearer plane just in front, with more area, is the wall around it.
+        front = [f for f in found
+                 if 0 < reference[0][3] - f[0][3] <= recess_max_m and f[1] > reference[1]]
+        if not front:
+            break
+        reference = max(front, key=lambda f: f[1])
     if floor_points is not None and len(floor_points) >= 50:
         # A wall bounds the room: no floor is seen behind it. A large piece of furniture
         # with nothing visible behind it has floor going on past its side. (Parallel
@@ -296,9 +341,19 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
                       np.round(reference[0], 2).tolist(), 100 * behind)
             return np.zeros((0, 4)), 0.0
     planes = [reference[0]]
-    if ceiling_h is not None:
-        for plane, _, mask in found:
-            if plane[3] < reference[0][3] and np.percentile(h[mask], 98) > ceiling_h - 0.3:
-                planes.append(plane)
+    ref_n, ref_d = reference[0][:3], reference[0][3]
+    for plane, _, mask in found:
+        if plane[3] >= ref_d:
+            continue
+        soffit = ceiling_h is not None and np.percentile(h[mask], 98) > ceiling_h - 0.3
+        # A stretch of wall standing proud of the reference (a chimney breast, a jog) is
+        # cut off by the top of the view like the wall; furniture in front of a wall
+        # shows its top edge with the wall above it.
+        no_floor = floor_points is None or len(floor_points) < 50 or float(
+            (floor_points @ plane[:3] + plane[3] < -0.15).mean()) <= max_floor_behind
+        jog = no_floor and angle_deg(plane[:3], ref_n) <= parallel_max_deg and \
+            float(top[mask].mean()) >= top_min_share
+        if soffit or jog:
+            planes.append(plane)
     return np.array(planes), total
 
