@@ -11,9 +11,10 @@ Its features are those of :func:`pcseg.crf.features.geometry.frame_features`: La
 its local mean and texture, height above the floor, the normal against up, depth and
 image row, from the frame's own gravity estimate. The unary of class k at pixel s is
 
-    D(s, k) = -log max(p_k(s), p_min)
+    D(s, k) = -w log max(p_k(s), p_min)
 
-with p_k(s) the forest's class probability (the mean of the trees' leaf class fractions).
+with p_k(s) the forest's class probability (the mean of the trees' leaf class fractions)
+and w the model's ``unary_weight`` (1 unless trained otherwise).
 Unlike the Gaussian models' densities these unaries are already (negative)
 log-probabilities: a pixel's best two labels differ by log(p1 / p2), at most
 -log p_min (6.9 nats for the default p_min = 1e-3), which is the scale the CRF's Potts
@@ -94,7 +95,8 @@ class ForestModel:
     feature_names : tuple of str
         The features the trees were fitted on (:data:`GEOMETRY_FEATURES`).
     settings : dict
-        ``context_fraction``, ``camera_height_m``, ``min_probability`` (p_min).
+        ``context_fraction``, ``camera_height_m``, ``min_probability`` (p_min) and
+        ``unary_weight`` (w).
     extra : dict
         Entries of the model file kept as they are (``label_kind``, ``training``).
     """
@@ -115,10 +117,13 @@ class ForestModel:
     def __post_init__(self) -> None:
         _check_arrays(self, "forest model")
         self.settings = {"context_fraction": 0.025, "camera_height_m": DEFAULT_CAMERA_HEIGHT_M,
-                         "min_probability": 1e-3, **dict(self.settings)}
+                         "min_probability": 1e-3, "unary_weight": 1.0, **dict(self.settings)}
         p_min = self.settings["min_probability"]
         if not (isinstance(p_min, (int, float)) and 0 < p_min < 1):
             raise InputError(f"forest model min_probability is {p_min!r}; expected 0 < p < 1")
+        w = self.settings["unary_weight"]
+        if not (isinstance(w, (int, float)) and 0 < w <= 100):
+            raise InputError(f"forest model unary_weight is {w!r}; expected 0 < w <= 100")
         k = self.value.shape[1]
         self.names = [str(n) for n in self.names] or [f"class {i}" for i in range(k)]
         self.ids = [int(i) for i in self.ids] if len(self.ids) else list(range(k))
@@ -137,6 +142,14 @@ class ForestModel:
         off = np.repeat(self._roots, self.tree_nodes)
         self._left = np.where(self.children_left >= 0, self.children_left + off, -1)
         self._right = np.where(self.children_right >= 0, self.children_right + off, -1)
+        # The kernel's node table: (left, right, feature) int32 side by side for locality,
+        # and float32 thresholds rounded down, so that for float32 x, ``x <= t32`` exactly
+        # when ``x <= t64`` (scikit-learn's float64 comparison).
+        self._nodes = np.stack([self._left, self._right, self.feature], axis=1).astype(np.int32)
+        t32 = self.threshold.astype(np.float32)
+        above = t32.astype(np.float64) > self.threshold
+        t32[above] = np.nextafter(t32[above], np.float32(-np.inf))
+        self._threshold32 = t32
 
     @property
     def n_labels(self) -> int:
@@ -160,9 +173,10 @@ class ForestModel:
         return forest_probabilities(self, self.pixel_features(features), features.valid)
 
     def unaries(self, features: Features) -> np.ndarray:
-        """(H, W, K) float32 unaries ``-log max(p, p_min)`` (0 on invalid pixels)."""
+        """(H, W, K) float32 unaries ``-w log max(p, p_min)`` (0 on invalid pixels)."""
         p = self.probabilities(features)
-        u = -np.log(np.maximum(p, np.float32(self.settings["min_probability"])))
+        u = -np.float32(self.settings["unary_weight"]) * np.log(
+            np.maximum(p, np.float32(self.settings["min_probability"])))
         u[~features.valid] = 0.0
         return u
 
@@ -228,35 +242,42 @@ def _check_arrays(m: ForestModel, where: str) -> None:
 
 
 @kernel
-def _forest_kernel(x, valid, left, right, feature, threshold, value, roots, out):
-    """Mean over trees of the leaf class fractions of every valid pixel; 0 elsewhere."""
-    h, w, _ = x.shape
+def _forest_kernel(xs, nodes, threshold, value, roots, out):
+    """Mean over trees of the leaf class fractions of each row of ``xs`` (N, F).
+
+    Blocks of pixels pass through one tree at a time, so that the tree's nodes stay in
+    cache (a pixel walking all trees in turn would touch the whole forest per pixel)."""
+    n_px = xs.shape[0]
     k = value.shape[1]
     inv = np.float32(1.0 / roots.shape[0])
-    for r in range(h):
-        for q in range(w):
+    block = 512
+    for b0 in range(0, n_px, block):
+        b1 = min(b0 + block, n_px)
+        for i in range(b0, b1):
             for j in range(k):
-                out[r, q, j] = 0.0
-            if not valid[r, q]:
-                continue
-            for t in range(roots.shape[0]):
-                n = roots[t]
-                while left[n] >= 0:
-                    if x[r, q, feature[n]] <= threshold[n]:
-                        n = left[n]
+                out[i, j] = 0.0
+        for t in range(roots.shape[0]):
+            root = roots[t]
+            for i in range(b0, b1):
+                n = root
+                while nodes[n, 0] >= 0:
+                    if xs[i, nodes[n, 2]] <= threshold[n]:
+                        n = nodes[n, 0]
                     else:
-                        n = right[n]
+                        n = nodes[n, 1]
                 for j in range(k):
-                    out[r, q, j] += value[n, j]
+                    out[i, j] += value[n, j]
+        for i in range(b0, b1):
             for j in range(k):
-                out[r, q, j] *= inv
+                out[i, j] *= inv
 
 
 def _probabilities_numba(model: ForestModel, x: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    out = np.empty(valid.shape + (model.n_labels,), dtype=np.float32)
-    _forest_kernel(np.ascontiguousarray(x, dtype=np.float32), np.ascontiguousarray(valid),
-                   model._left, model._right, model.feature, model.threshold, model.value,
-                   model._roots, out)
+    xs = np.ascontiguousarray(np.asarray(x, dtype=np.float32)[valid])
+    acc = np.empty((len(xs), model.n_labels), dtype=np.float32)
+    _forest_kernel(xs, model._nodes, model._threshold32, model.value, model._roots, acc)
+    out = np.zeros(valid.shape + (model.n_labels,), dtype=np.float32)
+    out[valid] = acc
     return out
 
 

@@ -140,3 +140,18 @@ def test_pickled_and_corrupt_files_are_refused(tmp_path):
         forest.load_label_model(tmp_path / "e.npz")
     with pytest.raises(InputError, match="does not exist"):
         forest.load_forest(tmp_path / "missing.npz")
+
+
+def test_split_at_a_float64_midpoint_is_exact(backend):
+    """x <= t with float32 x and a float64 threshold between two float32 neighbours."""
+    a = np.float32(0.1)
+    b = np.nextafter(a, np.float32(1.0))
+    t = (np.float64(a) + np.float64(b)) / 2
+    m = forest.ForestModel(tree_nodes=np.array([3]), children_left=np.array([1, -1, -1]),
+                           children_right=np.array([2, -1, -1]), feature=np.array([7, -2, -2]),
+                           threshold=np.array([t, -2.0, -2.0]),
+                           value=np.array([[0.5, 0.5], [1.0, 0.0], [0.0, 1.0]]), ids=[1, 2])
+    x = np.zeros((1, 2, F), np.float32)
+    x[0, 0, 7], x[0, 1, 7] = a, b
+    p = forest.forest_probabilities(m, x, np.ones((1, 2), bool))
+    assert p[0, :, 0].tolist() == [1.0, 0.0]
