@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -53,15 +54,21 @@ def vertex_colors(lmap: LabeledMap, ply_colors: str = "photo") -> np.ndarray:
     return out
 
 
+def _file_stem(name: str) -> str:
+    """A label name as a file name: runs of other characters than ``A-Za-z0-9_-`` -> ``-``."""
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", name).strip("-") or "label"
+
+
 def _object_files(lmap: LabeledMap, structure: bool, min_vertices: int
                   ) -> list[tuple[str, np.ndarray, int, int | None]]:
     """(file name, vertex mask, label, object id or None) of each object PLY."""
     files = []
-    for k, name in enumerate(lmap.names):
+    for k, label_name in enumerate(lmap.names):
+        name = _file_stem(label_name)
         mask = lmap.labels == k
         if not mask.any():
             continue
-        if structure and (name in _STRUCTURE_CLASSES or name.startswith("wall-")):
+        if structure and (label_name in _STRUCTURE_CLASSES or label_name.startswith("wall-")):
             if mask.sum() >= min_vertices:
                 files.append((f"{name}.ply", mask, k, None))
             continue
