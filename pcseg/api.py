@@ -31,7 +31,7 @@ from pcseg.errors import InputError
 from pcseg.io import Frame, Intrinsics, read_intrinsics
 from pcseg.pipeline import FrameResult, LabelConfig, label_frame
 from pcseg.pipeline.modes import mode_model, structure_model_maker
-from pcseg.pipeline.options import check_labels_options
+from pcseg.pipeline.options import check_labels_options, check_option_values
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -240,6 +240,7 @@ def _config(options: dict[str, Any], func: Callable) -> LabelConfig:
                if p.kind is inspect.Parameter.KEYWORD_ONLY]
         raise InputError(f"unknown option {unknown[0]!r}; valid options: "
                          f"{', '.join(sorted(names | set(own)))}")
+    check_option_values(options)  # the ranges of the command line (rounds <= 100, ...)
     return LabelConfig(**options)
 
 
