@@ -14,7 +14,9 @@ on the other frames and scored on the held-out one, beside baselines on the same
 - ``structure``: the untrained structure mode (floor / ceiling / wall-N / other) mapped to
   NYU floor / ceiling / wall, ``other`` counted as wrong (``strict``);
 - ``structure-fair``: the same labeling with ``other`` mapped to the most frequent
-  non-structure class of the training frames (the best a single class can do for it).
+  non-structure class of the training frames (the best a single class can do for it);
+- ``structure+forest``: the same labeling with each ``other`` pixel given the forest's most
+  probable class that is not floor, ceiling or wall (a fusion of the two, not a pcseg mode).
 
 Scores on the held-out frame's pixels with depth and a ground-truth label: pixel accuracy
 (a pixel with depth but no prediction is wrong) and mean IoU over the 13 classes that
@@ -59,7 +61,7 @@ FRAMES = {
 }
 STRUCTURE_TO_NYU = {"floor": 5, "ceiling": 3, "wall": 12}
 METHODS = ("forest+crf", "forest", "gaussian+crf", "most-frequent", "structure",
-           "structure-fair")
+           "structure-fair", "structure+forest")
 
 
 def load(data, name):
@@ -131,6 +133,13 @@ def held_out(data, test, others, args, config):
     res_s = label_frame(lf.frame, config, model=mode.model, inputs=mode.inputs)
     out["structure"] = scores(structure_classes(res_s, -1), gt, has_depth)
     out["structure-fair"] = scores(structure_classes(res_s, fair), gt, has_depth)
+    rest_cls = [i for i, c in enumerate(forest.ids) if c not in STRUCTURE_TO_NYU.values()]
+    if rest_cls:
+        best_rest = np.asarray(forest.ids, np.int32)[rest_cls][p[..., rest_cls].argmax(axis=2)]
+    else:
+        best_rest = np.full(gt.shape, fair, np.int32)
+    hybrid = structure_classes(res_s, -2)
+    out["structure+forest"] = scores(np.where(hybrid == -2, best_rest, hybrid), gt, has_depth)
     return out
 
 
