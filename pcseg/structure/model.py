@@ -18,12 +18,18 @@ ceiling
     The angle to down (in units of ``ceiling_sigma_factor * sigma_n(z)``), plus a
     one-sided cost for points less than ``ceiling_min_height_m`` above the camera: any
     downward-facing surface well above eye level is ceiling, including the underside of
-    a soffit below the main ceiling (so no ceiling plane is needed).
+    a soffit below the main ceiling (so no ceiling plane is needed). A surface more than
+    ``ceiling_max_tilt_deg`` from facing down (a mirror, a picture, a soffit's front)
+    pays ``max_cost``.
 wall-j
-    The angle to, and the distance from, the wall planes of direction j: the reference
-    plane (the room's boundary) penalises only points in front of it by more than
-    ``wall_front_margin_m`` (a window recess or a doorway behind it is still wall);
-    a nearer plane reaching the ceiling (a soffit) penalises both sides.
+    The angle to, and the distance from, the wall planes of direction j, which
+    :func:`pcseg.structure.walls.find_walls` decides per plane from the room's layout:
+    the reference plane (the room's boundary) penalises points more than
+    ``wall_front_margin_m`` in front of it or ``wall_back_margin_m`` behind it; nearer
+    wall planes (a soffit, a stretch of wall standing proud) penalise both sides. This
+    plane-level decision is the region evidence of the unary: a cupboard front parallel
+    to a wall, in front of it, pays as far as it stands out; the CRF's colour terms and
+    smoothing then make the labels follow the image.
 other
     A constant ``other_cost``: what a pixel pays when no structure explains it. Its
     colour Gaussian is at least as broad as the colours of the whole frame.
@@ -36,10 +42,10 @@ depth). A label whose plane was not found in the frame (no floor visible, say) c
 
 Limits: from one frame, a large piece of furniture with no wall visible behind it (a
 row of kitchen cabinets, a wardrobe filling the view) looks like a wall and is labeled
-as one; pictures, doors and windows flush with a wall are labeled wall unless their
-colour sets them apart; NYU's filled-in depth (large holes inpainted, often the ceiling
-and the image borders) carries no usable normals, so such regions follow colour and
-smoothing.
+as one; pictures, doors, blinds and radiators flush with a wall are labeled wall unless
+their colour sets them apart (NYU labels them other); NYU's filled-in depth (large
+holes inpainted, often the ceiling and the image borders) carries no usable normals, so
+such regions follow colour and smoothing.
 """
 
 from __future__ import annotations

@@ -20,3 +20,62 @@ def test_wall_directions_get_separate_labels(wall_purity):
     walls = {w.name: w for w in result.model.walls}
     for w, (name, _) in purity.items():
         assert angle_deg(walls[name].direction, room.wall_normals_camera[w]) < 3.0
+
+
+def _wall_scene(layout):
+    """Organized cloud of a fronto-parallel wall 3 m away (120x160, camera level) with
+    rectangles ``(rows, cols, depth_m)`` at other depths, and its known gravity."""
+    import numpy as np
+
+    from pcseg.cloud.gravity import GravityEstimate
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.io import Intrinsics
+
+    intr = Intrinsics(160, 120, 140.0, 140.0, 79.5, 59.5)
+    depth = np.full((120, 160), 3.0, np.float32)
+    for rows, cols, z in layout:
+        depth[rows, cols] = z
+    return organized_cloud(depth, intr), GravityEstimate(np.array([0.0, -1.0, 0.0]))
+
+
+def test_a_window_recess_is_not_the_wall_plane():
+    # A window recessed 20 cm covers a third of the wall: the farthest plane, but a
+    # recess in the larger plane just in front of it.
+
+    from pcseg.structure import OTHER, StructureParams, find_walls, geometric_unaries
+    cloud, gravity = _wall_scene([(slice(20, 80), slice(40, 120), 3.2)])
+    (wall,) = find_walls(cloud, gravity)
+    assert abs(wall.planes[0][3] - 3.0) < 0.03
+    (old,) = find_walls(cloud, gravity, recess_max_m=0.0)
+    assert abs(old.planes[0][3] - 3.2) < 0.03
+    u = geometric_unaries(cloud, gravity, [wall], StructureParams())
+    best = u.argmin(axis=2)
+    assert (best[30:70, 50:110] == OTHER).mean() > 0.95   # the recess (blinds)
+    assert (best[90:, :] == 3).mean() > 0.95              # the wall around it
+
+
+def test_a_proud_stretch_cut_off_by_the_view_is_wall_and_a_cupboard_is_not():
+    # Left: a stretch of wall 20 cm proud of the rest, cut off by the top of the image.
+    # Middle: a cupboard 50 cm in front whose top edge is seen, wall above it.
+    from pcseg.structure import OTHER, StructureParams, find_walls, geometric_unaries
+    cloud, gravity = _wall_scene([(slice(0, 120), slice(0, 45), 2.8),
+                                  (slice(60, 120), slice(75, 115), 2.5)])
+    (wall,) = find_walls(cloud, gravity)
+    offsets = sorted(round(float(p[3]), 1) for p in wall.planes)
+    assert offsets == [2.8, 3.0]
+    best = geometric_unaries(cloud, gravity, [wall], StructureParams()).argmin(axis=2)
+    assert (best[10:110, 5:40] == 3).mean() > 0.95      # the proud stretch
+    assert (best[70:110, 80:110] == OTHER).mean() > 0.95  # the cupboard front
+    (old,) = find_walls(cloud, gravity, top_min_share=1.0)
+    assert len(old.planes) == 1
+
+
+def test_a_vertical_surface_high_up_is_not_ceiling():
+    # A mirror or picture above eye level faces the camera, not down.
+    from pcseg.structure import CEILING, OTHER, StructureParams, geometric_unaries
+    cloud, gravity = _wall_scene([])
+    high = slice(0, 30)  # 0.9-1.3 m above the camera
+    best = geometric_unaries(cloud, gravity, [], StructureParams()).argmin(axis=2)
+    assert (best[high] == OTHER).all()
+    old = StructureParams(ceiling_max_tilt_deg=90.0)
+    assert (geometric_unaries(cloud, gravity, [], old).argmin(axis=2)[high] == CEILING).any()
