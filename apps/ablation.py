@@ -14,11 +14,11 @@ from pcseg.apps import common
 from pcseg.errors import EXIT_OK, InputError, check_choice
 
 EXAMPLES = """\
-  # everything (both data sets, paper parameters and tuned smoothing): about 5 minutes
+  # everything (both data sets; paper preset, defaults and tuned smoothing): about 7 minutes
   pcseg ablation --data both --out out/ablation
 
-  # NYU only, paper parameters only, two rows
-  pcseg ablation --data nyu --no-tune --rows crf,full --out out/abl_nyu
+  # NYU only, the paper's parameters only (no defaults, no tuning), two rows
+  pcseg ablation --data nyu --presets paper --no-tune --rows crf,full --out out/abl_nyu
 
   # a quick synthetic check
   pcseg ablation --data synth --sequences 1 --frames 3 --width 160 --height 120 \\
@@ -61,8 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rows", help="comma-separated subset of: crf, multiscale, lai, guan, "
                    "frame_only, region_only, full (default all)")
     common.add_declared(r, "label", ("solver", "segments", "rounds"))
+    r.add_argument("--presets", default="paper,default",
+                   help="run every row under each of these parameter presets "
+                        "(comma-separated: paper, default)")
     r.add_argument("--no-tune", action="store_true",
-                   help="only the paper's parameters, no per-row smoothing scale")
+                   help="only the presets, no per-row smoothing scale")
     r.add_argument("--scales", default="1,4,16,64,256",
                    help="smoothing scales tried per row (beta, beta2, beta3 multiplied)")
     r.add_argument("--val-sequences", type=int, default=3,
@@ -86,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         [k.strip() for k in args.rows.split(",") if k.strip()] if args.rows else None)
     base = LabelConfig(solver=args.solver, segments=args.segments, rounds=args.rounds)
     grid = _floats(args.scales, "--scales")
+    presets = [k.strip() for k in str(args.presets).split(",") if k.strip()]
     size = (args.width, args.height)
     if min(size) < 16:
         raise InputError(f"working size {size[0]}x{size[1]}; expected at least 16x16")
@@ -93,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
               sequences=args.sequences, frames=args.frames, first_seed=args.first_seed,
               split_walls=not args.no_split_walls, scales=None if args.no_tune else grid,
               val_sequences=args.val_sequences, val_frames=args.val_frames,
-              val_seed=args.val_seed, argv=args.argv, started=started)
+              val_seed=args.val_seed, argv=args.argv, started=started, presets=presets)
     return EXIT_OK
 
 

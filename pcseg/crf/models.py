@@ -7,6 +7,17 @@ The unary of label k at pixel s (eq. 9 of the paper) is
 
 with f_s the Lab colour and n_s the unit normal (camera frame).
 
+Calibration. Labeling uses ``U(s, k) = D(s, k) / T`` with the unary temperature ``T``
+(:attr:`pcseg.pipeline.config.LabelConfig.unary_temperature`). ``D`` is the negative
+log-likelihood of six feature channels with narrow Gaussians (std floored at 2 Lab units
+and 0.03 per normal component), so a pixel's best two labels are typically tens of units
+apart, while one Potts edge costs at most ``beta`` (0.5): at ``T = 1`` (the paper's scale)
+the pairwise terms are about 0.3 % of the energy and the CRF barely smooths. Dividing by
+``T`` is a tempered likelihood, ``p(f | k)^(1/T)``: it keeps every pixel's ranking of the
+labels and brings the margins to the scale of a few Potts edges. ``T`` applies to these
+Gaussian class models only (not to the structure model's geometric unaries); its default
+was chosen on validation data (:mod:`pcseg.evaluation.ablation.quality`).
+
 Models are unsupervised (k-means on standardised features, re-estimated from each
 labeling) or loaded from a JSON model file:
 
@@ -104,15 +115,20 @@ class ClassModel:
         """Number of labels K."""
         return len(self.color_mean)
 
-    def unaries(self, features: Features) -> np.ndarray:
-        """(H, W, K) float32 unaries of a frame's :class:`pcseg.crf.features.Features`."""
-        return unaries(self, features.lab, features.normals, features.valid)
+    def unaries(self, features: Features, temperature: float = 1.0) -> np.ndarray:
+        """(H, W, K) float32 unaries of a frame's :class:`pcseg.crf.features.Features`,
+        divided by the unary ``temperature`` (see the module docstring)."""
+        return unaries(self, features.lab, features.normals, features.valid,
+                       temperature=temperature)
 
-    def unaries_and_argmin(self, features: Features) -> tuple[np.ndarray, np.ndarray]:
-        """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid), which
-        the unary kernel finds on the way (see :attr:`pcseg.crf.energy.EnergyTerms.best`)."""
+    def unaries_and_argmin(self, features: Features,
+                           temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """The unaries (divided by ``temperature``) and their per-pixel argmin ((H, W)
+        int32, -1 where invalid), which the unary kernel finds on the way (see
+        :attr:`pcseg.crf.energy.EnergyTerms.best`)."""
         best = np.empty(features.valid.shape, np.int32)
-        return unaries(self, features.lab, features.normals, features.valid, best), best
+        return unaries(self, features.lab, features.normals, features.valid, best,
+                       temperature), best
 
     def refit(self, features: Features, labels: np.ndarray) -> ClassModel:
         """The model re-estimated from a labeling (unsupervised rounds, sequences)."""
@@ -129,11 +145,22 @@ class ClassModel:
                 "classes": classes}
 
 
-def _gaussian_constants(std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """1 / (2 sigma^2) per channel and the log-normaliser per label, float32."""
-    inv = (1.0 / (2.0 * std ** 2)).astype(np.float32)
-    const = (np.log(std).sum(axis=1) + std.shape[1] * _LOG_SQRT_2PI).astype(np.float32)
+def _gaussian_constants(std: np.ndarray,
+                        temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """1 / (2 sigma^2) per channel and the log-normaliser per label, float32, both divided
+    by ``temperature`` (so the kernel's tempered unaries cost nothing extra)."""
+    inv = (1.0 / (2.0 * std ** 2 * temperature)).astype(np.float32)
+    const = ((np.log(std).sum(axis=1) + std.shape[1] * _LOG_SQRT_2PI)
+             / temperature).astype(np.float32)
     return inv, const
+
+
+def check_temperature(temperature: float) -> float:
+    """The unary temperature as a float; :class:`InputError` unless finite and > 0."""
+    t = float(temperature)
+    if not (math.isfinite(t) and t > 0):
+        raise InputError(f"unary temperature is {temperature}; expected a finite number > 0")
+    return t
 
 
 def gaussian_cost(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
@@ -201,11 +228,12 @@ def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best):
 
 
 def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
-                   valid: np.ndarray, best: np.ndarray | None = None) -> np.ndarray:
+                   valid: np.ndarray, best: np.ndarray | None = None,
+                   temperature: float = 1.0) -> np.ndarray:
     u = np.empty(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
     std = np.concatenate([model.color_std, model.normal_std], axis=1)
     mean = np.concatenate([model.color_mean, model.normal_mean], axis=1)
-    inv, const = _gaussian_constants(std)
+    inv, const = _gaussian_constants(std, check_temperature(temperature))
     _gaussian_unaries_kernel(np.ascontiguousarray(lab, dtype=np.float32),
                              np.ascontiguousarray(normals, dtype=np.float32), valid,
                              mean.astype(np.float32), inv, const, u,
@@ -215,8 +243,9 @@ def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
 
 @dispatch(_unaries_numba)
 def unaries(model: ClassModel, lab: np.ndarray, normals: np.ndarray, valid: np.ndarray,
-            best: np.ndarray | None = None) -> np.ndarray:
-    """D_color + D_normal for every pixel and label (formula in the module docstring).
+            best: np.ndarray | None = None, temperature: float = 1.0) -> np.ndarray:
+    """(D_color + D_normal) / T for every pixel and label (formulas in the module
+    docstring).
 
     Parameters
     ----------
@@ -226,14 +255,19 @@ def unaries(model: ClassModel, lab: np.ndarray, normals: np.ndarray, valid: np.n
     valid : (H, W) bool
     best : (H, W) int32, optional
         Receives the label of least unary (-1 on invalid pixels).
+    temperature : float
+        T > 0, the unary temperature (1: the plain negative log-likelihood).
 
     Returns
     -------
     (H, W, K) float32
         0 on invalid pixels.
     """
+    t = check_temperature(temperature)
     u = gaussian_cost(lab, model.color_mean, model.color_std)
     u += gaussian_cost(normals, model.normal_mean, model.normal_std)
+    if t != 1.0:
+        u *= np.float32(1.0 / t)
     u[~valid] = 0.0
     if best is not None:
         best[...] = np.where(valid, u.argmin(axis=2), -1)

@@ -1,8 +1,23 @@
-"""The labeling's parameters: :class:`LabelConfig` (the paper's values as defaults)."""
+"""The labeling's parameters: :class:`LabelConfig`, and its presets :data:`PRESETS`.
+
+Two presets: ``"paper"`` is Hamedani & Harati's parameters as they stand (beta 0.5, beta2
+1, beta3 3, five segments) on the plain Gaussian negative log-likelihood; ``"default"``
+keeps those weights and divides the Gaussian class models' unaries by the unary temperature
+``T`` (:mod:`pcseg.crf.models`), so that one Potts edge is worth a few units of a pixel's
+unary margin instead of a fraction of a percent of it; the inter-scale tie keeps its
+strength against the untempered unaries (:meth:`LabelConfig.inter_scale_weight`: ``beta2 /
+T``). ``T`` was chosen on validation data
+only (synthetic rooms and leave-one-frame-out over the labeled NYU frames; the procedure
+is :func:`pcseg.evaluation.ablation.quality.choose_temperature`, the numbers are
+``benchmarks/segments_quality.py``'s). The temperature is the only field the presets set:
+the betas, ``eps`` and the rest are shared with the structure mode, whose geometric unaries
+are not tempered, so the structure labeling is the same under both presets.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -11,13 +26,35 @@ from pcseg.crf.pairwise import PAIRWISE
 from pcseg.crf.solvers import SOLVERS
 from pcseg.errors import InputError, check_choice
 
+#: Unary temperature of the ``"default"`` preset (see the module docstring).
+DEFAULT_TEMPERATURE = 12.0
+
+#: The presets: name -> the values of the fields a preset sets (:data:`PRESET_FIELDS`).
+PRESETS: dict[str, dict[str, float]] = {
+    "default": {"unary_temperature": DEFAULT_TEMPERATURE},
+    "paper": {"unary_temperature": 1.0},
+}
+#: The fields whose value comes from the preset unless given.
+PRESET_FIELDS = ("unary_temperature",)
+
 
 @dataclass
 class LabelConfig:
-    """Parameters of the labeling (paper defaults).
+    """Parameters of the labeling.
+
+    ``LabelConfig()`` is the ``"default"`` preset, ``LabelConfig(preset="paper")`` (or
+    :meth:`paper`) the paper's; any field given explicitly wins over the preset.
 
     Attributes
     ----------
+    preset : {"default", "paper"}
+        Where :data:`PRESET_FIELDS` come from when not given (:data:`PRESETS`).
+    unary_temperature : float or None
+        T > 0: the unaries of Gaussian class models (k-means segments, ``--model`` files)
+        are divided by it, ``U = D / T`` (:mod:`pcseg.crf.models`); other label models
+        (structure) are not affected; the inter-scale tie of such a model weighs ``beta2
+        / T`` (:meth:`inter_scale_weight`). None: the preset's (:data:`PRESETS`); always a
+        float after construction.
     beta : float
         Region Potts weight (C2, eq. 8).
     beta2 : float
@@ -58,6 +95,8 @@ class LabelConfig:
         Seed of the k-means initialisation.
     """
 
+    preset: str = "default"
+    unary_temperature: float | None = None
     beta: float = 0.5
     beta2: float = 1.0
     beta3: float = 3.0
@@ -77,6 +116,14 @@ class LabelConfig:
     seed: int = 0
 
     def __post_init__(self):
+        check_choice("preset", self.preset, PRESETS)
+        for name in PRESET_FIELDS:
+            if getattr(self, name) is None:
+                setattr(self, name, PRESETS[self.preset][name])
+        t = self.unary_temperature
+        if not (isinstance(t, (int, float)) and math.isfinite(t) and t > 0):
+            raise InputError(f"unary_temperature is {t}; expected a finite number > 0")
+        self.unary_temperature = float(t)
         check_choice("solver", self.solver, SOLVERS)
         check_choice("edge mode", self.edges, EDGE_MODES)
         check_choice("pairwise model", self.pairwise, PAIRWISE)
@@ -95,6 +142,48 @@ class LabelConfig:
         if self.rounds < 1:
             raise InputError(f"rounds is {self.rounds}; expected at least 1")
 
+    @classmethod
+    def paper(cls, **overrides: object) -> LabelConfig:
+        """The paper's parameters (the ``"paper"`` preset), with ``overrides``."""
+        return cls(preset="paper", **overrides)
+
+    def with_preset(self, preset: str) -> LabelConfig:
+        """The same parameters with :data:`PRESET_FIELDS` taken from another preset.
+
+        Parameters
+        ----------
+        preset : {"default", "paper"}
+
+        Returns
+        -------
+        LabelConfig
+        """
+        check_choice("preset", preset, PRESETS)
+        return replace(self, preset=preset, **{name: None for name in PRESET_FIELDS})
+
+    def temperature_of(self, model: object) -> float:
+        """The unary temperature that applies to ``model``: :attr:`unary_temperature` for a
+        Gaussian :class:`pcseg.crf.models.ClassModel`, 1 for any other label model."""
+        from pcseg.crf.models import ClassModel
+        return self.unary_temperature if isinstance(model, ClassModel) else 1.0
+
+    def inter_scale_weight(self, model: object) -> float:
+        """The inter-scale tie's weight in the units of ``model``'s unaries.
+
+        ``beta2 / T`` (:meth:`temperature_of`): the tie keeps its strength against the
+        untempered unaries. It ties a pixel to its parent's coarse label, a device of the
+        coarse-to-fine solve rather than a prior on the labeling; tempered along with the
+        Potts weights it would pin the fine labels to the blocky coarse ones (measured:
+        lower boundary F and purity on the NYU frames, ``benchmarks/segments_quality.py``).
+        With ``T = 1`` (the paper preset, and every non-Gaussian model) it is ``beta2``.
+        """
+        return self.beta2 / self.temperature_of(model)
+
     def to_dict(self) -> dict[str, object]:
         """The parameters as a JSON-ready dict."""
         return asdict(self)
+
+
+def preset_names() -> tuple[str, ...]:
+    """The preset names, for option tables and messages."""
+    return tuple(PRESETS)

@@ -134,7 +134,10 @@ def build_terms(features: Features, model: LabelModel, config: LabelConfig,
     EnergyTerms
     """
     f = features
-    if hasattr(model, "unaries_and_argmin"):
+    if isinstance(model, models.ClassModel):
+        # Only Gaussian class models are tempered (pcseg.crf.models: U = D / T).
+        unary, best = model.unaries_and_argmin(f, config.unary_temperature)
+    elif hasattr(model, "unaries_and_argmin"):
         unary, best = model.unaries_and_argmin(f)
     else:
         unary, best = model.unaries(f), None
@@ -232,7 +235,7 @@ def label_frame(frame: Frame, config: LabelConfig | None = None,
         with timer("energy terms"):
             terms = build_terms(feats, model, config, prev_labels)
         with timer("solve"):
-            result = solve(terms, config.solver, levels, config.beta2, init,
+            result = solve(terms, config.solver, levels, config.inter_scale_weight(model), init,
                            band_px=config.band_px)
         trace.extend((r, lvl, e) for lvl, e in result.trace)
         init = result.labels

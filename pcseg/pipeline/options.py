@@ -27,7 +27,7 @@ from types import SimpleNamespace
 from typing import Any
 
 from pcseg.errors import InputError
-from pcseg.pipeline.config import LabelConfig
+from pcseg.pipeline.config import PRESETS, LabelConfig
 
 __all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "MAX_PIXELS", "options_of",
            "resolve", "check_option_values", "label_config", "check_labels_options",
@@ -266,6 +266,12 @@ OPTIONS: tuple[Option, ...] = (
                 "map) or segments (unsupervised or --model classes)"),
     Option("max_walls", int, 4, group="model", minimum=1, maximum=16,
            help="most wall directions (wall-1..wall-N) with --labels structure"),
+    Option("preset", str, _CONFIG["preset"], group="model", choices=lambda: tuple(PRESETS),
+           help="parameters: {choices} (default: the Gaussian unaries tempered, chosen on "
+                "validation data; paper: Hamedani & Harati's scale); options given win"),
+    Option("unary_temperature", float, None, group="model", above=0, maximum=1e6,
+           help="divide the Gaussian class-model unaries by this (default: the preset's, "
+                f"{PRESETS['default']['unary_temperature']:g}; paper 1)"),
     Option("solver", str, _CONFIG["solver"], help="icm or expansion", group="model",
            choices=_solvers),
     Option("segments", int, _CONFIG["segments"], help="unsupervised segments K", group="model",
@@ -428,7 +434,9 @@ def label_config(options: Any) -> LabelConfig:
     return LabelConfig(beta=o.beta, beta2=o.beta2, beta3=o.beta3, eps=o.eps,
                        segments=o.segments, levels=o.levels, solver=o.solver,
                        rounds=o.rounds, edges=o.edges, pairwise=o.pairwise,
-                       warm_levels=o.warm_levels, seed=o.seed)
+                       warm_levels=o.warm_levels, seed=o.seed,
+                       preset=getattr(o, "preset", "default"),
+                       unary_temperature=getattr(o, "unary_temperature", None))
 
 
 def check_labels_options(options: Any) -> None:

@@ -21,6 +21,8 @@ def test_cli_quick_run(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--data", "kitti"], "unknown data set 'kitti'; valid choices: nyu, synth, both"),
     (["--data", "synth", "--rows", "crf,snake"], "unknown ablation row 'snake'"),
+    (["--data", "synth", "--presets", "paper,fast"],
+     "unknown preset 'fast'; valid choices: default, paper"),
     (["--data", "nyu", "--nyu-dir", "/nonexistent/nyu"],
      "NYU folder '/nonexistent/nyu' does not exist"),
 ])

@@ -101,3 +101,22 @@ def test_fit_fast_and_reference_agree(numba_backend):
         ref = models.fit(lab, normals, labels, 5)
     for name in ("color_mean", "color_std", "normal_mean", "normal_std"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-5)
+
+
+def test_temperature_divides_the_unaries_and_keeps_their_argmin(backend):
+    rng = np.random.default_rng(3)
+    lab = rng.normal(50, 20, (20, 30, 3)).astype(np.float32)
+    normals = rng.normal(0, 1, (20, 30, 3)).astype(np.float32)
+    valid = rng.random((20, 30)) > 0.2
+    model = models.fit(lab, normals, np.where(valid, rng.integers(0, 3, (20, 30)), -1), 3)
+    plain = models.unaries(model, lab, normals, valid)
+    best1, best16 = np.empty((20, 30), np.int32), np.empty((20, 30), np.int32)
+    models.unaries(model, lab, normals, valid, best1)
+    tempered = models.unaries(model, lab, normals, valid, best16, temperature=16.0)
+    np.testing.assert_allclose(tempered, plain / 16.0, rtol=1e-5, atol=1e-5)
+    assert (best16 == best1).all() and (best16[~valid] == -1).all()
+    # Temperature 1 is the plain negative log-likelihood, bit for bit (the paper preset).
+    assert np.array_equal(models.unaries(model, lab, normals, valid, temperature=1.0), plain)
+    for bad in (0.0, -2.0, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="unary temperature is"):
+            models.unaries(model, lab, normals, valid, temperature=bad)

@@ -13,7 +13,7 @@ def test_model_defaults_are_label_config_defaults():
     config = {f.name: f.default for f in dataclasses.fields(LabelConfig)}
     model = [o for o in options.OPTIONS if o.group == "model"]
     shared = [o for o in model if o.name in config]
-    assert len(shared) == 12
+    assert len(shared) == 14          # 12, and preset, unary_temperature
     for o in shared:
         assert o.default == config[o.name], o.name
     assert options.label_config(options.resolve("label", {"color": "c", "depth": "d"})) == \

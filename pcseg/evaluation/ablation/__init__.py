@@ -10,6 +10,8 @@ their :class:`~pcseg.pipeline.LabelConfig`), :mod:`~pcseg.evaluation.ablation.da
 :mod:`~pcseg.evaluation.ablation.run` (labeling and scoring every row, tuning the
 smoothing scale) and :mod:`~pcseg.evaluation.ablation.outputs` (comparison with the
 paper's ordering, markdown, CSV and chart). ``pcseg ablation`` runs it all.
+:mod:`~pcseg.evaluation.ablation.quality` measures how clean the segments are (specks,
+components, purity) and chose the default unary temperature on validation data.
 """
 
 from pcseg.evaluation.ablation.data import (
@@ -33,6 +35,14 @@ from pcseg.evaluation.ablation.outputs import (
     ordering_agreement,
     paper_chain,
     write_outputs,
+)
+from pcseg.evaluation.ablation.quality import (
+    QualityFrame,
+    SegmentQuality,
+    choose_temperature,
+    leave_one_out,
+    quality_table,
+    segment_quality,
 )
 from pcseg.evaluation.ablation.rows import BASELINE, ROW_KEYS, ROWS, AblationRow, select_rows
 from pcseg.evaluation.ablation.run import (
@@ -62,6 +72,12 @@ __all__ = [
     "AblationResult",
     "AblationRow",
     "AblationSequence",
+    "QualityFrame",
+    "SegmentQuality",
+    "choose_temperature",
+    "leave_one_out",
+    "quality_table",
+    "segment_quality",
     "markdown",
     "nyu_sequences",
     "ordering_agreement",

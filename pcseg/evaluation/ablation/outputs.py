@@ -18,6 +18,7 @@ from pcseg.errors import InputError
 from pcseg.evaluation.ablation.rows import BASELINE
 from pcseg.evaluation.ablation.run import SE_KEYS, AblationResult
 from pcseg.evaluation.report import bar_chart, columns_of, markdown_table, write_csv
+from pcseg.pipeline.config import DEFAULT_TEMPERATURE
 
 __all__ = ["CSV_COLUMNS", "ORDER_KEYS", "SETTING_TITLES", "TABLE_COLUMNS", "markdown",
            "ordering_agreement", "paper_chain", "write_outputs"]
@@ -80,6 +81,7 @@ TABLE_COLUMNS = ["method", "pairwise", "levels", "frame_term", "beta", "h95_px",
                  "paper_hausdorff", "paper_rank"]
 #: Columns of the CSV (the markdown table shows :data:`TABLE_COLUMNS`).
 CSV_COLUMNS = ["setting", "key", "pairwise", "levels", "frame_term", "scale", "beta",
+               "unary_temperature",
                "h95_px", "h95_px_se", "d_h95_px", "d_h95_px_se", "hmax_px", "h95_image_px",
                "h95_image_px_se", "d_h95_image_px", "d_h95_image_px_se", "h95_m", "mean_iou",
                "mean_iou_se", "pixel_accuracy", "boundary_f", "missed_classes", "ms", "frames",
@@ -91,8 +93,12 @@ TABLE_HEADERS = {"method": "method", "pairwise": "pairwise", "levels": "levels",
                  "paper_rank": "paper rank"}
 TABLE_FORMATS = {"paper_hausdorff": "{:.2f}", "rank": "{:d}", "rank_image": "{:d}",
                  "paper_rank": "{:d}", "beta": "{:g}"}
-SETTING_TITLES = {"paper": "the paper's parameters (beta 0.5, beta2 1, beta3 3)",
-                  "tuned": "per-row smoothing scale chosen on validation sequences"}
+SETTING_TITLES = {"paper": "the paper's parameters (preset paper: beta 0.5, beta2 1, beta3 3, "
+                           "unary temperature 1)",
+                  "default": "the new defaults (preset default: the paper's weights, Gaussian "
+                             f"unaries divided by the temperature {DEFAULT_TEMPERATURE:g})",
+                  "tuned": "per-row smoothing scale chosen on validation sequences (paper "
+                           "preset)"}
 #: Our columns compared with the paper's Hausdorff (lower is better in all).
 ORDER_KEYS = {"h95_px": "H95 per class", "h95_image_px": "H95 all boundaries"}
 
@@ -205,7 +211,7 @@ def write_outputs(out_dir: str | PathLike, results: AblationResult | Sequence[Ab
              for s in results[0].rows]
     panels = []
     for res in results:
-        tag = "paper betas" if res.setting == "paper" else res.setting
+        tag = {"paper": "paper preset", "default": "defaults"}.get(res.setting, res.setting)
         panels.append((f"H95 px ({tag})", [s["h95_px"] for s in res.rows]))
         panels.append((f"H95 all px ({tag})", [s["h95_image_px"] for s in res.rows]))
     panels.append(("paper Table I", [s["paper_hausdorff"] for s in results[0].rows]))

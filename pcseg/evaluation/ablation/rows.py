@@ -70,7 +70,7 @@ class AblationRow:
         ----------
         base : LabelConfig, optional
             Everything but the pairwise model, levels and the frame term (default: the
-            paper's parameters).
+            paper's parameters, ``LabelConfig.paper()``).
         scale : float
             Smoothing scale: beta, beta2 and beta3 of ``base`` are multiplied by it.
 
@@ -78,7 +78,7 @@ class AblationRow:
         -------
         LabelConfig
         """
-        base = base or LabelConfig()
+        base = base or LabelConfig.paper()
         if not (np.isfinite(scale) and scale > 0):
             raise InputError(f"smoothing scale is {scale}; expected a positive number")
         return replace(base, pairwise=self.pairwise, levels=self.levels,

@@ -1,9 +1,11 @@
 """Running the rows of Table I: label every sequence, score every frame, summarise.
 
-Two parameter settings (:func:`run_ablation`, :func:`tune_scales`): the paper's betas for
-every row; and, since those make the pairwise terms small next to the Gaussian unaries,
-each row at the smoothing scale (beta, beta2 and beta3 multiplied by one factor) that
-suits it best on separate synthetic validation sequences.
+Parameter settings (:func:`run_ablation`, :func:`tune_scales`): every row under a preset
+of :class:`~pcseg.pipeline.LabelConfig` (``paper``: the paper's betas on the plain Gaussian
+unaries; ``default``: the same betas with the Gaussian unaries tempered); and, since the
+paper's betas make the pairwise terms small next to the Gaussian unaries, each row at the
+smoothing scale (beta, beta2 and beta3 multiplied by one factor) that suits it best on
+separate synthetic validation sequences.
 
 The frame term is the paper's: ``beta3 [L_s != P_s]`` with ``P`` the previous frame's
 labels at the same pixel, and the previous frame's class model carried forward (so that
@@ -77,7 +79,8 @@ def run_row(row: AblationRow, sequences: Sequence[AblationSequence],
     row : AblationRow
     sequences : list of AblationSequence
     base : LabelConfig, optional
-        Everything but pairwise, levels and beta3 (default: the paper's parameters).
+        Everything but pairwise, levels and beta3 (default: the paper's parameters,
+        ``LabelConfig.paper()``).
     scale : float
         Smoothing scale (:meth:`AblationRow.config`).
 
@@ -126,7 +129,8 @@ def run_ablation(sequences: Sequence[AblationSequence], rows: Sequence[AblationR
     rows : list of AblationRow, optional
         Default :data:`~pcseg.evaluation.ablation.rows.ROWS`.
     base : LabelConfig, optional
-        Everything but pairwise, levels and beta3 (default: the paper's parameters).
+        Everything but pairwise, levels and beta3 (default: the paper's parameters,
+        ``LabelConfig.paper()``).
     data : str
         Name of the data set, for the outputs.
     scales : dict of str to float, optional
@@ -145,7 +149,7 @@ def run_ablation(sequences: Sequence[AblationSequence], rows: Sequence[AblationR
     # One untimed labeling first: the first call pays one-off start-up costs (Open3D's
     # first tensor operations take ~0.3 s) that would be charged to the first row.
     warm = next(it for s in sequences for it in s.items if it.gt is not None)
-    label_frame(warm.frame, LabelConfig(rounds=1))
+    label_frame(warm.frame, LabelConfig.paper(rounds=1))
     summaries, frames = [], []
     for row in rows:
         t0 = time.perf_counter()
@@ -158,7 +162,7 @@ def run_ablation(sequences: Sequence[AblationSequence], rows: Sequence[AblationR
         summary = {"setting": setting, "key": row.key, "method": row.name,
                    "pairwise": row.pairwise, "levels": row.levels,
                    "frame_term": "yes" if row.frame_term else "no", "scale": scale,
-                   "beta": cfg.beta}
+                   "beta": cfg.beta, "unary_temperature": cfg.unary_temperature}
         summary.update(mean_row(lines))
         for key in SE_KEYS:
             summary[f"{key}_se"] = sequence_se(lines, key)
@@ -262,7 +266,8 @@ def tune_scales(sequences: Sequence[AblationSequence], rows: Sequence[AblationRo
     rows : list of AblationRow, optional
         Default :data:`~pcseg.evaluation.ablation.rows.ROWS`.
     base : LabelConfig, optional
-        Everything but pairwise, levels and beta3 (default: the paper's parameters).
+        Everything but pairwise, levels and beta3 (default: the paper's parameters,
+        ``LabelConfig.paper()``).
     grid : sequence of float
         Scales tried (beta, beta2 and beta3 are multiplied by each).
     key : str

@@ -2,8 +2,10 @@
 
 :func:`run_study` reads the data sets (:mod:`~pcseg.evaluation.ablation.data`), tunes the
 smoothing scale per row on separate synthetic sequences when asked
-(:func:`~pcseg.evaluation.ablation.run.tune_scales`), runs every row with the paper's
-parameters and with the tuned scales (:func:`~pcseg.evaluation.ablation.run.run_ablation`)
+(:func:`~pcseg.evaluation.ablation.run.tune_scales`), runs every row under each preset of
+:class:`~pcseg.pipeline.LabelConfig` asked for (the paper's parameters and the new
+defaults, by default) and with the tuned scales
+(:func:`~pcseg.evaluation.ablation.run.run_ablation`)
 and writes each data set's files (:func:`~pcseg.evaluation.ablation.outputs.write_outputs`)
 and ``ablation.md`` with all of them under :data:`HEADER`.
 
@@ -26,8 +28,9 @@ from pcseg.evaluation.ablation.outputs import markdown, write_outputs
 from pcseg.evaluation.ablation.rows import AblationRow
 from pcseg.evaluation.ablation.run import run_ablation, tune_scales
 from pcseg.pipeline import LabelConfig
+from pcseg.pipeline.config import PRESETS
 
-__all__ = ["DEFAULT_NYU", "DATA_CHOICES", "HEADER", "run_study"]
+__all__ = ["DEFAULT_NYU", "DATA_CHOICES", "HEADER", "STUDY_PRESETS", "run_study"]
 
 # The command's name: the log lines read as before the study left the command.
 log = logging.getLogger("pcseg.ablation")
@@ -36,6 +39,8 @@ log = logging.getLogger("pcseg.ablation")
 DEFAULT_NYU = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "nyuv2_labeled"
 #: The data sets a study runs on: one of them, or both.
 DATA_CHOICES = ("nyu", "synth", "both")
+#: The presets a study runs every row under, by default: the paper's and the new defaults.
+STUDY_PRESETS = ("paper", "default")
 
 #: The head of ``ablation.md`` (``str.format`` fields: segments, solver, rounds, width,
 #: height, argv, minutes).
@@ -43,7 +48,8 @@ HEADER = """\
 # Table I of Hamedani & Harati (2014), reproduced with pcseg
 
 Seven configurations of the same labeling (`pcseg.pipeline.label_frame`, unsupervised,
-{segments} segments, {solver}, {rounds} rounds, {width}x{height}); segments are matched to the
+{segments} segments, {solver}, {rounds} rounds, {width}x{height}), under the presets
+{presets}; segments are matched to the
 ground-truth classes by the Hungarian algorithm before scoring. H95 / Hmax: per-class 95th
 percentile / maximum Hausdorff distance between the predicted and the ground-truth
 boundary of each class, averaged over classes (a class never predicted counts as the image
@@ -60,7 +66,8 @@ def run_study(out: str | PathLike, rows: Sequence[AblationRow], base: LabelConfi
               first_seed: int = 1, split_walls: bool = True,
               scales: Sequence[float] | None = (1, 4, 16, 64, 256), val_sequences: int = 3,
               val_frames: int = 4, val_seed: int = 101, argv: Sequence[str] = (),
-              started: float | None = None) -> Path:
+              started: float | None = None,
+              presets: Sequence[str] = STUDY_PRESETS) -> Path:
     """Run the ablation and write its outputs into ``out``.
 
     Everything is read and computed before anything is written: bad input (a missing
@@ -73,7 +80,8 @@ def run_study(out: str | PathLike, rows: Sequence[AblationRow], base: LabelConfi
     rows : sequence of AblationRow
         The rows to run (:func:`~pcseg.evaluation.ablation.rows.select_rows`).
     base : LabelConfig
-        What every row starts from (solver, segments, rounds).
+        What every row starts from (solver, segments, rounds); its preset fields are
+        replaced by each of ``presets``.
     size : (int, int)
         Working (width, height); NYU frames are resized to it.
     data : {"nyu", "synth", "both"}
@@ -96,6 +104,9 @@ def run_study(out: str | PathLike, rows: Sequence[AblationRow], base: LabelConfi
     started : float, optional
         :func:`time.perf_counter` when the run began (default: now), for the minutes in
         ``ablation.md``.
+    presets : sequence of str
+        Every row is run under each of these presets (:data:`pcseg.pipeline.config.PRESETS`),
+        one setting each; the smoothing scales are tuned on the paper preset.
 
     Returns
     -------
@@ -105,11 +116,16 @@ def run_study(out: str | PathLike, rows: Sequence[AblationRow], base: LabelConfi
     Raises
     ------
     InputError
-        For an unknown data set, a missing NYU folder or validation seeds that overlap the
-        test seeds.
+        For an unknown data set or preset, no preset, a missing NYU folder or validation
+        seeds that overlap the test seeds.
     """
     t_start = time.perf_counter() if started is None else started
     check_choice("data set", data, DATA_CHOICES)
+    presets = list(dict.fromkeys(presets))
+    if not presets:
+        raise InputError(f"no preset to run; expected some of {', '.join(PRESETS)}")
+    for name in presets:
+        check_choice("preset", name, PRESETS)
     datas = ["nyu", "synth"] if data == "both" else [data]
     # Read / render all data first: a bad --nyu-dir fails before minutes of work.
     sets = {}
@@ -126,13 +142,14 @@ def run_study(out: str | PathLike, rows: Sequence[AblationRow], base: LabelConfi
                              f"{first_seed}..{first_seed + sequences - 1}")
         val = synth_sequences(val_sequences, val_frames, size, val_seed,
                               split_walls=split_walls)
-        tuned, tuning = tune_scales(val, rows, base, list(scales))
+        tuned, tuning = tune_scales(val, rows, base.with_preset("paper"), list(scales))
     results = {}
     for name in datas:
-        results[name] = [run_ablation(sets[name], rows, base, name)]
+        results[name] = [run_ablation(sets[name], rows, base.with_preset(p), name, setting=p)
+                         for p in presets]
         if tuned is not None:
-            results[name].append(run_ablation(sets[name], rows, base, name, tuned,
-                                              setting="tuned"))
+            results[name].append(run_ablation(sets[name], rows, base.with_preset("paper"), name,
+                                              tuned, setting="tuned"))
     # Everything is computed: only now does anything appear in out.
     out = Path(out)
     titles = {"nyu": f"NYU Depth v2 labeled frames ({', '.join(NYU_FRAMES)}; "
@@ -148,6 +165,7 @@ def run_study(out: str | PathLike, rows: Sequence[AblationRow], base: LabelConfi
                         + f"\n![{name}]({paths['png'].name})\n")
         log.info("wrote %s", ", ".join(str(p) for p in paths.values()))
     head = HEADER.format(segments=base.segments, solver=base.solver, rounds=base.rounds,
+                         presets=", ".join(presets),
                          width=size[0], height=size[1], argv=" ".join(argv),
                          minutes=(time.perf_counter() - t_start) / 60)
     path = out / "ablation.md"

@@ -62,8 +62,9 @@ def test_stronger_beta_removes_minority_label():
 
 def test_stronger_beta_smooths_real_frame(nyu_small):
     from pcseg.pipeline.frame import label_frame
-    weak = label_frame(nyu_small, LabelConfig(beta=0.5, rounds=1))
-    strong = label_frame(nyu_small, LabelConfig(beta=50.0, rounds=1))
+    # The paper preset (untempered unaries), where beta 0.5 barely smooths.
+    weak = label_frame(nyu_small, LabelConfig.paper(beta=0.5, rounds=1))
+    strong = label_frame(nyu_small, LabelConfig.paper(beta=50.0, rounds=1))
 
     def boundary(lab):
         return (lab[:, 1:] != lab[:, :-1]).sum() + (lab[1:] != lab[:-1]).sum()

@@ -5,6 +5,8 @@ import pytest
 
 from pcseg.errors import InputError
 from pcseg.evaluation import ablation
+from pcseg.pipeline import LabelConfig
+from pcseg.pipeline.config import DEFAULT_TEMPERATURE
 
 
 def test_the_seven_rows_of_table_one():
@@ -22,6 +24,8 @@ def test_the_seven_rows_of_table_one():
     full = cfg["full"]
     assert (full.pairwise, full.levels, full.beta, full.beta2, full.beta3) == \
         ("region", 3, 0.5, 1.0, 3.0)
+    assert full.unary_temperature == 1.0          # the paper preset unless told
+    assert ablation.ROWS[-1].config(LabelConfig()).unary_temperature == DEFAULT_TEMPERATURE
     scaled = ablation.ROWS[-1].config(scale=4)
     assert (scaled.beta, scaled.beta2, scaled.beta3) == (2.0, 4.0, 12.0)
     with pytest.raises(InputError, match="valid choices: crf, multiscale"):

@@ -18,12 +18,21 @@ def test_tiny_study_writes_ablation_md(tmp_path):
     assert "Produced by `pcseg ablation --data synth`" in text
     assert "![synth](ablation_synth.png)" in text
     assert (out / "ablation_synth.csv").stat().st_size > 0
+    # Both presets by default: the paper's parameters beside the new defaults.
+    assert "under the presets paper, default" in " ".join(text.split())
+    assert "### the paper's parameters (preset paper" in text
+    assert "### the new defaults (preset default" in text
+    csv_text = (out / "ablation_synth.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in csv_text[1:]] == ["paper", "default"]
 
 
 def test_overlapping_seeds_fail_before_any_file(tmp_path):
     with pytest.raises(InputError, match="overlap the test seeds"):
         run_study(tmp_path / "abl", select_rows(["crf"]), LabelConfig(), (64, 48),
                   data="synth", sequences=1, frames=1, val_seed=1)
+    with pytest.raises(InputError, match="unknown preset 'fast'; valid choices: default, paper"):
+        run_study(tmp_path / "abl", select_rows(["crf"]), LabelConfig(), (64, 48),
+                  data="synth", presets=["paper", "fast"])
     with pytest.raises(InputError, match="unknown data set 'kitti'"):
         run_study(tmp_path / "abl", select_rows(["crf"]), LabelConfig(), (64, 48),
                   data="kitti")
