@@ -88,6 +88,8 @@ class ProcessMode:
         Frames of the long run (the per-frame cost is its difference to a 1-frame run).
     baseline : bool
         The single-scale alpha-expansion baseline (not held to the camera-rate goal).
+    short : int
+        Frames of the short run (``pcseg map`` needs 2).
     """
 
     name: str
@@ -95,6 +97,7 @@ class ProcessMode:
     options: tuple[str, ...]
     frames: int = 40
     baseline: bool = False
+    short: int = 1
 
 
 #: The rows of ``pcseg bench``: every label mode, then the baseline (fewer frames: slow).
@@ -102,7 +105,7 @@ PROCESS_MODES = (
     ProcessMode("segments, 3 levels", "sequence", ()),
     ProcessMode("segments, --warm-levels 1", "sequence", ("--warm-levels", "1")),
     ProcessMode("structure", "sequence", ("--labels", "structure")),
-    ProcessMode("map (structure, TSDF)", "map", ()),
+    ProcessMode("map (structure, TSDF)", "map", (), short=2),
     ProcessMode("baseline: alpha-expansion, 1 level", "sequence",
                 ("--solver", "expansion", "--levels", "1"), frames=10, baseline=True),
 )
@@ -110,9 +113,10 @@ PROCESS_MODES = (
 
 @dataclass(frozen=True)
 class ProcessRun:
-    """One finished process: wall time, peak memory, exit status."""
+    """One finished process: wall time, CPU time (user + system), peak memory, exit status."""
 
     seconds: float
+    cpu_s: float
     peak_rss_mb: float
     returncode: int
     stderr_tail: str
@@ -152,7 +156,8 @@ def run_process(argv: list[str], env: dict[str, str] | None = None,
         err.seek(0)
         tail = err.read().decode(errors="replace")[-2000:]
     # ru_maxrss is in KiB on Linux.
-    return ProcessRun(seconds, usage.ru_maxrss / 1024, proc.returncode, tail)
+    return ProcessRun(seconds, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024,
+                      proc.returncode, tail)
 
 
 def _command_exists(command: str, env: dict[str, str]) -> bool:
@@ -166,11 +171,13 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                   source: Path | None = None) -> dict[str, Any]:
     """Every mode as a whole process: per-frame ms, first-run cost, peak RSS.
 
-    Each mode runs ``repeats`` times on 1 frame and on ``frames`` frames (alternating, so
-    that load on a shared machine hits both alike); the per-frame cost is the difference
-    of the medians over ``frames - 1``. The first run is a 1-frame run with an empty
+    Each mode runs ``repeats`` times on 1 frame (2 for ``pcseg map``) and on ``frames``
+    frames (alternating, so that load on a shared machine hits both alike); the per-frame
+    cost is the difference of the medians over the difference of the frame counts, in
+    wall time (what a user waits) and in CPU time (user + system of the process: on a
+    shared machine, the steadier figure). The first run is a short run with an empty
     kernel cache (``PCSEG_CACHE_DIR`` set to a new folder); its extra cost is its time
-    minus the median warm 1-frame run. Offscreen rendering is off (``--no-render``): it
+    minus the median warm short run. Offscreen rendering is off (``--no-render``): it
     happens once per run and would only add to the start-up.
 
     Parameters
@@ -190,9 +197,10 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     -------
     dict
         ``threads``, ``repeats``, ``source``, ``numba`` and ``modes``: by name,
-        ``command`` (the long run's command line), ``frames``, ``per_frame_ms``,
-        ``one_frame_s``, ``long_s`` (medians), ``first_run_s``, ``first_run_extra_s``,
-        ``peak_rss_mb`` and ``baseline``; or ``skipped`` with the reason.
+        ``command`` (the long run's command line), ``frames``, ``short_frames``,
+        ``per_frame_ms``, ``per_frame_cpu_ms``, ``short_s``, ``long_s`` (medians),
+        ``first_run_s``, ``first_run_extra_s``, ``first_run_extra_cpu_s``, ``peak_rss_mb``
+        and ``baseline``; or ``skipped`` with the reason.
     """
     source = source or _sequence_folder()
     env = {**os.environ}
@@ -217,13 +225,13 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 out["modes"][mode.name] = {"skipped": f"no pcseg {mode.command} command"}
                 continue
             n = min(frames, mode.frames)
-            log.info("bench: %s (%d runs of 1 and %d frames, then a first run)", mode.name,
-                     repeats, n)
+            log.info("bench: %s (%d runs of %d and %d frames, then a first run)", mode.name,
+                     repeats, mode.short, n)
             ones, longs = [], []
             for _ in range(repeats):
-                ones.append(run_process(argv(mode, 1), env))
+                ones.append(run_process(argv(mode, mode.short), env))
                 longs.append(run_process(argv(mode, n), env))
-            fresh = run_process(argv(mode, 1), {**env, "PCSEG_CACHE_DIR": str(
+            fresh = run_process(argv(mode, mode.short), {**env, "PCSEG_CACHE_DIR": str(
                 Path(tmp) / f"cache{runs}")})
             failed = [r for r in (*ones, *longs, fresh) if r.returncode != 0]
             if failed:
@@ -232,12 +240,17 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 continue
             one = float(np.median([r.seconds for r in ones]))
             long = float(np.median([r.seconds for r in longs]))
+            one_cpu = float(np.median([r.cpu_s for r in ones]))
+            long_cpu = float(np.median([r.cpu_s for r in longs]))
             out["modes"][mode.name] = {
                 "command": " ".join(["pcseg", mode.command, source.name, *mode.options,
                                      "--max-frames", str(n)]),
-                "frames": n, "per_frame_ms": (long - one) / (n - 1) * 1e3,
-                "one_frame_s": one, "long_s": long, "first_run_s": fresh.seconds,
+                "frames": n, "short_frames": mode.short,
+                "per_frame_ms": (long - one) / (n - mode.short) * 1e3,
+                "per_frame_cpu_ms": (long_cpu - one_cpu) / (n - mode.short) * 1e3,
+                "short_s": one, "long_s": long, "first_run_s": fresh.seconds,
                 "first_run_extra_s": fresh.seconds - one,
+                "first_run_extra_cpu_s": fresh.cpu_s - one_cpu,
                 "peak_rss_mb": max(r.peak_rss_mb for r in longs), "baseline": mode.baseline}
     return out
 
@@ -259,9 +272,11 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
     """
     lines = [f"Whole `pcseg` processes on {Path(results['source']).name}, "
              f"{results['threads']} thread(s), medians of {results['repeats']} runs; per "
-             "frame = (time for n frames - time for 1 frame) / (n - 1).", "",
-             "| mode | ms / frame | first run, empty cache (s) | first-run extra (s) "
-             "| peak RSS (MiB) |", "|---|---:|---:|---:|---:|"]
+             "frame = (time for n frames - time for 1 frame) / (n - 1); CPU = user + system "
+             "time of the process.", "",
+             "| mode | ms / frame | CPU ms / frame | first run, empty cache (s) "
+             "| first-run extra (s, CPU s) | peak RSS (MiB) |",
+             "|---|---:|---:|---:|---:|---:|"]
     base = next((r for r in results["modes"].values() if r.get("baseline") and
                  "skipped" not in r), None)
     notes = []
@@ -274,8 +289,9 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
             ms += f" (x{r['per_frame_ms'] / base['per_frame_ms']:.2f} of the baseline)"
         if not r["baseline"]:
             ms += " ✓" if r["per_frame_ms"] <= goal_ms else f" (goal {goal_ms:.0f})"
-        lines.append(f"| {name} | {ms} | {r['first_run_s']:.1f} | "
-                     f"{r['first_run_extra_s']:+.1f} | {r['peak_rss_mb']:.0f} |")
+        lines.append(f"| {name} | {ms} | {r['per_frame_cpu_ms']:.0f} | {r['first_run_s']:.1f} | "
+                     f"{r['first_run_extra_s']:+.1f}, {r['first_run_extra_cpu_s']:+.1f} | "
+                     f"{r['peak_rss_mb']:.0f} |")
     return "\n".join(lines + ([""] + notes if notes else []))
 
 

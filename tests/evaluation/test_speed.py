@@ -49,15 +49,16 @@ def test_run_process_times_the_child_and_its_own_peak_memory():
     import sys
     run = speed.run_process([sys.executable, "-c",
                              "import sys; b = bytearray(150 * 2**20); sys.exit(3)"])
-    assert run.returncode == 3 and run.seconds > 0
+    assert run.returncode == 3 and run.seconds > 0 and 0 < run.cpu_s < 60
     assert 150 <= run.peak_rss_mb < 1000
     failed = speed.run_process([sys.executable, "-c", "import sys; sys.stderr.write('boom')"])
     assert failed.returncode == 0 and failed.stderr_tail == "boom"
 
 
 def test_process_table_is_markdown_with_the_baseline_ratio_and_the_goal():
-    row = {"command": "pcseg sequence x", "frames": 40, "one_frame_s": 5.0, "long_s": 6.0,
-           "first_run_s": 12.0, "first_run_extra_s": 7.0, "peak_rss_mb": 500.0}
+    row = {"command": "pcseg sequence x", "frames": 40, "short_s": 5.0, "long_s": 6.0,
+           "first_run_s": 12.0, "first_run_extra_s": 7.0, "first_run_extra_cpu_s": 6.5,
+           "per_frame_cpu_ms": 29.0, "peak_rss_mb": 500.0}
     results = {"source": "/data/sevenscenes_redkitchen", "threads": 1, "repeats": 3,
                "modes": {"segments": {**row, "per_frame_ms": 30.0, "baseline": False},
                          "structure": {**row, "per_frame_ms": 60.0, "baseline": False},
@@ -66,7 +67,7 @@ def test_process_table_is_markdown_with_the_baseline_ratio_and_the_goal():
     lines = speed.process_table(results).splitlines()
     assert "sevenscenes_redkitchen" in lines[0] and "1 thread(s)" in lines[0]
     assert lines[2].startswith("| mode | ms / frame |") and lines[3].startswith("|---|")
-    assert lines[4] == "| segments | 30 (x0.05 of the baseline) ✓ | 12.0 | +7.0 | 500 |"
+    assert lines[4] == "| segments | 30 (x0.05 of the baseline) ✓ | 29 | 12.0 | +7.0, +6.5 | 500 |"
     assert lines[5].startswith("| structure | 60 (x0.10 of the baseline) (goal 33) |")
-    assert lines[6] == "| expansion | 600 | 12.0 | +7.0 | 500 |"
+    assert lines[6] == "| expansion | 600 | 29 | 12.0 | +7.0, +6.5 | 500 |"
     assert lines[-1] == "map: skipped (no pcseg map command)"
