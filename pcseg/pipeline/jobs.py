@@ -44,7 +44,8 @@ import numpy as np
 from pcseg.atomic import write_json
 from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError, Interrupted
 from pcseg.io.headers import set_max_pixels
-from pcseg.output import colorize, timeline_image, write_image, write_labels_png
+from pcseg.output import colorize, labels_to_png_array, timeline_image, write_image
+from pcseg.output.background import BackgroundWriter
 from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
 from pcseg.output.run_folder import RunFolder, check_out, clean_leftovers, summary_head
 from pcseg.pipeline import options as opts
@@ -63,6 +64,8 @@ __all__ = ["JobResult", "label_frame_job", "label_sequence_job", "run_job", "JOB
 
 #: Thumbnails in the sequence's timeline.png.
 THUMBNAILS = 12
+#: Label PNGs a sequence's background writer may be behind the labeling.
+WRITE_AHEAD = 4
 
 
 @dataclass
@@ -247,12 +250,14 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
     except (KeyboardInterrupt, Interrupted) as exc:
         run.close_progress()
         if not run.per_frame:
+            run.stop_writer()
             folder.discard()  # nothing done: out keeps its previous state
             raise
         try:
             run.finish(interrupted=exc)
             folder.commit()
         except BaseException:
+            run.stop_writer()
             folder.discard()
             raise
         log_sequence.info("interrupted at frame %d: the %d frames labeled are in %s",
@@ -260,19 +265,27 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
         raise
     except BaseException:
         run.close_progress()
+        run.stop_writer()
         folder.discard()
         raise
     try:
         pictures = run.finish()
         folder.commit()
     except BaseException:
+        run.stop_writer()
         folder.discard()
         raise
     return JobResult(Path(out), pictures.render_error)
 
 
 class _SequenceRun:
-    """The outputs of one sequence job as the frames come: per-frame files, then the rest."""
+    """The outputs of one sequence job as the frames come: per-frame files, then the rest.
+
+    The per-frame label PNGs are encoded and written on a background thread
+    (:class:`~pcseg.output.background.BackgroundWriter`), off the loop's critical path;
+    :meth:`finish` waits for them before the summary, and :meth:`stop_writer` before the
+    folder is discarded (so no write lands in a removed folder).
+    """
 
     def __init__(self, o: Any, config: Any, seq: Any, listed: Any, path: Path) -> None:
         self.o, self.config, self.seq, self.listed, self.path = o, config, seq, listed, path
@@ -285,6 +298,14 @@ class _SequenceRun:
         self.progress = None
         self._writing: str | None = None  # a frame's files being written, not yet recorded
         self._t_start = time.perf_counter()
+        self.writer = BackgroundWriter(max_pending=WRITE_AHEAD)
+
+    def stop_writer(self) -> None:
+        """Stop the background writer, its errors ignored (the run failed already)."""
+        try:
+            self.writer.close()
+        except Exception as exc:  # noqa: BLE001 - the run's own error is the one to report
+            log_sequence.debug("background writer: %s", exc)
 
     def close_progress(self) -> None:
         if self.progress is not None:
@@ -304,7 +325,9 @@ class _SequenceRun:
             res, frame, index = step.result, step.frame, step.source_index
             stem = f"{index:06d}"
             self._writing = stem
-            write_labels_png(out / "labels" / f"{stem}.png", res.output_labels()[0])
+            # A new uint16 array (the loop may reuse its label buffers): encoded off the loop.
+            self.writer.submit(write_image, out / "labels" / f"{stem}.png",
+                               labels_to_png_array(res.output_labels()[0]))
             if o.every and (index - o.start) % o.every == 0:
                 write_label_files(out / "frames" / stem, frame, res)
             counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
@@ -358,6 +381,7 @@ class _SequenceRun:
         from pcseg.pipeline.sequence import summarize_flicker
 
         o, out, seq, last = self.o, self.path, self.seq, self.last
+        self.writer.close()  # every label PNG written (or its error raised) before the rest
         total_s = time.perf_counter() - self._t_start
         self._drop_unrecorded()
         names = last.result.names
