@@ -385,13 +385,21 @@ def kmeans_init(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray, n_label
     if x.shape[0] < n_labels:
         raise InputError(f"{x.shape[0]} valid pixels cannot make {n_labels} segments")
     mu, sd = x.mean(axis=0), np.maximum(x.std(axis=0), 1e-6)
-    z = (x - mu) / sd
+    z = x  # standardised in place: (x - mu) / sd without two more (N, 6) float64 copies
+    z -= mu
+    z /= sd
     rng = np.random.default_rng(seed)
     sample = z[rng.choice(len(z), size=min(max_samples, len(z)), replace=False)]
     centres, _ = kmeans2(sample, n_labels, minit="++", seed=rng, iter=20)
-    d = ((z[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    # Nearest centres in chunks of pixels: the (N, K, 6) differences of a whole frame at
+    # once would be ~500 bytes a pixel (the same arithmetic, so the same labels).
+    nearest = np.empty(len(z), dtype=np.int32)
+    for s in range(0, len(z), 1 << 16):
+        zc = z[s:s + (1 << 16)]
+        nearest[s:s + len(zc)] = ((zc[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2) \
+            .argmin(axis=1)
     labels = np.full(valid.shape, -1, dtype=np.int32)
-    labels[valid] = d.argmin(axis=1)
+    labels[valid] = nearest
     return fit(lab, normals, labels, n_labels), labels
 
 
