@@ -10,6 +10,13 @@ dtype, an image larger than ``--max-pixels`` (from its header, before decoding:
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import os
+import sys
+import tempfile
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -41,12 +48,16 @@ def _existing(path: str | Path, what: str, suffixes: tuple[str, ...]) -> Path:
 
 def _imread(path: Path, flags: int, what: str) -> np.ndarray:
     data = np.fromfile(str(path), dtype=np.uint8)
-    try:
-        img = cv2.imdecode(data, flags) if data.size else None
-    except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
-        img = None
+    with _decoder_messages() as messages:
+        try:
+            img = cv2.imdecode(data, flags) if data.size else None
+        except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
+            img = None
     if img is None:
-        raise InputError(f"{what} file {str(path)!r} could not be decoded as an image")
+        why = f" ({'; '.join(dict.fromkeys(messages))[:200]})" if messages else ""
+        raise InputError(f"{what} file {str(path)!r} could not be decoded as an image{why}")
+    if messages:
+        log.debug("%s file %r: %s", what, str(path), "; ".join(dict.fromkeys(messages)))
     return img
 
 
@@ -69,6 +80,57 @@ def read_color(path: str | Path) -> np.ndarray:
         img = (img >> 8).astype(np.uint8)
     if img.dtype != np.uint8:
         raise InputError(f"color file {str(path)!r} has dtype {img.dtype}; expected 8-bit")
+@contextlib.contextmanager
+def _decoder_messages() -> Iterator[list[str]]:
+    """Collect what C decoders print on stderr (``libpng error: ...``) during the block.
+
+    The codecs write straight to file descriptor 2, which would add lines of their own to
+    the command's one-line error; the text goes into the error message instead. Anything
+    else written to stderr meanwhile (another thread's log line) is passed on after.
+    Decodes in several threads share one redirection (the last one out restores fd 2).
+    """
+    messages: list[str] = []
+    with _redirect_lock:
+        if _redirect["depth"] == 0:
+            try:
+                saved = os.dup(2)
+            except OSError:  # no stderr at all
+                saved = None
+            if saved is not None:
+                capture = tempfile.TemporaryFile()
+                os.dup2(capture.fileno(), 2)
+                _redirect.update(saved=saved, capture=capture)
+        _redirect["depth"] += 1
+    try:
+        yield messages
+    finally:
+        with _redirect_lock:
+            _redirect["depth"] -= 1
+            if _redirect["depth"] == 0 and _redirect.get("saved") is not None:
+                saved, capture = _redirect.pop("saved"), _redirect.pop("capture")
+                os.dup2(saved, 2)
+                os.close(saved)
+                capture.seek(0)
+                text = capture.read().decode("utf-8", "replace")
+                capture.close()
+                lines = [ln for ln in text.splitlines() if ln]
+                messages += [ln for ln in lines if ln.startswith(_CODEC_PREFIXES)]
+                rest = [ln for ln in lines if not ln.startswith(_CODEC_PREFIXES)]
+                if rest:
+                    sys.stderr.write("\n".join(rest) + "\n")
+
+
+log = logging.getLogger(__name__)
+_redirect_lock = threading.Lock()
+_redirect: dict = {"depth": 0}
+
+
+#: How the image codecs start their stderr lines.
+_CODEC_PREFIXES = ("libpng", "libtiff", "TIFF", "Corrupt JPEG", "Premature end of JPEG",
+                   "Invalid SOS", "Bogus", "Not a JPEG", "JPEG", "[ WARN", "[ERROR",
+                   "imread_", "OpenCV")
+
+
     if img.ndim == 2:
     # The header's size against --max-pixels first: decoding is what costs the memory.
     check_image_size(path, what)

@@ -27,3 +27,27 @@ def test_color_formats(tmp_path):
     np.testing.assert_array_equal(read_color(tmp_path / "c.ppm"), c)
     cv2.imwrite(str(tmp_path / "g.png"), c[:, :, 0])
     assert read_color(tmp_path / "g.png").shape == (480, 640, 3)
+
+
+def test_decoder_messages_go_into_the_one_error(tmp_path, capfd):
+    """libpng prints on fd 2 by itself; that text belongs in the error, not beside it."""
+    import pytest
+
+    from pcseg.errors import InputError
+    raw = bytearray((NYU / "depth_filled.png").read_bytes())
+    rng = np.random.default_rng(0)
+    messages = 0
+    for k in range(10):
+        bad = bytearray(raw)
+        for _ in range(8):
+            bad[int(rng.integers(100, len(bad)))] = int(rng.integers(0, 256))
+        (tmp_path / "d.png").write_bytes(bytes(bad))
+        try:
+            read_depth(tmp_path / "d.png", 10000)
+        except InputError as exc:
+            messages += "libpng" in str(exc)
+    assert messages > 0
+    assert "libpng" not in capfd.readouterr().err
+    with pytest.raises(InputError, match="could not be decoded"):
+        (tmp_path / "c.png").write_bytes(raw[:3000])
+        read_color(tmp_path / "c.png")
