@@ -74,8 +74,10 @@ def write_text(path: str | Path, text: str) -> None:
     ----------
     path : str or Path
     text : str
+        May hold the undecodable bytes of a path (``\udcff``, from a non-UTF-8 file
+        name): they are written as ``\udcff`` escapes, so the file stays valid UTF-8.
     """
-    write_bytes(path, text.encode("utf-8"))
+    write_bytes(path, text.encode("utf-8", "backslashreplace"))
 
 
 def finite_json(value: object) -> object:

@@ -43,3 +43,12 @@ def test_write_json_never_writes_nan_or_infinity(tmp_path):
     assert "Infinity" not in text and "NaN" not in text
     assert json.loads(text) == {"beta": None, "e": [1.5, None], "n": "x", "k": 3}
     assert finite_json((1.0, -math.inf)) == [1.0, None]
+
+
+def test_write_text_takes_the_undecodable_bytes_of_a_path(tmp_path):
+    import os
+
+    from pcseg.atomic import write_text
+    name = os.fsdecode(b"out-\xff")  # '\udcff' in the text, as sys.argv gives it
+    write_text(tmp_path / "report.md", f"written to {name}\n")
+    assert (tmp_path / "report.md").read_text() == "written to out-\\udcff\n"
