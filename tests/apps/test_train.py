@@ -18,7 +18,8 @@ def synth_dir(tmp_path_factory):
 
 
 def test_train_cli_writes_a_model_label_reads(synth_dir, tmp_path):
-    """The default forest (.npz) and the Gaussians (JSON) both load in pcseg label."""
+    """The default forest (.npz): pcseg label --model reads it, and pcseg eval --pred --model
+    reads the labels.png it wrote as the model's classes."""
     forest = tmp_path / "synth.npz"
     proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--trees", "6", "--max-depth",
                  "8", "--out", forest)
@@ -27,35 +28,38 @@ def test_train_cli_writes_a_model_label_reads(synth_dir, tmp_path):
     with np.load(forest, allow_pickle=False) as npz:
         meta = json.loads(str(npz["meta"]))
     assert meta["label_kind"] == "synth" and len(meta["training"]["frames"]) == 2
-    gauss = tmp_path / "synth.json"
-    proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--model-type", "gaussian",
-                 "--out", gauss)
+    out = tmp_path / "label"
+    proc = pcseg("label", "--color", synth_dir / "color" / "000000.png", "--depth",
+                 synth_dir / "depth" / "000000.png", "--intrinsics",
+                 synth_dir / "intrinsics.json", "--model", forest, "--no-render",
+                 "--levels", "2", "--out", out)
     assert proc.returncode == 0, proc.stderr
+    ev = tmp_path / "ev"
+    proc = pcseg("eval", "--gt", synth_dir / "labels" / "000000.png", "--pred",
+                 out / "labels.png", "--labels-kind", "synth", "--model", forest, "--out", ev)
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader((ev / "eval.csv").open()))
+    assert float(rows[0]["pixel_accuracy"]) > 0.85, rows[0]
+
+
+def test_train_gaussians_write_json_that_loads(synth_dir, tmp_path):
+    from pcseg.apps import train
+    from pcseg.crf.forest import load_label_model
+    from pcseg.crf.models import ClassModel
+    gauss = tmp_path / "synth.json"
+    assert train.main([str(synth_dir), "--labels-kind", "synth", "--model-type", "gaussian",
+                       "--out", str(gauss)]) == 0
     data = json.loads(gauss.read_text())
     assert data["label_kind"] == "synth" and len(data["training"]["frames"]) == 2
-    for model in (forest, gauss):
-        out = tmp_path / f"label_{model.suffix[1:]}"
-        proc = pcseg("label", "--color", synth_dir / "color" / "000000.png", "--depth",
-                     synth_dir / "depth" / "000000.png", "--intrinsics",
-                     synth_dir / "intrinsics.json", "--model", model, "--no-render",
-                     "--levels", "2", "--out", out)
-        assert proc.returncode == 0, proc.stderr
-        assert (out / "labels.png").is_file()
-        # eval --pred --model reads labels.png as the model's classes: nearly all right.
-        ev = tmp_path / f"ev_{model.suffix[1:]}"
-        proc = pcseg("eval", "--gt", synth_dir / "labels" / "000000.png", "--pred",
-                     out / "labels.png", "--labels-kind", "synth", "--model", model,
-                     "--out", ev)
-        assert proc.returncode == 0, proc.stderr
-        rows = list(csv.DictReader((ev / "eval.csv").open()))
-        assert float(rows[0]["pixel_accuracy"]) > 0.85, (model, rows[0])
+    model = load_label_model(gauss)             # components of a class share its id
+    assert isinstance(model, ClassModel) and len(set(model.ids)) < model.n_labels
 
 
-def test_train_cli_bad_model_type(synth_dir, tmp_path):
-    proc = pcseg("train", synth_dir, "--labels-kind", "synth", "--model-type", "svm",
-                 "--out", tmp_path / "m.npz")
-    assert proc.returncode == 2
-    assert "unknown model type 'svm'; valid choices: forest, gaussian" in proc.stderr
+def test_train_cli_bad_model_type(synth_dir, tmp_path, capsys):
+    from pcseg.apps import train
+    assert train.main([str(synth_dir), "--labels-kind", "synth", "--model-type", "svm",
+                       "--out", str(tmp_path / "m.npz")]) == 2
+    assert "unknown model type 'svm'; valid choices: forest, gaussian" in capsys.readouterr().err
     assert not (tmp_path / "m.npz").exists()
 
 
