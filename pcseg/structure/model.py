@@ -164,10 +164,14 @@ class StructureModel:
 
     def color_unaries(self, features: Features) -> np.ndarray:
         """(H, W, K) float32 Lab Gaussian costs, capped at ``params.color_cap`` above
-        each pixel's best label."""
+        each pixel's best label (the floor's at ``params.floor_color_cap``)."""
         u = gaussian_cost(features.lab, self.color_mean, self.color_std)
         best = u.min(axis=2, keepdims=True)
-        return np.minimum(u, best + self.params.color_cap)
+        cap = np.full(u.shape[2], self.params.color_cap, np.float32)
+        # Nothing lies flush on a floor but floor (rugs are floor too): colour alone must
+        # not take a pixel on the floor plane off the floor (a shadow, a dark board).
+        cap[FLOOR] = min(self.params.floor_color_cap, self.params.color_cap)
+        return np.minimum(u, best + cap)
 
     def unaries(self, features: Features) -> np.ndarray:
         """(H, W, K) float32 unaries of a frame's :class:`pcseg.crf.features.Features`."""

@@ -60,6 +60,10 @@ class StructureParams:
     color_cap : float
         Upper bound of the colour term (so that a badly lit patch of wall is not pushed
         to "other" by colour alone).
+    floor_color_cap : float
+        The same bound for the floor label: times ``color_weight`` it stays below
+        ``other_cost``, so colour alone does not take a pixel on the floor plane off
+        the floor.
     ceiling_min_height_m : float
         Downward-facing surfaces at least this far above the camera count as ceiling.
     max_cost : float
@@ -84,6 +88,7 @@ class StructureParams:
     absent_cost: float = 40.0
     color_weight: float = 2.0
     color_cap: float = 12.0
+    floor_color_cap: float = 2.0
     ceiling_min_height_m: float = 0.3
     max_cost: float = 50.0
 

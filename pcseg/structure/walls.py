@@ -186,10 +186,11 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         plane is the wall. Window recesses are 10-30 cm deep; cupboards standing against
         a wall are deeper (30-60 cm).
     top_share, top_min_share : float
-        A nearer plane of the direction with no floor behind it and at least
-        ``top_min_share`` of its points in the top ``top_share`` of the image rows is a
-        wall too (a chimney breast or a wall jog cut off by the view); furniture shows
-        its top edge, with the wall above it. 1 disables the rule.
+        A nearer plane of the direction at most ``recess_max_m`` in front of the
+        reference, with no floor behind it and at least ``top_min_share`` of its points in
+        the top ``top_share`` of the image rows is a wall too (a chimney breast or a wall
+        jog cut off by the view); furniture shows its top edge, with the wall above it.
+        1 disables the rule.
 
     Returns
     -------
@@ -282,11 +283,11 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     with at least ``reference_share`` of the best-supported plane's area, or, while a
     nearer plane with more area lies at most ``recess_max_m`` in front of it, that plane
     (the farther one is a recess in it). Nearer planes that reach up to the ceiling (a
-    soffit), or that are within ``parallel_max_deg`` of the reference, have no floor
-    behind them and ``top_min_share`` of their points in the top rows ``at_top`` (cut
-    off by the view), are walls too. A reference plane with more than
-    ``max_floor_behind`` of the ``floor_points`` more than 15 cm behind it is furniture,
-    not a wall, and the direction gets no plane.
+    soffit), or that are within ``parallel_max_deg`` of the reference and at most
+    ``recess_max_m`` in front of it, have no floor behind them and ``top_min_share`` of
+    their points in the top rows ``at_top`` (cut off by the view), are walls too. A
+    reference plane with more than ``max_floor_behind`` of the ``floor_points`` more than
+    15 cm behind it is furniture, not a wall, and the direction gets no plane.
 
     Returns
     -------
@@ -352,7 +353,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         no_floor = floor_points is None or len(floor_points) < 50 or float(
             (floor_points @ plane[:3] + plane[3] < -0.15).mean()) <= max_floor_behind
         jog = no_floor and angle_deg(plane[:3], ref_n) <= parallel_max_deg and \
-            float(top[mask].mean()) >= top_min_share
+            ref_d - plane[3] <= recess_max_m and float(top[mask].mean()) >= top_min_share
         if soffit or jog:
             planes.append(plane)
     return np.array(planes), total
