@@ -384,7 +384,13 @@ def kmeans_init(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray, n_label
     x = _stack(lab, normals, valid)
     if x.shape[0] < n_labels:
         raise InputError(f"{x.shape[0]} valid pixels cannot make {n_labels} segments")
-    mu, sd = x.mean(axis=0), np.maximum(x.std(axis=0), 1e-6)
+    mu = x.mean(axis=0)
+    # The standard deviation over chunks of pixels: x.std() would hold another (N, 6)
+    # float64 array (48 bytes a pixel) at the peak of a frame.
+    sq = np.zeros(x.shape[1], dtype=np.float64)
+    for s in range(0, len(x), 1 << 16):
+        sq += ((x[s:s + (1 << 16)] - mu) ** 2).sum(axis=0)
+    sd = np.maximum(np.sqrt(sq / len(x)), 1e-6)
     z = x  # standardised in place: (x - mu) / sd without two more (N, 6) float64 copies
     z -= mu
     z /= sd
