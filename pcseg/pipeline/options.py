@@ -303,6 +303,9 @@ OPTIONS: tuple[Option, ...] = (
            maximum=2 ** 32 - 1),
     # ---- output
     Option(OUT, str, help="output folder", group="output", required=True, manifest=False),
+    Option("overwrite", bool, group="output", manifest=False,
+           help="replace OUT even if it is a non-empty folder that is not a pcseg output "
+                "(an earlier pcseg output is always replaced as a whole)"),
     Option("per_region", bool, commands=_LABEL, group="output",
            help="also write one PLY per connected labeled region into OUT/regions/"),
     Option("min_region_points", int, 500, commands=_LABEL, group="output", minimum=1,
