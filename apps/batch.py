@@ -67,9 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what tells a changed input: content (SHA-256 of the files) or stat "
                    "(name, size, modification time)")
     p.add_argument("--timeout", type=float, metavar="SECONDS",
-                   help="seconds an item may run before it fails; 0: no limit (default: "
+                   help="seconds an item may run before it fails; 0: no limit; unset: "
                    f"{batch.ITEM_TIMEOUT_S:g} s + {batch.ITEM_TIMEOUT_PER_FRAME_S:g} s per "
-                   "frame of the item)")
+                   "frame of the item")
     p.add_argument("--memory-limit", type=float, metavar="MIB",
                    help="resident memory (MiB) an item process may use before it fails")
     p.add_argument("--threads", type=int,

@@ -18,6 +18,8 @@ import logging
 import signal
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from pcseg.batch.worker import failed_record, run_item, worker_init
@@ -26,6 +28,22 @@ from pcseg.errors import InputError
 __all__ = ["ENGINES", "LocalEngine", "RayEngine", "start_engine", "stop_ray"]
 
 ENGINES = ("local", "ray")
+
+
+@contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Block SIGINT while processes are started: they inherit the blocked signal, so a
+    terminal's Ctrl-C (sent to the whole process group) reaches only the batch, which stops
+    them itself; a Ctrl-C meanwhile is delivered to the batch at the end of the block."""
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    except (AttributeError, OSError, ValueError):
+        old = None
+    try:
+        yield
+    finally:
+        if old is not None and signal.SIGINT not in old:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 class LocalEngine:
@@ -51,7 +69,8 @@ class LocalEngine:
                                       initializer=worker_init)
 
     def submit(self, spec: dict[str, Any]) -> None:
-        self.pending[self.pool.submit(run_item, spec)] = spec
+        with _sigint_blocked():  # the pool starts its processes here
+            self.pending[self.pool.submit(run_item, spec)] = spec
 
     def wait(self, timeout: float) -> list[tuple[dict[str, Any], dict[str, Any]]]:
         done, _ = cf.wait(list(self.pending), timeout=timeout, return_when=cf.FIRST_COMPLETED)
@@ -102,10 +121,11 @@ class RayEngine:
         handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} \
             if main else {}
         try:
-            if address:
-                ray.init(address=address, **kwargs)
-            else:
-                ray.init(address="local", num_cpus=workers, **kwargs)
+            with _sigint_blocked():  # the cluster's processes: stopped by the batch
+                if address:
+                    ray.init(address=address, **kwargs)
+                else:
+                    ray.init(address="local", num_cpus=workers, **kwargs)
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise InputError(f"could not start or reach a Ray cluster "
                              f"({'address ' + repr(address) if address else 'local'}): {exc}") \
@@ -124,12 +144,20 @@ class RayEngine:
 
     def wait(self, timeout: float) -> list[tuple[dict[str, Any], dict[str, Any]]]:
         refs = list(self.pending)
-        ready, _ = self.ray.wait(refs, num_returns=len(refs), timeout=timeout, fetch_local=True)
+        try:
+            ready, _ = self.ray.wait(refs, num_returns=len(refs), timeout=timeout,
+                                     fetch_local=True)
+        except SystemError as exc:
+            _raise_interrupt(exc)
+            raise
         out = []
         for ref in ready:
             spec = self.pending.pop(ref)
             try:
                 out.append((spec, self.ray.get(ref)))
+            except SystemError as exc:
+                _raise_interrupt(exc)
+                raise
             except Exception as exc:  # WorkerCrashedError, OutOfMemoryError, RayTaskError...
                 msg = str(exc).strip().splitlines()
                 out.append((spec, failed_record(
@@ -144,6 +172,21 @@ class RayEngine:
                 except Exception:
                     pass
         self.ray.shutdown()
+
+
+def _raise_interrupt(exc: BaseException) -> None:
+    """Raise the interrupt behind ``exc``, if any.
+
+    A signal handler's exception (KeyboardInterrupt, :class:`pcseg.errors.Interrupted`)
+    raised while Ray's compiled ``wait`` / ``get`` checks for signals comes out as a
+    ``SystemError`` ("returned a result with an exception set") whose context is the
+    interrupt: the batch must see the interrupt.
+    """
+    seen = exc.__cause__ or exc.__context__
+    while seen is not None:
+        if not isinstance(seen, Exception):  # KeyboardInterrupt, Interrupted
+            raise seen.with_traceback(None) from None
+        seen = seen.__cause__ or seen.__context__
 
 
 def stop_ray() -> None:

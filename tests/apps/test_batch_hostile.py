@@ -86,7 +86,8 @@ def label_digests(out):
 def assert_consistent(out):
     """Every folder under items/ is the done item of its latest record; no temporary ones."""
     recs = latest(out)
-    for folder in (out / batch.ITEMS).iterdir():
+    items = out / batch.ITEMS
+    for folder in items.iterdir() if items.exists() else ():
         assert not folder.name.startswith("."), folder
         item = json.loads((folder / batch.ITEM_JSON).read_text())
         assert recs[folder.name]["status"] == "done"
@@ -211,10 +212,12 @@ def reference(tmp_path_factory):
 
 
 def start_batch(manifest, out, tag, *extra):
+    """The batch in a process group of its own (as a terminal runs a command)."""
     return subprocess.Popen(
         [sys.executable, "-m", "pcseg", "batch", str(manifest), "--out", str(out),
          "--workers", "2", "--no-progress", "-q", *extra], cwd=ROOT, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, env={**os.environ, "PCSEG_TEST_TAG": tag})
+        stderr=subprocess.PIPE, text=True, env={**os.environ, "PCSEG_TEST_TAG": tag},
+        start_new_session=True)
 
 
 @pytest.mark.parametrize("sig, seed", [(signal.SIGKILL, 1), (signal.SIGINT, 2),
@@ -228,7 +231,10 @@ def test_kill_at_a_random_moment_then_resume(tmp_path, reference, sig, seed):
     proc = start_batch(m, out, tag)
     try:
         time.sleep(delay)
-        proc.send_signal(sig)
+        if sig == signal.SIGINT:  # Ctrl-C: the terminal signals the whole process group
+            os.killpg(proc.pid, sig)
+        else:  # kill PID
+            proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -249,7 +255,7 @@ def test_kill_at_a_random_moment_then_resume(tmp_path, reference, sig, seed):
         assert_consistent(out)
     # resume: the same labels as the uninterrupted run, what was done stays done
     proc = pcseg_batch(m, "--out", out, "--workers", 2)
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == 0, (delay, proc.stdout, proc.stderr)
     after = records(out)
     assert after[:len(before)] == before
     assert {r["id"] for r in after} == {r["id"] for r in KILL_ROWS}

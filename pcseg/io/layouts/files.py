@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from pcseg.errors import InputError
+from pcseg.io.headers import image_size as header_size
 
 __all__ = ["natural_key", "listing", "files_with_suffix", "describe_folder", "read_numbers",
            "image_size", "check_folder", "recording_reads", "note_read"]
@@ -152,8 +153,20 @@ def read_numbers(path: str | Path, what: str) -> list[float]:
 
 
 def image_size(path: str | Path) -> tuple[int, int] | None:
-    """(width, height) of an image file, or None if it cannot be read."""
+    """(width, height) of an image file, or None if it cannot be read.
+
+    Read from the file's header (:func:`pcseg.io.headers.image_size`) when its format is
+    known there, so a huge image is not decoded to learn its size; decoded otherwise.
+    """
     note_read(path)
+    if not Path(path).is_file():
+        return None
+    try:
+        size = header_size(path)
+    except OSError:
+        return None
+    if size is not None:
+        return size if min(size) > 0 else None
     data = np.fromfile(str(path), dtype=np.uint8) if Path(path).is_file() else np.zeros(0)
     try:
         img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
