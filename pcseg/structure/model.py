@@ -404,8 +404,9 @@ def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
     counts = np.bincount(y, minlength=n_labels)
     sums = np.zeros((n_labels, 3))
     sq = np.zeros((n_labels, 3))
-    np.add.at(sums, y, x)
-    np.add.at(sq, y, x * x)
+    for c in range(3):  # bincount adds in the same order as np.add.at, ~10x faster
+        sums[:, c] = np.bincount(y, weights=x[:, c], minlength=n_labels)
+        sq[:, c] = np.bincount(y, weights=x[:, c] * x[:, c], minlength=n_labels)
     n = np.maximum(counts, 1)[:, None]
     mean = sums / n
     std = np.sqrt(np.maximum(sq / n - mean ** 2, 0.0))

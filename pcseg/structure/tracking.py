@@ -90,7 +90,7 @@ def moved_wall(wall: Wall, transform: np.ndarray) -> Wall:
     return Wall(wall.name, rot @ np.asarray(wall.direction, np.float64), planes, wall.area_m2)
 
 
-def explained_cost(geometric: np.ndarray, valid: np.ndarray) -> float:
+def explained_cost(geometric: np.ndarray, valid: np.ndarray, step_px: int = 4) -> float:
     """How well a structure geometry explains a frame: the mean least cost of its pixels.
 
     Parameters
@@ -98,16 +98,20 @@ def explained_cost(geometric: np.ndarray, valid: np.ndarray) -> float:
     geometric : (H, W, K) float32
         :func:`pcseg.structure.geometric_unaries` of the frame.
     valid : (H, W) bool
+    step_px : int
+        Every ``step_px``-th pixel of every ``step_px``-th row: the mean of a regular
+        sample is as good a check and costs 1 / step_px^2 of the whole frame's.
 
     Returns
     -------
     float
-        Mean over valid pixels of ``min_k G(s, k)`` (0 without valid pixels).
+        Mean over the sampled valid pixels of ``min_k G(s, k)`` (0 without any).
     """
-    n = int(valid.sum())
+    g, v = geometric[::step_px, ::step_px], valid[::step_px, ::step_px]
+    n = int(v.sum())
     if n == 0:
         return 0.0
-    return float(geometric.min(axis=2)[valid].sum(dtype=np.float64) / n)
+    return float(g.min(axis=2)[v].sum(dtype=np.float64) / n)
 
 
 @dataclass

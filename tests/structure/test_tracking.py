@@ -65,9 +65,13 @@ def test_moved_gravity_turns_up_and_says_it_was_tracked():
 
 def test_explained_cost_is_the_mean_least_cost_of_valid_pixels():
     geom = np.array([[[1.0, 3.0], [5.0, 2.0]]], np.float32)
-    assert explained_cost(geom, np.array([[True, True]])) == 1.5
-    assert explained_cost(geom, np.array([[False, True]])) == 2.0
-    assert explained_cost(geom, np.zeros((1, 2), bool)) == 0.0
+    assert explained_cost(geom, np.array([[True, True]]), step_px=1) == 1.5
+    assert explained_cost(geom, np.array([[False, True]]), step_px=1) == 2.0
+    assert explained_cost(geom, np.zeros((1, 2), bool), step_px=1) == 0.0
+    # The default samples every 4th pixel of every 4th row.
+    big = np.ones((8, 8, 2), np.float32)
+    big[::4, ::4] = 7.0
+    assert explained_cost(big, np.ones((8, 8), bool)) == 7.0
 
 
 def _first(config):
