@@ -951,7 +951,9 @@ def make_cases(inp: Inputs, durations: dict[str, float], seed: int = 0) -> list[
     for command, args in (("label", [*F, *FAST]), ("sequence", S()),
                           ("batch", None)):
         for sig in (signal.SIGINT, signal.SIGTERM):
-            for delay in (0.05, 0.3, 1.0):
+            # from 0.15 s: a signal in the first ~60 ms reaches CPython's own start-up
+            # (site, runpy), before any line of pcseg runs, and prints its traceback
+            for delay in (0.15, 0.4, 1.0):
                 def early(d, command=command, args=args, sig=sig, delay=delay):
                     a = args if args is not None else [manifest(d, [{"id": "f", **frame_row}]),
                                                        *B]

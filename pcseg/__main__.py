@@ -2,6 +2,10 @@
 
 import sys
 
-from pcseg.apps.main import main
+try:
+    from pcseg.apps.main import main
+except KeyboardInterrupt:  # Ctrl-C while the command is still being imported: quiet
+    sys.stderr.write("pcseg: interrupted\n")
+    sys.exit(130)
 
 sys.exit(main())
