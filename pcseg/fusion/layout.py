@@ -131,6 +131,39 @@ def _directions(normals, areas, vertical, min_area_m2):
     return dirs
 
 
+def _refine_direction(p, n, areas, vertical, d, rounds=2):
+    """A wall direction refined on its largest plane (RANSAC through the points near it).
+
+    The mean normal is biased by noise and by other surfaces; over a 5 m wall a
+    1 degree error moves the plane by 9 cm from one end to the other, which would split
+    one wall into several offsets.
+    """
+    from pcseg.cloud.planes import fit_plane
+    for _ in range(rounds):
+        member = vertical & (n @ d > math.cos(math.radians(20)))
+        if member.sum() < 50:
+            return d
+        s = p[member] @ d
+        hist, edges = np.histogram(s, bins=np.arange(s.min(), s.max() + 0.1, 0.05),
+                                   weights=areas[member])
+        peak = edges[int(hist.argmax())] + 0.025
+        sel = np.flatnonzero(member & (np.abs(p @ d - peak) < 0.15))
+        if len(sel) < 50:
+            return d
+        if len(sel) > 20_000:
+            sel = sel[np.linspace(0, len(sel) - 1, 20_000).astype(np.int64)]
+        plane, _, _ = fit_plane(p[sel], distance_threshold_m=0.02)
+        m = np.array([plane[0], plane[1], 0.0])
+        if np.linalg.norm(m) < 0.5:
+            return d
+        m /= np.linalg.norm(m)
+        m = m if m @ d > 0 else -m
+        if m @ d < math.cos(math.radians(10)):
+            return d
+        d = m
+    return d
+
+
 def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
                vote_labels: np.ndarray, vote_confidence: np.ndarray, camera_top_m: float,
                voxel_size_m: float = 0.02, min_wall_area_m2: float = 0.25,
@@ -189,6 +222,7 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     dirs = _directions(n, areas, vertical & ~floor & ~ceiling, min_wall_area_m2)
     plane_list = []
     for d in dirs:
+        d = _refine_direction(p, n, areas, vertical, d)
         member = vertical & (n @ d > math.cos(math.radians(20)))
         s = p[member] @ d
         peaks = _peaks_1d(s, areas[member], 0.02, min_wall_area_m2 / 2)
@@ -229,7 +263,7 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
         best[better] = j
         best_e[better] = np.abs(e[better])
     # Flat objects on a wall (pictures) that the frames call "other" stay "other".
-    flat_other = (votes == OTHER) & (conf >= 0.6) & (best_e > max(0.012, 0.5 * voxel_size_m))
+    flat_other = (votes == OTHER) & (conf >= 0.6) & (best_e > max(0.015, 0.6 * voxel_size_m))
     on_wall = (best >= 0) & ~flat_other
     areas_by_plane = np.bincount(best[on_wall], weights=areas[on_wall],
                                  minlength=len(plane_list))
