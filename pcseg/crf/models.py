@@ -15,8 +15,10 @@ apart, while one Potts edge costs at most ``beta`` (0.5): at ``T = 1`` (the pape
 the pairwise terms are about 0.3 % of the energy and the CRF barely smooths. Dividing by
 ``T`` is a tempered likelihood, ``p(f | k)^(1/T)``: it keeps every pixel's ranking of the
 labels and brings the margins to the scale of a few Potts edges. ``T`` applies to these
-Gaussian class models only (not to the structure model's geometric unaries); its default
-was chosen on validation data (:mod:`pcseg.evaluation.ablation.quality`).
+Gaussian class models only (not to the structure model's geometric unaries), and the
+inter-scale tie of the multi-scale solve keeps its untempered strength
+(:meth:`pcseg.pipeline.config.LabelConfig.inter_scale_weight`); the default ``T`` was chosen
+on validation data (:mod:`pcseg.evaluation.ablation.quality`).
 
 Models are unsupervised (k-means on standardised features, re-estimated from each
 labeling) or loaded from a JSON model file:

@@ -75,3 +75,14 @@ def test_structure_labels_are_the_same_under_both_presets(nyu_small):
     default, _ = label_structure(nyu_small, LabelConfig(rounds=1))
     assert np.array_equal(paper.labels, default.labels)
     assert paper.energy == pytest.approx(default.energy)
+
+
+def test_the_preset_options_make_the_config():
+    from pcseg.pipeline import options
+    base = {"color": "c", "depth": "d"}
+    assert options.label_config(options.resolve("label", base)) == LabelConfig()
+    paper = options.label_config(options.resolve("label", {**base, "preset": "paper"}))
+    assert paper == LabelConfig.paper()
+    hot = options.resolve("sequence", {"input": "s", "preset": "paper", "unary_temperature": 5.0})
+    assert options.label_config(hot).unary_temperature == 5.0
+    assert options.options_of("label")["preset"].valid_choices() == ("default", "paper")
