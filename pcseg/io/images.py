@@ -25,13 +25,43 @@ import numpy as np
 from pcseg.errors import InputError
 from pcseg.io.headers import check_image_size
 
-__all__ = ["COLOR_SUFFIXES", "DEPTH_SUFFIXES", "read_color", "read_depth_raw", "swap_bytes",
-           "depth_to_metres", "read_depth"]
+__all__ = ["COLOR_SUFFIXES", "DEPTH_SUFFIXES", "INVALID_DEPTH", "read_color", "read_depth_raw",
+           "swap_bytes", "invalid_depth_values", "depth_to_metres", "read_depth"]
 
 #: File suffixes accepted for colour images.
 COLOR_SUFFIXES = (".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff")
 #: File suffixes accepted for depth maps.
 DEPTH_SUFFIXES = (".png", ".pgm", ".npy", ".tif", ".tiff")
+#: Stored depth samples that mean "no measurement" (holes), whatever the depth scale: 0 and
+#: the 16-bit maximum, which Kinect v2 and Azure Kinect drivers write where depth failed.
+INVALID_DEPTH = (0.0, 65535.0)
+
+
+def invalid_depth_values(text: str | float | tuple | list | None) -> tuple[float, ...]:
+    """Invalid-depth sentinels from ``"0,65535"`` (or a number or a sequence of them).
+
+    Parameters
+    ----------
+    text : str, float or sequence of float, optional
+        Comma-separated stored sample values; None gives :data:`INVALID_DEPTH`.
+
+    Returns
+    -------
+    tuple of float
+        0 is always included (no measurement).
+    """
+    if text is None:
+        return INVALID_DEPTH
+    items = str(text).replace(";", ",").split(",") if isinstance(text, str) else \
+        list(np.atleast_1d(text))
+    try:
+        values = {float(v) for v in items if str(v).strip()}
+    except ValueError:
+        raise InputError(f"invalid depth values {text!r}; expected stored sample values "
+                         "separated by commas, such as 0,65535") from None
+    if not all(np.isfinite(v) and v >= 0 for v in values):
+        raise InputError(f"invalid depth values {text!r}; expected finite values >= 0")
+    return tuple(sorted(values | {0.0}))
 
 
 def _existing(path: str | Path, what: str, suffixes: tuple[str, ...]) -> Path:
@@ -46,40 +76,6 @@ def _existing(path: str | Path, what: str, suffixes: tuple[str, ...]) -> Path:
     return path
 
 
-def _imread(path: Path, flags: int, what: str) -> np.ndarray:
-    data = np.fromfile(str(path), dtype=np.uint8)
-    with _decoder_messages() as messages:
-        try:
-            img = cv2.imdecode(data, flags) if data.size else None
-        except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
-            img = None
-    if img is None:
-        why = f" ({'; '.join(dict.fromkeys(messages))[:200]})" if messages else ""
-        raise InputError(f"{what} file {str(path)!r} could not be decoded as an image{why}")
-    if messages:
-        log.debug("%s file %r: %s", what, str(path), "; ".join(dict.fromkeys(messages)))
-    return img
-
-
-def read_color(path: str | Path) -> np.ndarray:
-    """Read a colour image as RGB.
-
-    Parameters
-    ----------
-    path : str or Path
-        PNG, JPEG, PPM, BMP or TIFF; 8-bit grey or colour (16-bit is scaled to 8 bits).
-
-    Returns
-    -------
-    color : (H, W, 3) uint8
-        RGB order.
-    """
-    path = _existing(path, "color", COLOR_SUFFIXES)
-    img = _imread(path, cv2.IMREAD_UNCHANGED, "color")
-    if img.dtype == np.uint16:
-        img = (img >> 8).astype(np.uint8)
-    if img.dtype != np.uint8:
-        raise InputError(f"color file {str(path)!r} has dtype {img.dtype}; expected 8-bit")
 @contextlib.contextmanager
 def _decoder_messages() -> Iterator[list[str]]:
     """Collect what C decoders print on stderr (``libpng error: ...``) during the block.
@@ -131,9 +127,43 @@ _CODEC_PREFIXES = ("libpng", "libtiff", "TIFF", "Corrupt JPEG", "Premature end o
                    "imread_", "OpenCV")
 
 
-    if img.ndim == 2:
+def _imread(path: Path, flags: int, what: str) -> np.ndarray:
     # The header's size against --max-pixels first: decoding is what costs the memory.
     check_image_size(path, what)
+    data = np.fromfile(str(path), dtype=np.uint8)
+    with _decoder_messages() as messages:
+        try:
+            img = cv2.imdecode(data, flags) if data.size else None
+        except cv2.error:  # e.g. a header claiming more than CV_IO_MAX_IMAGE_PIXELS pixels
+            img = None
+    if img is None:
+        why = f" ({'; '.join(dict.fromkeys(messages))[:200]})" if messages else ""
+        raise InputError(f"{what} file {str(path)!r} could not be decoded as an image{why}")
+    if messages:
+        log.debug("%s file %r: %s", what, str(path), "; ".join(dict.fromkeys(messages)))
+    return img
+
+
+def read_color(path: str | Path) -> np.ndarray:
+    """Read a colour image as RGB.
+
+    Parameters
+    ----------
+    path : str or Path
+        PNG, JPEG, PPM, BMP or TIFF; 8-bit grey or colour (16-bit is scaled to 8 bits).
+
+    Returns
+    -------
+    color : (H, W, 3) uint8
+        RGB order.
+    """
+    path = _existing(path, "color", COLOR_SUFFIXES)
+    img = _imread(path, cv2.IMREAD_UNCHANGED, "color")
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    if img.dtype != np.uint8:
+        raise InputError(f"color file {str(path)!r} has dtype {img.dtype}; expected 8-bit")
+    if img.ndim == 2:
         img = np.repeat(img[:, :, None], 3, axis=2)
     elif img.shape[2] == 4:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
@@ -164,6 +194,7 @@ def read_depth_raw(path: str | Path) -> np.ndarray:
     """
     path = _existing(path, "depth", DEPTH_SUFFIXES)
     if path.suffix.lower() == ".npy":
+        check_image_size(path, "depth")
         try:
             arr = np.load(path, allow_pickle=False)
         except Exception as exc:  # ValueError, OSError, MemoryError, tokenize.TokenError...
@@ -194,7 +225,6 @@ def read_depth_raw(path: str | Path) -> np.ndarray:
 
 def swap_bytes(raw: np.ndarray) -> np.ndarray:
     """Swap the byte order of 16-bit samples (NYU raw PGM files are little-endian).
-        check_image_size(path, "depth")
 
     Parameters
     ----------
@@ -209,7 +239,8 @@ def swap_bytes(raw: np.ndarray) -> np.ndarray:
 
 
 def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: float = 10.0,
-                    name: str = "depth") -> np.ndarray:
+                    name: str = "depth",
+                    invalid_values: tuple[float, ...] = INVALID_DEPTH) -> np.ndarray:
     """Convert stored depth samples to metres and validate them.
 
     Parameters
@@ -223,6 +254,8 @@ def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: f
         Depths beyond this are treated as invalid (set to 0).
     name : str
         Name of the input for messages.
+    invalid_values : tuple of float
+        Stored samples that are holes (:data:`INVALID_DEPTH`), compared before scaling.
 
     Returns
     -------
@@ -253,6 +286,9 @@ def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: f
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         depth = raw.astype(np.float32) / np.float32(depth_scale)
         depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0
+    for value in invalid_values:
+        if value:
+            depth[raw == value] = 0.0
     if not (depth > 0).any():
         raise InputError(f"{name} has no valid pixel (all zero or beyond depth_max_m="
                          f"{depth_max_m} m with depth_scale={depth_scale})")
@@ -260,7 +296,8 @@ def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: f
 
 
 def read_depth(path: str | Path, depth_scale: float = 1000.0, depth_max_m: float = 10.0,
-               byteswap: bool = False) -> np.ndarray:
+               byteswap: bool = False,
+               invalid_values: tuple[float, ...] = INVALID_DEPTH) -> np.ndarray:
     """Read a depth file and return metres.
 
     Parameters
@@ -273,6 +310,8 @@ def read_depth(path: str | Path, depth_scale: float = 1000.0, depth_max_m: float
         Farther depths become invalid.
     byteswap : bool
         Swap the byte order of 16-bit samples first.
+    invalid_values : tuple of float
+        Stored samples that are holes (after the byte swap).
 
     Returns
     -------
@@ -282,4 +321,5 @@ def read_depth(path: str | Path, depth_scale: float = 1000.0, depth_max_m: float
     raw = read_depth_raw(path)
     if byteswap:
         raw = swap_bytes(raw)
-    return depth_to_metres(raw, depth_scale, depth_max_m, name=f"depth file {str(path)!r}")
+    return depth_to_metres(raw, depth_scale, depth_max_m, name=f"depth file {str(path)!r}",
+                           invalid_values=invalid_values)
