@@ -35,6 +35,7 @@ from pcseg.errors import (
     InputError,
     Interrupted,
     raise_interrupted,
+    received_signal,
 )
 
 if TYPE_CHECKING:
@@ -42,7 +43,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Formatter", "Parser", "parser", "command_parser", "add_declared", "job_options",
            "add_logging_args", "setup_logging", "install_signal_handlers", "check_out_writable",
-           "run"]
+           "interruption", "interrupted_status", "run"]
 
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 
@@ -212,6 +213,33 @@ def check_out_writable(out: str | Path, folder: bool = True) -> None:
                          f"{str(probe)!r}")
 
 
+def interruption(exc: BaseException) -> BaseException | None:
+    """The KeyboardInterrupt or :class:`~pcseg.errors.Interrupted` behind ``exc``, if any.
+
+    A signal that arrives while a C extension initialises comes out as that module's
+    ImportError ("initialization failed"), with the interruption as its cause or context.
+    """
+    seen = set()
+    first = exc
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, (KeyboardInterrupt, Interrupted)):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    if isinstance(first, ImportError) and received_signal() is not None:
+        return Interrupted(received_signal())  # the extension dropped the chain
+    return None
+
+
+def interrupted_status(prog: str, exc: BaseException) -> int:
+    """Print the one line of an interruption; its exit status (130 or 128 + signal)."""
+    if isinstance(exc, Interrupted):
+        print(f"{prog}: {_one_line(exc)}", file=sys.stderr)
+        return exc.exit_status
+    print(f"{prog}: interrupted", file=sys.stderr)
+    return EXIT_SIGINT
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -259,6 +287,9 @@ def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
         print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except Exception as exc:
+        stop = interruption(exc)
+        if stop is not None:
+            return interrupted_status(prog, stop)
         if verbose > 1:
             traceback.print_exc()
         hint = "" if verbose > 1 else " (run with -vv for the traceback)"

@@ -79,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{prog}: error: out of memory", file=sys.stderr)
         return EXIT_FAILED
     except ImportError as exc:  # a broken installation: one line, not a traceback
+        from pcseg.apps.common import interrupted_status, interruption
+        stop = interruption(exc)  # or a signal during a C extension's initialisation
+        if stop is not None:
+            return interrupted_status(prog, stop)
         print(f"{prog}: error: cannot import {exc.name or ''}: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except BrokenPipeError:

@@ -64,8 +64,14 @@ class Interrupted(BaseException):
         return 128 + self.signal_number
 
 
+_received: list[int] = []
+
+
 def raise_interrupted(signal_number: int, frame: object = None) -> None:
     """A signal handler raising :class:`Interrupted` (``signal.signal(SIGTERM, ...)``).
+
+    The signal is also remembered (:func:`received_signal`): raised inside a C extension's
+    initialisation it may come out as that module's ImportError instead.
 
     Parameters
     ----------
@@ -73,7 +79,13 @@ def raise_interrupted(signal_number: int, frame: object = None) -> None:
     frame : frame or None
         Unused (the signal module's handler signature).
     """
+    _received.append(int(signal_number))
     raise Interrupted(signal_number)
+
+
+def received_signal() -> int | None:
+    """The last signal :func:`raise_interrupted` handled in this process, or None."""
+    return _received[-1] if _received else None
 
 
 def check_choice(name: str, value: T, choices: Iterable[object]) -> T:

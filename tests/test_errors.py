@@ -37,3 +37,21 @@ def test_interrupted_carries_the_signal_and_its_exit_status():
     assert errors.Interrupted(2, "interrupted at frame 3").exit_status == 130 == errors.EXIT_SIGINT
     with pytest.raises(errors.Interrupted, match="SIGTERM"):
         errors.raise_interrupted(signal.SIGTERM, None)
+
+
+def test_a_signal_inside_an_extensions_import_is_still_an_interruption():
+    import signal
+
+    from pcseg.apps.common import interruption
+    try:
+        try:
+            errors.raise_interrupted(signal.SIGTERM)
+        except errors.Interrupted as exc:
+            raise ImportError("initialization failed") from exc
+    except ImportError as exc:
+        assert isinstance(interruption(exc), errors.Interrupted)
+    assert errors.received_signal() == signal.SIGTERM
+    # the chain dropped (as some C extensions do): the remembered signal still tells
+    assert interruption(ImportError("initialization failed")).exit_status == 143
+    assert interruption(ValueError("x")) is None
+    errors._received.clear()
