@@ -34,7 +34,8 @@ def label_components(labels: np.ndarray, min_pixels: int = 0) -> np.ndarray:
     labels = check_labels(labels)
     h, w = labels.shape
     valid = labels >= 0
-    index = np.arange(h * w).reshape(h, w)
+    # int32 pixel indices: the edge lists are the largest arrays of a big frame.
+    index = np.arange(h * w, dtype=np.int32 if h * w < 2**31 else np.int64).reshape(h, w)
     right = valid[:, :-1] & (labels[:, :-1] == labels[:, 1:])
     down = valid[:-1] & (labels[:-1] == labels[1:])
     src = np.concatenate([index[:, :-1][right], index[:-1][down]])

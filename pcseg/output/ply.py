@@ -75,7 +75,7 @@ def _write_vertices(path: str | Path, flat: Mapping[str, np.ndarray], selected: 
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(header)
-            f.write(vertex.tobytes())
+            vertex.tofile(f)  # the same bytes as tobytes(), without a copy of the cloud
 
 
 def write_ply(path: str | Path, points: np.ndarray, colors: np.ndarray, normals: np.ndarray,
