@@ -1168,7 +1168,8 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--workers", type=int, default=2, help="cases run at the same time")
     p.add_argument("--timeout", type=float, default=180.0, help="seconds a step may take")
-    p.add_argument("--only", help="run the cases whose name contains this text")
+    p.add_argument("--only", help="run the cases whose name contains this text (or one of "
+                                  "these, comma-separated)")
     p.add_argument("--list", action="store_true", help="list the cases and exit")
     p.add_argument("--mounts", action="store_true",
                    help="also the read-only / full tmpfs cases (root: mounts in /tmp)")
@@ -1183,7 +1184,7 @@ def main(argv: list[str] | None = None) -> int:
         durations = {} if args.list else calibrate(inp, base, args.timeout)
         cases = make_cases(inp, durations, args.seed)
         cases = [c for c in cases if (c.needs is None or getattr(args, c.needs))
-                 and (not args.only or args.only in c.name)]
+                 and (not args.only or any(o in c.name for o in args.only.split(",")))]
         if args.list:
             for c in cases:
                 print(f"{c.klass:24} {c.name}")
