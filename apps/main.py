@@ -53,7 +53,15 @@ def _dispatch(argv: list[str]) -> int:
         print(f"pcseg: unknown command {name!r}; valid commands: {', '.join(COMMANDS)}",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    module = importlib.import_module(COMMANDS[name][0])
+    # Ctrl-C / SIGTERM wait until the command's modules are imported: raised inside a C
+    # extension's initialisation they leave it half made (an odd exit status, an
+    # "initialization failed"); delivered right after, they stop the command cleanly.
+    stops = {signal.SIGINT, signal.SIGTERM}
+    try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+        module = importlib.import_module(COMMANDS[name][0])
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
     return module.main(argv[1:])
 
 
