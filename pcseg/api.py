@@ -247,7 +247,7 @@ def _config(options: dict[str, Any], func: Callable) -> LabelConfig:
 def _model(model: Any, labels: str, max_walls: int):
     check_labels_options(SimpleNamespace(labels=labels, model=model, max_walls=max_walls))
     if isinstance(model, (str, PathLike)):
-        from pcseg.crf.forest import load_label_model   # a forest (.npz) or Gaussians (JSON)
+        from pcseg.crf.forest import load_label_model  # a forest (.npz) or Gaussians (JSON)
         return load_label_model(model)
     return model
 

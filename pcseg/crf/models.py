@@ -51,6 +51,7 @@ from scipy.cluster.vq import kmeans2
 
 from pcseg.atomic import write_text
 from pcseg.compiled import dispatch, kernel
+from pcseg.crf.model_checks import check_model_data
 from pcseg.errors import InputError
 
 if TYPE_CHECKING:
@@ -62,7 +63,6 @@ FEATURES = {"color": "lab", "normal": "camera-unit"}
 # Lower bounds of the standard deviations: a perfectly uniform segment (saturated
 # white, an exactly planar wall) must not get a zero-width Gaussian.
 MIN_COLOR_STD = 2.0
-from pcseg.crf.model_checks import check_model_data
 MIN_NORMAL_STD = 0.03
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -437,6 +437,7 @@ def load_model(path: str | Path, n_labels: int | None = None) -> ClassModel:
     except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise InputError(f"model file {str(path)!r} is not JSON: {exc}") from None
     where = f"model file {str(path)!r}"
+    check_model_data(data, where)
     if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
         raise InputError(f"{where} is not a pcseg class model (expected \"format\": "
                          f"\"{MODEL_FORMAT}\")")
@@ -462,4 +463,3 @@ def load_model(path: str | Path, n_labels: int | None = None) -> ClassModel:
     names = [str(c.get("name", f"class {i}")) for i, c in enumerate(classes)]
     ids = [int(c.get("id", i)) for i, c in enumerate(classes)]
     return ClassModel(names=names, ids=ids, supervised=True, **arrays)
-    check_model_data(data, where)

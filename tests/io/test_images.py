@@ -29,6 +29,27 @@ def test_color_formats(tmp_path):
     assert read_color(tmp_path / "g.png").shape == (480, 640, 3)
 
 
+def test_invalid_depth_sentinels_are_holes(tmp_path):
+    import pytest
+
+    from pcseg.errors import InputError
+    from pcseg.io.images import depth_to_metres, invalid_depth_values
+    raw = np.full((4, 5), 20000, np.uint16)
+    raw[0, 0], raw[1, 1], raw[2, 2] = 65535, 0, 60000
+    cv2.imwrite(str(tmp_path / "d.png"), raw)
+    # 65535 in 0.1 mm is 6.55 m, inside depth_max_m: a hole only because it is a sentinel.
+    d = read_depth(tmp_path / "d.png", depth_scale=10000)
+    assert d[0, 0] == 0 and d[1, 1] == 0 and d[2, 2] == np.float32(6.0)
+    assert (d > 0).sum() == 18
+    d = depth_to_metres(raw, 10000, invalid_values=invalid_depth_values("65535, 60000"))
+    assert d[2, 2] == 0 and (d > 0).sum() == 17
+    assert depth_to_metres(raw, 10000, depth_max_m=5.0)[2, 2] == 0  # beyond depth_max_m
+    assert invalid_depth_values(None) == (0.0, 65535.0)
+    assert invalid_depth_values("2047") == (0.0, 2047.0)
+    with pytest.raises(InputError, match="0,65535"):
+        invalid_depth_values("a,b")
+
+
 def test_decoder_messages_go_into_the_one_error(tmp_path, capfd):
     """libpng prints on fd 2 by itself; that text belongs in the error, not beside it."""
     import pytest
@@ -37,7 +58,7 @@ def test_decoder_messages_go_into_the_one_error(tmp_path, capfd):
     raw = bytearray((NYU / "depth_filled.png").read_bytes())
     rng = np.random.default_rng(0)
     messages = 0
-    for k in range(10):
+    for _ in range(10):
         bad = bytearray(raw)
         for _ in range(8):
             bad[int(rng.integers(100, len(bad)))] = int(rng.integers(0, 256))
