@@ -65,8 +65,20 @@ def _dispatch(argv: list[str]) -> int:
     return module.main(argv[1:])
 
 
+def _ignore_late_signals() -> None:
+    # The command's work is done and in place. The interpreter's teardown (Open3D's and
+    # numba's exit handlers) takes a moment, and Python puts the default SIGTERM action back
+    # for it, so a signal then killed a run that had completed (-15, nothing said).
+    try:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``pcseg COMMAND ...``; returns the exit status."""
+    as_program = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         signal.signal(signal.SIGTERM, raise_interrupted)
@@ -76,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         status = _dispatch(argv)
         sys.stdout.flush()
+        if as_program:  # not when called in-process (tests, other programs)
+            _ignore_late_signals()
         return status
     except KeyboardInterrupt:  # during the imports, before the command's own handling
         print(f"{prog}: interrupted", file=sys.stderr)

@@ -529,7 +529,9 @@ def test_cli_batch_hostile_items_fail_alone(tmp_path):
     assert sorted(r["id"] for r in recs) == sorted(r["id"] for r in rows)
     for r in recs:
         assert r["status"] == "failed" and r["exit"] == 2, r
-        assert r["error"].startswith(("pcseg label: error:", "pcseg sequence: error:")), r["error"]
+        # a sequence input is refused when the batch lists its files, before any job runs
+        assert r["error"].startswith(("pcseg label: error:", "pcseg sequence: error:")) or (
+            r["id"] in ("noseq", "missing") and "\n" not in r["error"]), r["error"]
     assert not list((out / batch.ITEMS).iterdir())  # no item folder, no temporary left
 
 
