@@ -26,11 +26,11 @@ COMMANDS = {
     "label": ("pcseg.apps.label", "label one RGB-D frame: labeled PLY, pictures, summary"),
     "sequence": ("pcseg.apps.sequence", "label a whole RGB-D sequence with inter-frame cliques"),
     "map": ("pcseg.apps.map", "fuse a labeled sequence into one labeled 3D map (mesh, plan)"),
-    "train": ("pcseg.apps.train", "fit a class model (per-class Gaussians) from labeled frames"),
+    "train": ("pcseg.apps.train", "fit a class model (a forest, or Gaussians) from labeled frames"),
     "eval": ("pcseg.apps.eval", "score labelings against ground truth: CSV, markdown, chart"),
     "ablation": ("pcseg.apps.ablation", "reproduce Table I of the paper: seven CRF variants"),
     "synth": ("pcseg.apps.synth", "write a synthetic RGB-D sequence with exact ground truth"),
-    "bench": ("pcseg.apps.bench", "per-stage timings and baselines measured in the same run"),
+    "bench": ("pcseg.apps.bench", "every mode timed as a whole process, beside a baseline"),
     "batch": ("pcseg.apps.batch",
               "label a manifest of frames and sequences: resumable, local or Ray"),
 }
