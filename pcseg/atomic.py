@@ -16,7 +16,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "finite_json"]
+__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "finite_json", "fsync_dir"]
 
 
 @contextlib.contextmanager
@@ -116,3 +116,17 @@ def write_json(path: str | Path, data: object, indent: int | None = 1) -> None:
     indent : int or None
     """
     write_text(path, json.dumps(finite_json(data), indent=indent, allow_nan=False) + "\n")
+
+
+def fsync_dir(path: str | Path) -> None:
+    """fsync a folder, so that a rename or a new file in it survives a crash."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

@@ -18,7 +18,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from pcseg.atomic import write_text
+from pcseg.atomic import fsync_dir, write_text
 from pcseg.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -104,20 +104,6 @@ def read_run_token(out: str | Path) -> str | None:
         return (Path(out) / STATE / "run").read_text().strip()
     except OSError:
         return None
-
-
-def fsync_dir(path: str | Path) -> None:
-    """fsync a folder, so that a rename or a new file in it survives a crash."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def replace_dir(src: Path, dst: Path, tag: str) -> None:

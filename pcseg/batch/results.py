@@ -18,7 +18,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from pcseg.batch.folder import fsync_dir
+from pcseg.atomic import fsync_dir
 from pcseg.errors import InputError
 
 log = logging.getLogger(__name__)

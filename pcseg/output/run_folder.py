@@ -33,6 +33,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from pcseg.atomic import fsync_dir
 from pcseg.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -232,20 +233,6 @@ def clean_leftovers(out: str | Path) -> None:
         shutil.rmtree(e.path, ignore_errors=True)
 
 
-def _fsync_dir(path: Path) -> None:
-    """fsync a folder, so that a rename in it survives a crash."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 class RunFolder:
     """The folder one run writes into, put in place of ``out`` when complete.
 
@@ -325,7 +312,7 @@ class RunFolder:
         except BaseException:
             self.discard()
             raise
-        _fsync_dir(self.out.parent)
+        fsync_dir(self.out.parent)
         if os.path.lexists(self._old):
             shutil.rmtree(self._old, ignore_errors=True)
         self._open = False

@@ -95,6 +95,30 @@ def _components(x: np.ndarray, k: int, seed: int) -> np.ndarray:
     return assign
 
 
+def output_classes(kind: str, label_map: LabelMap | None) -> tuple[str, tuple[str, ...]]:
+    """The label kind a model trained on ``kind`` frames predicts, and its class names.
+
+    Parameters
+    ----------
+    kind : str
+        Label kind of the training frames (``nyu13``, ``structure``, ...).
+    label_map : LabelMap or None
+        Merge applied to the frames' labels; it must map ``kind``.
+
+    Returns
+    -------
+    out_kind : str
+    names : tuple of str
+        Class names by class id (id 0 is the unlabeled class).
+    """
+    if label_map is None:
+        return kind, label_kind(kind)
+    if label_map.source != kind:
+        raise InputError(f"{label_map.name} maps {label_map.source} labels; the frames "
+                         f"have {kind} labels")
+    return label_map.target, label_kind(label_map.target)
+
+
 def train(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap | None = None,
           components: int = 3, min_pixels: int = 50, bilateral_kernel_px: int = 5,
           normal_smooth_px: int = 9, samples_per_class: int = 5000,
@@ -138,13 +162,7 @@ def train(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap | None 
     summary : TrainingSummary
     """
     label_kind(kind)
-    out_kind = kind
-    if label_map is not None:
-        if label_map.source != kind:
-            raise InputError(f"{label_map.name} maps {label_map.source} labels; the frames "
-                             f"have {kind} labels")
-        out_kind = label_map.target
-    out_names = label_kind(out_kind)
+    out_kind, out_names = output_classes(kind, label_map)
     if min_pixels < 1:
         raise InputError(f"min_pixels is {min_pixels}; expected at least 1")
     if not 1 <= components <= 16:

@@ -26,7 +26,7 @@ from pcseg.crf.features.geometry import (
 )
 from pcseg.crf.forest import ForestModel
 from pcseg.errors import InputError, check_choice
-from pcseg.evaluation.training.fit import TrainingSummary, lab_and_normals
+from pcseg.evaluation.training.fit import TrainingSummary, lab_and_normals, output_classes
 from pcseg.evaluation.training.frames import LabeledFrame
 from pcseg.evaluation.training.kinds import UNLABELED, label_kind
 from pcseg.evaluation.training.label_maps import LabelMap
@@ -179,13 +179,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         raise InputError(f"features {list(features)}: expected distinct names of "
                          f"{', '.join(GEOMETRY_FEATURES)}")
     cols = [GEOMETRY_FEATURES.index(f) for f in features]
-    out_kind = kind
-    if label_map is not None:
-        if label_map.source != kind:
-            raise InputError(f"{label_map.name} maps {label_map.source} labels; the frames "
-                             f"have {kind} labels")
-        out_kind = label_map.target
-    out_names = label_kind(out_kind)
+    out_kind, out_names = output_classes(kind, label_map)
     for name, v, lo in (("trees", trees, 1), ("max_depth", max_depth, 1),
                         ("min_samples_leaf", min_samples_leaf, 1),
                         ("pixels_per_frame", pixels_per_frame, 100), ("min_pixels", min_pixels, 1)):
