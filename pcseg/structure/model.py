@@ -91,6 +91,8 @@ class StructureModel:
     params : pcseg.structure.params.StructureParams
     supervised : bool
         Always False: ``label_frame`` re-estimates the colour Gaussians between rounds.
+    max_walls : int
+        Most wall labels this model (and the models a sequence carries it to) may hold.
 
     Raises
     ------
@@ -104,6 +106,7 @@ class StructureModel:
     color_std: np.ndarray
     params: StructureParams = field(default_factory=StructureParams)
     supervised: bool = False
+    max_walls: int = 8
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -187,7 +190,7 @@ class StructureModel:
         return replace(self, color_mean=mean, color_std=std, _cache=self._cache)
 
     def for_frame(self, features: Features, gravity: GravityEstimate | None = None,
-                  max_walls: int = 8, max_match_deg: float = 25.0,
+                  max_walls: int | None = None, max_match_deg: float = 25.0,
                   **options: Any) -> StructureModel:
         """This model carried to the next frame of a sequence.
 
@@ -205,7 +208,9 @@ class StructureModel:
         features : pcseg.crf.features.Features
             Of the new frame.
         gravity : pcseg.cloud.gravity.GravityEstimate, optional
-        max_walls : int
+        max_walls : int, optional
+            Most wall labels after this frame; default the model's own ``max_walls`` (the
+            ``--max-walls`` the sequence started with).
         max_match_deg : float
         **options
             Passed to :func:`pcseg.structure.walls.find_walls`.
@@ -217,6 +222,8 @@ class StructureModel:
         """
         from scipy.optimize import linear_sum_assignment
 
+        if max_walls is None:
+            max_walls = self.max_walls
         if gravity is None:
             gravity = estimate_gravity(features, prior=self.gravity.up)
         found = find_walls(features, gravity, max_walls=max_walls, **options)
@@ -269,7 +276,7 @@ class StructureModel:
             fit_mean, fit_std = fit_colors(features.lab, labels, len(mean), mean, std)
             new = slice(FIRST_WALL + n_old, None)
             mean[new], std[new] = fit_mean[new], fit_std[new]
-        model = StructureModel(gravity, walls, mean, std, self.params)
+        model = StructureModel(gravity, walls, mean, std, self.params, max_walls=self.max_walls)
         model._cache["geom"] = (features, geom)
         return model
 
@@ -460,7 +467,7 @@ def structure_model(features: Features, gravity: GravityEstimate, max_walls: int
     labels = np.where(features.valid, geom.argmin(axis=2), -1)
     k = FIRST_WALL + len(walls)
     mean, std = fit_colors(features.lab, labels, k)
-    model = StructureModel(gravity, walls, mean, std, params)
+    model = StructureModel(gravity, walls, mean, std, params, max_walls=int(max_walls))
     model._cache["geom"] = (features, geom)
     log.info("structure: %d wall direction(s) %s; floor %s, ceiling %s", len(walls),
              [round(w.area_m2, 2) for w in walls],

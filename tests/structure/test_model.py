@@ -46,3 +46,17 @@ def test_sequence_keeps_wall_names_and_label_indices(wall_purity):
     assert after[2][0] == before[2][0]     # the back wall kept its name all along
     assert after[1][0] not in {n for n, _ in before.values()}  # newly seen wall: new name
     assert after[1][0] != after[2][0]
+
+
+def test_carried_model_keeps_the_wall_limit_it_started_with():
+    """--max-walls holds for a whole sequence: a carried model adds no wall beyond it."""
+    config = LabelConfig(rounds=1)
+    first = box_room(yaw_deg=70, width=160, height=120)
+    model, _ = prepare_structure(first.frame, config, max_walls=1)
+    assert len(model.walls) == 1 and model.max_walls == 1
+    for yaw in (82, 94, 106):          # new wall directions come into view
+        room = box_room(yaw_deg=yaw, width=160, height=120)
+        _, features, _ = frame_inputs(room.frame, config)
+        model = model.for_frame(features)
+        assert len(model.walls) == 1 and model.max_walls == 1
+    assert len(model.for_frame(features, max_walls=3).walls) > 1  # unless told otherwise
