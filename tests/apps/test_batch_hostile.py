@@ -247,7 +247,9 @@ def test_kill_at_a_random_moment_then_resume(tmp_path, reference, sig, seed):
         assert "Traceback" not in stderr and "Stack" not in stderr, stderr
         lines = stderr.strip().splitlines()
         assert lines and lines[-1].startswith("pcseg batch: "), stderr
-        assert "rerun to resume" in lines[-1]
+        # a signal while the command is still importing (a loaded machine) stops it before
+        # the batch began: one line too, and nothing written
+        assert "rerun to resume" in lines[-1] or not out.exists(), stderr
     assert wait_gone(tag) == []  # no pool worker, item process or thread left running
     before = records(out) if (out / batch.RESULTS).exists() else []
     assert all(r["status"] == "done" for r in before)

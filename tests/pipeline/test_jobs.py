@@ -119,14 +119,19 @@ def _interrupt_after(monkeypatch, n_steps, exc):
     monkeypatch.setattr(sequence, "label_sequence", stopping)
 
 
-@pytest.mark.parametrize("exc, by", [(KeyboardInterrupt(), "SIGINT"),
-                                     (Interrupted(15), "SIGTERM")])
-def test_an_interrupted_sequence_keeps_the_frames_done_marked(tmp_path, monkeypatch, exc, by):
+# The exceptions are made in the test: a parametrized instance lives as long as the session,
+# and once raised its traceback keeps the run's Open3D tensors alive until Open3D's exit
+# check, which then reports them as leaked and makes the process exit 1.
+@pytest.mark.parametrize("make, by", [(KeyboardInterrupt, "SIGINT"),
+                                      (lambda: Interrupted(15), "SIGTERM")])
+def test_an_interrupted_sequence_keeps_the_frames_done_marked(tmp_path, monkeypatch, make, by):
     seq = small_sequence(tmp_path / "s", frames=4, width=64)
     out = tmp_path / "o"
+    exc = make()
     _interrupt_after(monkeypatch, 2, exc)
     with pytest.raises(type(exc)):
         jobs.run_job("sequence", {**seq, **SEQ, "every": 1}, out)
+    exc.__traceback__ = None
     s = json.loads((out / "summary.json").read_text())
     assert (s["status"], s["interrupted_at_frame"], s["interrupted_by"]) == \
         ("interrupted", 2, by)
