@@ -12,6 +12,7 @@ import importlib
 import os
 import signal
 import sys
+import threading
 
 from pcseg.errors import (
     EXIT_BAD_INPUT,
@@ -76,10 +77,33 @@ def _ignore_late_signals() -> None:
         pass
 
 
+def _redeliver_interrupts() -> None:
+    # A signal's exception can be raised inside a finalizer (numba's llvmlite objects are
+    # freed while kernels compile), where Python only prints it as "Exception ignored in
+    # ... Traceback" and goes on. Deliver the signal again a moment later, from ordinary
+    # code, so that it stops the command: one line and 130 / 143, no traceback. (Raised
+    # from this hook itself it would be ignored and printed in turn.)
+    default = sys.unraisablehook
+
+    def hook(unraisable: sys.UnraisableHookArgs) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, (KeyboardInterrupt, Interrupted)):
+            again = threading.Timer(0.05, signal.raise_signal,
+                                    args=(getattr(exc, "signal_number", signal.SIGINT),))
+            again.daemon = True
+            again.start()
+            return
+        default(unraisable)
+
+    sys.unraisablehook = hook
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``pcseg COMMAND ...``; returns the exit status."""
     as_program = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
+    if as_program:
+        _redeliver_interrupts()
     try:
         signal.signal(signal.SIGTERM, raise_interrupted)
     except ValueError:  # not the main thread: leave signals to the caller
