@@ -83,11 +83,15 @@ def label_digests(out):
     return found
 
 
-def assert_consistent(out):
-    """Every folder under items/ is the done item of its latest record; no temporary ones."""
+def assert_consistent(out, temporaries_ok=False):
+    """Every folder under items/ is the done item of its latest record; no temporary ones
+    (a stopped batch may leave the hidden temporary of an item cut short: the next run
+    removes it)."""
     recs = latest(out)
     items = out / batch.ITEMS
     for folder in items.iterdir() if items.exists() else ():
+        if temporaries_ok and folder.name.startswith(".tmp-"):
+            continue
         assert not folder.name.startswith("."), folder
         item = json.loads((folder / batch.ITEM_JSON).read_text())
         assert recs[folder.name]["status"] == "done"
@@ -254,7 +258,7 @@ def test_kill_at_a_random_moment_then_resume(tmp_path, reference, sig, seed):
     before = records(out) if (out / batch.RESULTS).exists() else []
     assert all(r["status"] == "done" for r in before)
     if out.exists():
-        assert_consistent(out)
+        assert_consistent(out, temporaries_ok=True)
     # resume: the same labels as the uninterrupted run, what was done stays done
     proc = pcseg_batch(m, "--out", out, "--workers", 2)
     assert proc.returncode == 0, (delay, proc.stdout, proc.stderr)
