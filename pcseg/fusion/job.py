@@ -183,7 +183,8 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
         def on_step(step):
             index = step.frame.meta.get("index", step.index + o.start)
             if o.every and (index - o.start) % o.every == 0:
-                write_label_files(path / "frames" / f"{index:06d}", step.frame, step.result)
+                write_label_files(path / "frames" / f"{index:06d}", step.frame, step.result,
+                                  ply_colors=o.ply_colors)
 
         capture, seq = _fuse(o, on_step)
         t_fused = time.perf_counter()

@@ -45,8 +45,23 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Pictures", "read_prev_labels", "write_label_files", "write_camera_render",
-           "write_pictures", "frame_summary", "save_frame"]
+__all__ = ["PLY_COLORS", "check_ply_colors", "Pictures", "read_prev_labels",
+           "write_label_files", "write_camera_render", "write_pictures", "frame_summary",
+           "save_frame"]
+
+
+#: Vertex colours of cloud.ply and regions/*.ply (``--ply-colors``): the photo, or pcseg's
+#: label palette, so that any viewer shows the labeling.
+PLY_COLORS = ("photo", "labels")
+
+
+def check_ply_colors(ply_colors: object) -> str:
+    """``ply_colors`` if it is one of :data:`PLY_COLORS`; InputError naming the flag
+    otherwise."""
+    if ply_colors not in PLY_COLORS:
+        raise InputError(f"--ply-colors is {ply_colors!r}; expected one of "
+                         f"{', '.join(PLY_COLORS)}")
+    return str(ply_colors)
 
 
 def read_prev_labels(path: str | Path, shape: tuple[int, int], n_labels: int) -> np.ndarray:
@@ -87,7 +102,8 @@ def read_prev_labels(path: str | Path, shape: tuple[int, int], n_labels: int) ->
 
 
 def write_label_files(out: str | Path, frame: Frame, result: FrameResult,
-                      per_region: bool = False, min_region_points: int = 500) -> dict[str, Any]:
+                      per_region: bool = False, min_region_points: int = 500,
+                      ply_colors: str = "photo") -> dict[str, Any]:
     """labels.png, overlay.png, cloud.ply and, with ``per_region``, regions/*.ply.
 
     Parameters
@@ -100,26 +116,38 @@ def write_label_files(out: str | Path, frame: Frame, result: FrameResult,
         Also write one PLY per connected labeled region into ``out/regions/``.
     min_region_points : int
         Smallest region written with ``per_region``.
+    ply_colors : {"photo", "labels"}
+        Vertex colours of the PLY files: the frame's colour image, or the label palette
+        (:func:`pcseg.output.palette.colorize`; dark grey
+        :data:`pcseg.output.palette.INVALID_RGB` for unlabeled points).
 
     Returns
     -------
     outputs : dict
         File names relative to ``out`` (``labels``, ``overlay``, ``cloud``, ``regions``)
         and ``cloud_points``, the vertices of cloud.ply.
+
+    Raises
+    ------
+    InputError
+        When ``ply_colors`` is not one of :data:`PLY_COLORS`; nothing is written.
     """
+    check_ply_colors(ply_colors)
     out = Path(out)
     labels, names = result.output_labels()
+    colors = frame.color if ply_colors == "photo" else colorize(labels)
     cloud = result.cloud
     components = label_components(labels)
     comments = [f"label {k} {n}" for k, n in enumerate(names)]
     write_labels_png(out / "labels.png", labels)
     write_overlay(out / "overlay.png", frame.color, labels, names)
-    n_points = write_ply(out / "cloud.ply", cloud.points, frame.color, cloud.normals,
+    comments.append(f"vertex colors {ply_colors}")
+    n_points = write_ply(out / "cloud.ply", cloud.points, colors, cloud.normals,
                          labels, components, cloud.valid, comments)
     outputs: dict[str, Any] = {"labels": "labels.png", "overlay": "overlay.png",
                                "cloud": "cloud.ply", "cloud_points": n_points}
     if per_region:
-        regions = write_region_plys(out / "regions", cloud.points, frame.color,
+        regions = write_region_plys(out / "regions", cloud.points, colors,
                                     cloud.normals, labels, components, cloud.valid,
                                     min_region_points, names)
         outputs["regions"] = [{**r, "file": f"regions/{Path(r['file']).name}"} for r in regions]
@@ -282,7 +310,7 @@ def save_frame(out: str | Path, frame: Frame, result: FrameResult, *,
                inputs: Mapping[str, Any] | None = None, config: LabelConfig | None = None,
                timings: Mapping[str, float] | None = None,
                started: float | None = None, overwrite: bool = False,
-               staged: bool = True) -> dict[str, Any]:
+               staged: bool = True, ply_colors: str = "photo") -> dict[str, Any]:
     """Write every file of one labeled frame, summary.json last, as one folder.
 
     The files are written into a temporary sibling of ``out`` that replaces ``out`` when
@@ -317,6 +345,8 @@ def save_frame(out: str | Path, frame: Frame, result: FrameResult, *,
         Replace ``out`` even when it is a non-empty folder that is not a pcseg output.
     staged : bool
         False: write into ``out`` directly (its caller stages it, like ``pcseg batch``).
+    ply_colors : {"photo", "labels"}
+        Vertex colours of cloud.ply and regions/ (see :func:`write_label_files`).
 
     Returns
     -------
@@ -328,18 +358,21 @@ def save_frame(out: str | Path, frame: Frame, result: FrameResult, *,
     ------
     InputError
         When ``out`` is a file, under a file, not writable, or a non-empty folder that is
-        not a pcseg output (without ``overwrite``); nothing is written.
+        not a pcseg output (without ``overwrite``), or for a ``ply_colors`` not in
+        :data:`PLY_COLORS`; nothing is written.
     """
+    check_ply_colors(ply_colors)  # before the folder is staged
     with staged_folder(out, overwrite, staged) as folder:
         return _write_frame(folder, frame, result, gravity, per_region, min_region_points,
-                            render, inputs, config, timings, started)
+                            render, inputs, config, timings, started, ply_colors)
 
 
 def _write_frame(out: Path, frame, result, gravity, per_region, min_region_points, render,
-                 inputs, config, timings, started) -> dict[str, Any]:
+                 inputs, config, timings, started, ply_colors) -> dict[str, Any]:
     timings = dict(timings or {})
     t0 = time.perf_counter()
-    outputs = write_label_files(out, frame, result, per_region, min_region_points)
+    outputs = write_label_files(out, frame, result, per_region, min_region_points,
+                                ply_colors)
     timings["export"] = (time.perf_counter() - t0) * 1e3
     pictures = write_pictures(out, frame, result, gravity, render)
     outputs.update(pictures.outputs)

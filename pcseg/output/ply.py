@@ -4,6 +4,12 @@ The writers take the organized (H, W) maps of one frame, validate them once and 
 valid pixels, atomically (:func:`pcseg.atomic.atomic_path`). Every vertex carries its
 label, its region (:func:`pcseg.output.components.label_components`) and the pixel it
 came from, so a PLY can be mapped back onto the image.
+
+The label and region are written twice more, under the names viewers read: CloudCompare
+loads only ``scalar_*`` properties as scalar fields (``scalar_label`` becomes the field
+``label``; every other extra property is dropped), and MeshLab reads no per-vertex value
+but ``quality``. plyfile, trimesh and Open3D's tensor reader read every property, so
+``label`` / ``region`` / ``pixel_index`` stay ints for the readers that expect them.
 """
 
 from __future__ import annotations
@@ -31,6 +37,9 @@ _PLY_PROPERTIES = (
     + [(n, "u1", "uchar") for n in ("red", "green", "blue")]
     + [(n, "<f4", "float") for n in ("nx", "ny", "nz")]
     + [(n, "<i4", "int") for n in ("label", "region", "pixel_index")]
+    # The same values for viewers (module docstring); float, as CloudCompare's scalar
+    # fields and MeshLab's quality are float anyway.
+    + [(n, "<f4", "float") for n in ("scalar_label", "scalar_region", "quality")]
 )
 PLY_DTYPE = np.dtype([(n, t) for n, t, _ in _PLY_PROPERTIES])
 
@@ -67,6 +76,9 @@ def _write_vertices(path: str | Path, flat: Mapping[str, np.ndarray], selected: 
     vertex["label"] = flat["labels"][selected]
     vertex["region"] = flat["regions"][selected]
     vertex["pixel_index"] = selected
+    vertex["scalar_label"] = vertex["label"]
+    vertex["scalar_region"] = vertex["region"]
+    vertex["quality"] = vertex["label"]
     lines = ["ply", "format binary_little_endian 1.0"]
     lines += ["comment " + " ".join(str(c).split()) for c in comments]
     lines += [f"element vertex {selected.size}"]
@@ -84,7 +96,8 @@ def write_ply(path: str | Path, points: np.ndarray, colors: np.ndarray, normals:
     """Write the valid pixels of an organized labeled cloud as a binary PLY, atomically.
 
     Vertex properties, in order: float x y z, uchar red green blue, float nx ny nz,
-    int label, int region, int pixel_index (``row * W + col``).
+    int label, int region, int pixel_index (``row * W + col``), then float
+    scalar_label, scalar_region (for CloudCompare) and quality (the label, for MeshLab).
 
     Parameters
     ----------

@@ -46,7 +46,13 @@ from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError, Inter
 from pcseg.io.headers import set_max_pixels
 from pcseg.output import colorize, labels_to_png_array, timeline_image, write_image
 from pcseg.output.background import BackgroundWriter
-from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
+from pcseg.output.frame_files import (
+    check_ply_colors,
+    read_prev_labels,
+    save_frame,
+    write_label_files,
+    write_pictures,
+)
 from pcseg.output.run_folder import RunFolder, check_out, clean_leftovers, summary_head
 from pcseg.pipeline import options as opts
 from pcseg.pipeline.frame import label_frame
@@ -137,6 +143,7 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path, *,
     if o.min_region_points < 1:
         raise InputError(f"--min-region-points is {o.min_region_points}; expected >= 1")
     opts.check_labels_options(o)
+    check_ply_colors(o.ply_colors)
     if staged:
         clean_leftovers(check_out(out, overwrite=o.overwrite,
                                   inputs=(o.color, o.depth, o.intrinsics, o.model)))
@@ -163,7 +170,8 @@ def label_frame_job(options: Mapping[str, Any], out: str | Path, *,
     outputs = save_frame(out, frame, result, gravity=gravity, per_region=o.per_region,
                          min_region_points=o.min_region_points, render=not o.no_render,
                          inputs=summary_inputs, config=config, timings=timings,
-                         started=t_start, overwrite=o.overwrite, staged=staged)
+                         started=t_start, overwrite=o.overwrite, staged=staged,
+                         ply_colors=o.ply_colors)
     log_label.info("wrote %s (%.0f ms in all)", out, (time.perf_counter() - t_start) * 1e3)
     return JobResult(out, outputs.get("render_error"))
 
@@ -227,6 +235,7 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
     set_max_pixels(o.max_pixels)
     config = opts.label_config(o)
     opts.check_labels_options(o)
+    check_ply_colors(o.ply_colors)
     if o.every < 0 or o.start < 0 or (o.max_frames is not None and o.max_frames < 1):
         raise InputError("--every and --start must be >= 0 and --max-frames >= 1")
     folder = RunFolder(out, o.overwrite, staged, inputs=(o.input, o.intrinsics, o.model))
@@ -329,7 +338,7 @@ class _SequenceRun:
             self.writer.submit(write_image, out / "labels" / f"{stem}.png",
                                labels_to_png_array(res.output_labels()[0]))
             if o.every and (index - o.start) % o.every == 0:
-                write_label_files(out / "frames" / stem, frame, res)
+                write_label_files(out / "frames" / stem, frame, res, ply_colors=o.ply_colors)
             counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
             rss = rss_mb()
             self.peak_rss = max(self.peak_rss, rss)
@@ -388,7 +397,7 @@ class _SequenceRun:
         # Structure sequences can gain wall labels on the way: pad earlier frames' fractions.
         fractions = [np.pad(f, (0, len(names) - len(f))) for f in self.fractions]
         write_image(out / "timeline.png", timeline_image(fractions, self.thumbs, names))
-        write_label_files(out / "last", last.frame, last.result)
+        write_label_files(out / "last", last.frame, last.result, ply_colors=o.ply_colors)
         gravity = last.result.model.gravity if o.labels == "structure" else None
         pictures = Pictures() if interrupted is not None else \
             write_pictures(out / "last", last.frame, last.result, gravity,

@@ -334,9 +334,10 @@ OPTIONS: tuple[Option, ...] = (
                 "4 for 640x480 at 2 cm)"),
     Option("weight_threshold", float, 1.0, commands=_MAP, group="map", minimum=0,
            maximum=1e6, help="voxels seen by fewer frames are left out of the mesh"),
-    Option("ply_colors", str, "photo", commands=_MAP, group="output",
+    Option("ply_colors", str, "photo", commands=COMMANDS, group="output",
            choices=lambda: ("labels",),
-           help="vertex colours of the PLY files: photo (fused RGB) or labels (palette)"),
+           help="vertex colours of the PLY files: photo (the colour image; fused RGB in "
+                "a map) or labels (pcseg's label palette)"),
     Option("no_render", bool, commands=_MAP, group="output",
            help="skip the offscreen views.png"),
 )

@@ -11,7 +11,8 @@ from pcseg.output.components import label_components
 
 PLY_PROPERTIES = [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"),
                   ("blue", "u1"), ("nx", "f4"), ("ny", "f4"), ("nz", "f4"), ("label", "i4"),
-                  ("region", "i4"), ("pixel_index", "i4")]
+                  ("region", "i4"), ("pixel_index", "i4"), ("scalar_label", "f4"),
+                  ("scalar_region", "f4"), ("quality", "f4")]
 
 
 def organized(labels, seed=0):
@@ -52,6 +53,10 @@ def test_write_ply_round_trip(tmp_path, blocks):
     assert np.array_equal(pix, np.flatnonzero(valid))  # raster order, valid pixels only
     assert np.array_equal(v["label"], blocks.ravel()[pix])
     assert np.array_equal(v["region"], regions.ravel()[pix])
+    # The copies for viewers: CloudCompare's scalar fields, MeshLab's quality.
+    assert np.array_equal(v["scalar_label"], v["label"])
+    assert np.array_equal(v["scalar_region"], v["region"])
+    assert np.array_equal(v["quality"], v["label"])
     xyz = np.stack([v["x"], v["y"], v["z"]], axis=1)
     assert np.array_equal(xyz, points.reshape(-1, 3)[pix])
     assert np.array_equal(np.stack([v["red"], v["green"], v["blue"]], 1),
