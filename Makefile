@@ -3,11 +3,12 @@ PY      ?= python3
 VENV    ?= .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-SYSLIBS := libusb-1.0-0 libgomp1 libgl1 libegl1 libvulkan1 mesa-vulkan-drivers
+SYSLIBS := libusb-1.0-0 libgomp1 libgl1 libegl1 libvulkan1 mesa-vulkan-drivers cloudcompare
 
 .PHONY: demo test lint bench syslibs clean
 
-# System libraries Open3D needs (CPU offscreen rendering goes through Mesa's lavapipe).
+# System libraries Open3D needs (CPU offscreen rendering goes through Mesa's lavapipe), and
+# CloudCompare, which tests/output/test_ply_readers.py runs on the PLY files.
 syslibs:
 	@missing=""; for p in $(SYSLIBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
