@@ -53,7 +53,8 @@ DEPTH_ONLY = {"0002": (None, "depth_filled.png", 10000.0, NYU_640, "label13.png"
 CLASSES = {1: "floor", 2: "ceiling", 3: "wall", 4: "other"}
 
 # Options of pcseg.structure.walls.find_walls in the grids (the rest are StructureParams).
-WALL_OPTIONS = ("reference_share", "min_plane_share", "recess_max_m", "top_min_share")
+WALL_OPTIONS = ("reference_share", "min_plane_share", "recess_max_m", "top_min_share",
+                "crossing_share")
 LOO_GRID = {
     "color_weight": [1.0, 2.0],
     "other_cost": [4.5, 6.0],
@@ -65,12 +66,14 @@ LOO_GRID = {
 ABLATION = {
     "previous defaults (all rules off)": dict(
         reference_share=1 / 3, min_plane_share=0.1, recess_max_m=0.0, top_min_share=1.0,
+        crossing_share=1.0,
         wall_back_margin_m=1e9, ceiling_max_tilt_deg=90.0, plane_sigma_per_m2=0.003,
         other_cost=4.5, color_weight=1.0, floor_color_cap=12.0),
     "reference = farthest with 1/3 of the best area": dict(reference_share=1 / 3,
                                                           min_plane_share=0.1),
     "no recess rule": dict(recess_max_m=0.0),
     "no proud-stretch (cut off by the view) rule": dict(top_min_share=1.0),
+    "no crossing-wall (furniture front) rule": dict(crossing_share=1.0),
     "no back margin (recesses are wall)": dict(wall_back_margin_m=1e9),
     "ceiling on any tilt": dict(ceiling_max_tilt_deg=90.0),
     "plane noise 0.003 z^2": dict(plane_sigma_per_m2=0.003),
@@ -189,6 +192,9 @@ def main(argv=None):
     p.add_argument("--max-walls", type=int, default=4)
     p.add_argument("--synth", type=int, default=0, metavar="N",
                    help="also evaluate N synthetic rooms (pcseg.synth seeds 0..N-1)")
+    p.add_argument("--synth-first", type=int, default=0, metavar="S",
+                   help="first synthetic seed (validation rooms: e.g. --synth 16 "
+                        "--synth-first 8 for seeds 8-23; the reported rooms are 0-7)")
     p.add_argument("--loo", action="store_true",
                    help="choose the parameters leave-one-frame-out and report held out")
     p.add_argument("--ablation", action="store_true", help="each rule off in turn")
@@ -204,7 +210,8 @@ def main(argv=None):
     cases = [Case(n, *nyu_frame(Path(args.data) / n, FRAMES[n]), config) for n in args.frames]
     extra = [Case(n, *nyu_frame(Path(args.data) / n, s), config) for n, s in DEPTH_ONLY.items()
              if (Path(args.data) / n).is_dir()]
-    synth = [Case(f"syn{s}", *synth_frame(s), config) for s in range(args.synth)]
+    seeds = range(args.synth_first, args.synth_first + args.synth)
+    synth = [Case(f"syn{s}", *synth_frame(s), config) for s in seeds]
     rows = {c.name: c.run(max_walls=args.max_walls, check=True) for c in cases + extra + synth}
     print(f"strict structure accuracy vs ground truth floor/ceiling/wall/other (NYU13 "
           f"mapped; solver {args.solver}; library defaults)")

@@ -11,7 +11,9 @@ wall). Nearer planes that reach up to the ceiling (a soffit) or are cut off by t
 the view with no floor behind them (a chimney breast, a wall jog) are walls too; parallel
 planes in front that show their top edge (cupboard fronts, bookcases, a sofa back) are
 left to "other". A reference plane with floor visible behind it is furniture standing in
-the room and is dropped.
+the room and is dropped, and so is one that another direction's wall passes through (seen
+on both sides of it: a wardrobe filling the view, with the wall it stands against beside
+it).
 """
 
 from __future__ import annotations
@@ -154,7 +156,7 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                min_area_m2: float = 0.15, max_planes: int = 3,
                reference_share: float = 0.05, min_plane_share: float = 0.05,
                recess_max_m: float = 0.3, top_share: float = 0.04,
-               top_min_share: float = 0.03) -> list[Wall]:
+               top_min_share: float = 0.03, crossing_share: float = 0.05) -> list[Wall]:
     """Wall directions and their planes in one frame.
 
     Parameters
@@ -191,6 +193,14 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         the top ``top_share`` of the image rows is a wall too (a chimney breast or a wall
         jog cut off by the view); furniture shows its top edge, with the wall above it.
         1 disables the rule.
+    crossing_share : float
+        A reference plane that another direction's reference wall crosses (more than
+        this share of that wall's area more than 15 cm behind the plane, and as much
+        more than 15 cm in front of it) is the front of something standing in the room,
+        not its boundary (a wardrobe filling the view, with the wall it stands against
+        seen beside it), and its direction is dropped; a wall wholly behind it (a room
+        seen through an opening) does not count. Real walls of the synthetic validation
+        rooms show 0.00, furniture fronts 0.33 and more. 1 disables the rule.
 
     Returns
     -------
@@ -266,10 +276,47 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         if any(angle_deg(direction, w.direction) < min_wall_separation_deg for w in walls):
             continue
         walls.append(Wall("", direction, planes, plane_area))
+    if crossing_share < 1.0 and len(walls) > 1:
+        walls = _drop_furniture_fronts(walls, pa, na, aa, crossing_share)
     walls.sort(key=lambda w: -w.area_m2)
     for k, w in enumerate(walls):
         w.name = f"wall-{k + 1}"
     return walls
+
+
+def _drop_furniture_fronts(walls, pv, nv, av, share, inlier_m=0.04, max_angle_deg=25.0,
+                           margin_m=0.15):
+    """Walls whose reference plane no other direction's reference wall passes through.
+
+    Wall B's reference plane crosses wall A's when more than ``share`` of B's inlier
+    area lies more than ``margin_m`` behind A's plane and more than ``share`` in front of
+    it: B is seen on both sides of A, so it goes on behind A, and A is the front of
+    something standing in the room (a wardrobe filling the view, with the wall it stands
+    against seen beside it). A wall B wholly behind A (another room seen through an
+    opening past A's end) does not cross it. A is dropped unless it crosses B as much
+    (two walls seen from both sides, a jog).
+    """
+    cos = np.cos(np.radians(max_angle_deg))
+    refs = [w.planes[0] for w in walls]
+    inl = [(np.abs(pv @ r[:3] + r[3]) < inlier_m) & (nv @ r[:3] > cos) for r in refs]
+
+    def crossing(a, b):  # how much of b lies on both sides of a's plane
+        w = av[inl[b]]
+        if not len(w):
+            return 0.0
+        d = pv[inl[b]] @ refs[a][:3] + refs[a][3]
+        total = max(float(w.sum()), 1e-12)
+        return min(float(w[d < -margin_m].sum()), float(w[d > margin_m].sum())) / total
+
+    keep = []
+    for a, wall in enumerate(walls):
+        pairs = [(crossing(a, b), crossing(b, a)) for b in range(len(walls)) if b != a]
+        if any(ab > share and ab > ba for ab, ba in pairs):
+            log.debug("wall plane %s dropped: another wall goes on behind it %s",
+                      np.round(refs[a], 2).tolist(), np.round(pairs, 2).tolist())
+            continue
+        keep.append(wall)
+    return keep
 
 
 def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max_planes,
