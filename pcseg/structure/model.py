@@ -59,23 +59,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate, estimate_gravity
-from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD, gaussian_cost
 from pcseg.errors import InputError
-from pcseg.structure.params import CEILING, CLASS_IDS, FIRST_WALL, FLOOR, OTHER, StructureParams
+from pcseg.structure.params import CLASS_IDS, FIRST_WALL, OTHER, StructureParams
+from pcseg.structure.unaries import color_caps, combined_unaries, geometric_costs, lab_moments
 from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
 if TYPE_CHECKING:
     from pcseg.crf.features import Features
 
 log = logging.getLogger(__name__)
-
-
-def _angle_deg_map(normals, n):
-    """(H, W) float32 angle in degrees between each normal and ``n``."""
-    c = np.clip(normals @ np.asarray(n, np.float32), -1.0, 1.0)
-    return np.degrees(np.arccos(c))
 
 
 @dataclass
@@ -155,7 +149,8 @@ class StructureModel:
         return lut[np.asarray(labels) + 1]
 
     def geometric_unaries(self, features: Features) -> np.ndarray:
-        """(H, W, K) float32 geometric costs G(s, k) (cached per features object)."""
+        """(H, W, K) float32 geometric costs G(s, k) (cached per features object: a
+        sequence computes them once per frame, in :meth:`for_frame` or ``track``)."""
         # The features object itself is the key (not its id, which a later object may
         # reuse once this one is freed).
         hit = self._cache.get("geom")
@@ -170,18 +165,19 @@ class StructureModel:
         each pixel's best label (the floor's at ``params.floor_color_cap``)."""
         u = gaussian_cost(features.lab, self.color_mean, self.color_std)
         best = u.min(axis=2, keepdims=True)
-        cap = np.full(u.shape[2], self.params.color_cap, np.float32)
-        # Nothing lies flush on a floor but floor (rugs are floor too): colour alone must
-        # not take a pixel on the floor plane off the floor (a shadow, a dark board).
-        cap[FLOOR] = min(self.params.floor_color_cap, self.params.color_cap)
-        return np.minimum(u, best + cap)
+        return np.minimum(u, best + color_caps(self.params, u.shape[2]))
 
     def unaries(self, features: Features) -> np.ndarray:
         """(H, W, K) float32 unaries of a frame's :class:`pcseg.crf.features.Features`."""
-        u = self.geometric_unaries(features) + \
-            np.float32(self.params.color_weight) * self.color_unaries(features)
-        u[~features.valid] = 0.0
-        return u.astype(np.float32, copy=False)
+        return self.unaries_and_argmin(features)[0]
+
+    def unaries_and_argmin(self, features: Features) -> tuple[np.ndarray, np.ndarray]:
+        """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid), found
+        in the same pass (see :attr:`pcseg.crf.energy.EnergyTerms.best`)."""
+        best = np.empty(features.valid.shape, np.int32)
+        u = combined_unaries(features, self.geometric_unaries(features), self.color_mean,
+                             self.color_std, self.params, best)
+        return u, best
 
     def refit(self, features: Features, labels: np.ndarray) -> StructureModel:
         """The colour Gaussians re-estimated from a labeling ((H, W) int); geometry kept."""
@@ -312,7 +308,8 @@ def geometric_unaries(features: Features, gravity: GravityEstimate, walls: Seque
 
     Parameters
     ----------
-    features : pcseg.crf.features.Features
+    features : pcseg.crf.features.Features or pcseg.cloud.organized.OrganizedCloud
+        Its points, normals and valid mask.
     gravity : pcseg.cloud.gravity.GravityEstimate
     walls : sequence of pcseg.structure.walls.Wall
     params : pcseg.structure.params.StructureParams, optional
@@ -320,53 +317,9 @@ def geometric_unaries(features: Features, gravity: GravityEstimate, walls: Seque
     Returns
     -------
     (H, W, 3 + len(walls)) float32
-        0 where invalid.
+        0 where invalid (computed by :func:`pcseg.structure.unaries.geometric_costs`).
     """
-    params = params or StructureParams()
-    points, normals, valid = cloud_arrays(features)
-    h, w = valid.shape
-    k = FIRST_WALL + len(walls)
-    u = np.empty((h, w, k), np.float32)
-    z = points[..., 2]
-    sig_n = np.float32(params.normal_sigma_deg) + np.float32(params.normal_sigma_per_m) * z
-    sig_d = np.float32(params.plane_sigma_m) + np.float32(params.plane_sigma_per_m2) * z * z
-    cap = np.float32(params.max_cost)
-
-    def plane_cost(plane, one_sided=False):
-        n = plane[:3].astype(np.float32)
-        dist = points @ n + np.float32(plane[3])  # > 0 on the room side
-        if one_sided:
-            back = np.float32(min(params.wall_back_margin_m, 1e6))
-            dist = np.maximum(dist - np.float32(params.wall_front_margin_m), 0.0) + \
-                np.minimum(dist + back, 0.0)
-        a = _angle_deg_map(normals, n) / sig_n
-        return np.minimum(0.5 * a * a, cap) + np.minimum(0.5 * (dist / sig_d) ** 2, cap)
-
-    up = np.asarray(gravity.up, np.float32)
-    if gravity.floor_plane is not None:
-        u[..., FLOOR] = plane_cost(gravity.floor_plane)
-    else:
-        u[..., FLOOR] = params.absent_cost
-    tilt = _angle_deg_map(normals, -up)
-    a = tilt / (np.float32(params.ceiling_sigma_factor) * sig_n)
-    ceiling_cost = np.minimum(0.5 * a * a, cap)
-    if params.ceiling_max_tilt_deg < 90.0:
-        ceiling_cost = np.where(tilt > np.float32(params.ceiling_max_tilt_deg), cap,
-                                ceiling_cost)
-    h_cam = points @ up  # height above the camera
-    low = np.float32(params.ceiling_min_height_m)
-    below = np.maximum(low - h_cam, 0.0) / sig_d
-    u[..., CEILING] = ceiling_cost + np.minimum(0.5 * below ** 2, cap)
-    u[..., OTHER] = params.other_cost
-    for j, wall in enumerate(walls):
-        if not wall.seen:
-            u[..., FIRST_WALL + j] = params.absent_cost
-            continue
-        costs = [plane_cost(wall.planes[0], one_sided=True)]
-        costs += [plane_cost(p) for p in wall.planes[1:]]
-        u[..., FIRST_WALL + j] = np.min(np.stack(costs), axis=0)
-    u[~valid] = 0.0
-    return u
+    return geometric_costs(features, gravity, walls, params)
 
 
 def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
@@ -403,29 +356,25 @@ def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
     labels = np.asarray(labels)
     if labels.shape != lab.shape[:2]:
         raise InputError(f"labels have shape {labels.shape}; expected {lab.shape[:2]}")
-    sel = (labels >= 0) & (labels < n_labels)
-    x = lab[sel].astype(np.float64)
-    y = labels[sel]
-    if not len(x):
+    # One pass of sums over the image (compiled), no copy of the labeled pixels.
+    counts, sums, sq = lab_moments(lab, labels, n_labels)
+    total = int(counts.sum())
+    if not total:
         raise InputError("no labeled pixel to fit colours to")
-    counts = np.bincount(y, minlength=n_labels)
-    sums = np.zeros((n_labels, 3))
-    sq = np.zeros((n_labels, 3))
-    for c in range(3):  # bincount adds in the same order as np.add.at, ~10x faster
-        sums[:, c] = np.bincount(y, weights=x[:, c], minlength=n_labels)
-        sq[:, c] = np.bincount(y, weights=x[:, c] * x[:, c], minlength=n_labels)
     n = np.maximum(counts, 1)[:, None]
     mean = sums / n
     std = np.sqrt(np.maximum(sq / n - mean ** 2, 0.0))
+    all_mean = sums.sum(axis=0) / total
+    all_std = np.sqrt(np.maximum(sq.sum(axis=0) / total - all_mean ** 2, 0.0))
     small = counts < min_pixels
     if small.any():
         if previous_mean is not None:
             mean[small], std[small] = previous_mean[small], previous_std[small]
         else:
-            mean[small], std[small] = x.mean(axis=0), x.std(axis=0)
+            mean[small], std[small] = all_mean, all_std
     for k in broad:
         if 0 <= k < n_labels:
-            std[k] = np.maximum(std[k], x.std(axis=0))
+            std[k] = np.maximum(std[k], all_std)
     return mean, np.maximum(std, MIN_COLOR_STD)
 
 
