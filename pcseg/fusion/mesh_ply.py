@@ -9,6 +9,11 @@ region id); then the same values again under the names viewers read: ``scalar_la
 ``element face`` with ``property list uchar int vertex_indices``.
 The header names the labels as ``cloud.ply`` does (``comment label K NAME``). Files are
 written atomically.
+
+plyfile, trimesh and Open3D's ``o3d.t.io.read_point_cloud`` read every property; Open3D's
+``o3d.t.io.read_triangle_mesh`` keeps only positions, colours, normals and faces (measured
+with Open3D 0.20), so a mesh's vertex labels come from reading it as a point cloud (the
+same vertices, in the same order). tests/output/test_ply_readers.py checks every reader.
 """
 
 from __future__ import annotations

@@ -37,6 +37,10 @@ def test_mesh_round_trip(tmp_path):
     mesh = o3d.t.io.read_triangle_mesh(str(path))
     assert np.allclose(mesh.vertex.positions.numpy(), pts)
     assert np.array_equal(mesh.triangle.indices.numpy(), tris)
+    # Open3D's mesh reader drops the extra vertex properties; the point reader keeps them.
+    vertices = o3d.t.io.read_point_cloud(str(path))
+    assert np.array_equal(vertices.point.positions.numpy(), mesh.vertex.positions.numpy())
+    assert np.array_equal(vertices.point["label"].numpy().ravel(), labels)
     import trimesh
     tm = trimesh.load(str(path), process=False)
     assert np.allclose(tm.vertices, pts, atol=1e-6) and len(tm.faces) == 3
