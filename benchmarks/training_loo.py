@@ -16,17 +16,38 @@ on the other frames and scored on the held-out one, beside baselines on the same
 - ``structure-fair``: the same labeling with ``other`` mapped to the most frequent
   non-structure class of the training frames (the best a single class can do for it);
 - ``structure+forest``: the same labeling with each ``other`` pixel given the forest's most
-  probable class that is not floor, ceiling or wall (a fusion of the two, not a pcseg mode).
+  probable class that is not floor, ceiling or wall (a fusion of the two, not a pcseg mode);
+- ``layout-forest+crf`` / ``layout-forest``: a forest over the same features plus the
+  structure mode's layout evidence (:data:`pcseg.crf.features.geometry.STRUCTURE_FEATURES`:
+  its geometric floor / ceiling / wall costs and the offset in front of the nearest layout
+  wall, computed from each frame's own gravity and walls at training and at labeling).
 
 Scores on the held-out frame's pixels with depth and a ground-truth label: pixel accuracy
 (a pixel with depth but no prediction is wrong) and mean IoU over the 13 classes that
-occur in the ground truth or the prediction. Prints a table; ``--json`` writes the numbers.
+occur in the ground truth or the prediction.
+
+The structure task (a second table): forests trained with ``nyu13-to-structure`` (floor /
+ceiling / wall / other) on the other two frames, scored by strict structure accuracy as
+benchmarks/structure_accuracy.py scores the untrained structure mode (wall-N counts as
+wall; a pixel with depth and a ground-truth class but no label is wrong), with mean IoU
+over the four classes and the wall and floor IoU:
+
+- ``structure``: the untrained structure mode;
+- ``s-forest+crf``: a structure forest over colour and geometry;
+- ``s-layout-forest+crf``: the same with the structure features;
+- ``s-layout-forest+synth+crf``: the same, trained also on ``--synth`` furnished rooms of
+  :mod:`pcseg.synth` (320x240, Kinect-like noise, exact classes; seeds 1000.., never the
+  rooms benchmarks/structure_accuracy.py reports).
+
+Every forest has the same hyperparameters (the options below, not tuned on the held-out
+frames). Prints both tables; ``--json`` writes the numbers.
 
     .venv/bin/python benchmarks/training_loo.py
-    .venv/bin/python benchmarks/training_loo.py --trees 40 --json out/training_loo.json
+    .venv/bin/python benchmarks/training_loo.py --trees 40 --synth 6 --json out/training_loo.json
 """
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -35,10 +56,15 @@ from pathlib import Path
 
 import numpy as np
 
+from pcseg.evaluation.metrics import per_class_iou, pixel_accuracy
 from pcseg.evaluation.training import (
+    DEFAULT_FEATURES,
+    LAYOUT_FEATURES,
     NYU13_NAMES,
+    LabeledFrame,
     class_ids,
     load_labeled_frame,
+    read_label_map,
     train,
     train_forest,
 )
@@ -61,14 +87,44 @@ FRAMES = {
 }
 STRUCTURE_TO_NYU = {"floor": 5, "ceiling": 3, "wall": 12}
 METHODS = ("forest+crf", "forest", "gaussian+crf", "most-frequent", "structure",
-           "structure-fair", "structure+forest")
+           "structure-fair", "structure+forest", "layout-forest+crf", "layout-forest")
+S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-forest+synth+crf")
+S_CLASSES = {1: "floor", 2: "ceiling", 3: "wall", 4: "other"}
+TO_STRUCTURE = read_label_map("nyu13-to-structure")
+SYNTH_TO_STRUCTURE = read_label_map("synth-to-structure")
+_CACHE = {}
 
 
 def load(data, name):
-    color, depth, scale, intr, labels = FRAMES[name]
-    folder = Path(data) / name
-    return load_labeled_frame(folder / color, folder / depth, folder / labels, "nyu13", intr,
-                              depth_scale=scale, name=name)
+    key = (str(data), name)
+    if key not in _CACHE:
+        color, depth, scale, intr, labels = FRAMES[name]
+        folder = Path(data) / name
+        _CACHE[key] = load_labeled_frame(folder / color, folder / depth, folder / labels,
+                                         "nyu13", intr, depth_scale=scale, name=name)
+    return _CACHE[key]
+
+
+def synth_rooms(n, first_seed=1000):
+    """``n`` furnished synthetic rooms (structure labels), seeds not used for reporting."""
+    from pcseg import synth
+    out = []
+    for seed in range(first_seed, first_seed + n):
+        sf = next(iter(synth.make_sequence(seed, 1, 320, 240, noise=True)))
+        frame = dataclasses.replace(sf.frame, name=f"synth-{seed}")
+        out.append(LabeledFrame(frame, sf.classes.astype(np.int32), "synth")
+                   .merged(SYNTH_TO_STRUCTURE))
+    return out
+
+
+def structure_scores(pred, gt13, has_depth):
+    """Strict structure accuracy (as benchmarks/structure_accuracy.py), mean and per-class IoU.
+
+    ``pred`` holds structure class ids (1 floor, 2 ceiling, 3 wall, 4 other), -1 unlabeled."""
+    gt = np.where(has_depth, TO_STRUCTURE.apply(gt13), 0)
+    iou = {S_CLASSES[c]: v for c, v in per_class_iou(pred, gt).items() if c in S_CLASSES}
+    return {"accuracy": pixel_accuracy(pred, gt), "mean_iou": float(np.mean(list(
+        iou.values()))), "iou": iou, "pixels": int((gt > 0).sum())}
 
 
 def scores(pred, gt, has_depth):
@@ -133,6 +189,28 @@ def held_out(data, test, others, args, config):
     res_s = label_frame(lf.frame, config, model=mode.model, inputs=mode.inputs)
     out["structure"] = scores(structure_classes(res_s, -1), gt, has_depth)
     out["structure-fair"] = scores(structure_classes(res_s, fair), gt, has_depth)
+    kw = dict(trees=args.trees, max_depth=args.max_depth, min_samples_leaf=args.min_leaf,
+              pixels_per_frame=args.pixels, seed=args.seed)
+    layout, _ = train_forest((load(data, n) for n in others), "nyu13", features=LAYOUT_FEATURES,
+                             **kw)
+    res_l = label_frame(lf.frame, config, model=layout, inputs=inputs)
+    out["layout-forest+crf"] = scores(class_ids(res_l.labels, layout), gt, has_depth)
+    pl = layout.probabilities(inputs.features)
+    ids_l = np.asarray(layout.ids, np.int32)[pl.argmax(axis=2)]
+    out["layout-forest"] = scores(np.where(inputs.features.valid, ids_l, -1), gt, has_depth)
+
+    s_pred = res_s.model.structure_class(res_s.labels).astype(np.int32)
+    s_pred[res_s.labels < 0] = -1
+    out["s"] = {"structure": structure_scores(s_pred, gt, has_depth)}
+    nyu_s = [load(data, n).merged(TO_STRUCTURE) for n in others]
+    for name, feats, extra in (("s-forest+crf", DEFAULT_FEATURES, []),
+                               ("s-layout-forest+crf", LAYOUT_FEATURES, []),
+                               ("s-layout-forest+synth+crf", LAYOUT_FEATURES, args.rooms)):
+        if name.endswith("synth+crf") and not extra:
+            continue
+        m, _ = train_forest(nyu_s + extra, "structure", features=feats, **kw)
+        r = label_frame(lf.frame, config, model=m, inputs=inputs)
+        out["s"][name] = structure_scores(class_ids(r.labels, m), gt, has_depth)
     rest_cls = [i for i, c in enumerate(forest.ids) if c not in STRUCTURE_TO_NYU.values()]
     if rest_cls:
         best_rest = np.asarray(forest.ids, np.int32)[rest_cls][p[..., rest_cls].argmax(axis=2)]
@@ -151,11 +229,14 @@ def main(argv=None):
     ap.add_argument("--min-leaf", type=int, default=20)
     ap.add_argument("--pixels", type=int, default=20000, help="pixels sampled per frame")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--synth", type=int, default=6,
+                    help="synthetic rooms mixed into the structure forests' training (0: none)")
     ap.add_argument("--json", help="write the numbers here")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING)
     config = LabelConfig()
+    args.rooms = synth_rooms(args.synth)
     names = list(FRAMES)
     rows = {}
     for test in names:
@@ -170,6 +251,20 @@ def main(argv=None):
         summary[m] = {"pixel_accuracy": float(np.mean(acc)), "mean_iou": float(np.mean(miou))}
         print(f"{m:16s}" + "".join(f"{a:10.3f}{i:11.3f}" for a, i in zip(acc, miou))
               + f"{np.mean(acc):10.3f}{np.mean(miou):11.3f}")
+    print("\nstructure task (floor / ceiling / wall / other), strict accuracy, mean / wall / "
+          "floor IoU")
+    print(f"{'method':26s}" + "".join(f"{n + ' acc':>10s}{'mIoU':>6s}{'wall':>6s}{'floor':>6s}"
+                                      for n in names) + f"{'mean acc':>10s}{'mIoU':>6s}")
+    for m in S_METHODS:
+        if any(m not in rows[n]["s"] for n in names):
+            continue
+        rs = [rows[n]["s"][m] for n in names]
+        summary[m] = {"accuracy": float(np.mean([r["accuracy"] for r in rs])),
+                      "mean_iou": float(np.mean([r["mean_iou"] for r in rs]))}
+        print(f"{m:26s}" + "".join(f"{r['accuracy']:10.3f}{r['mean_iou']:6.3f}"
+                                   f"{r['iou'].get('wall', 0):6.3f}{r['iou'].get('floor', 0):6.3f}"
+                                   for r in rs)
+              + f"{summary[m]['accuracy']:10.3f}{summary[m]['mean_iou']:6.3f}")
     for n in names:
         r = rows[n]
         print(f"{n}: trained on {'+'.join(r['train_frames'])} in {r['train_s']:.1f} s, "
@@ -177,7 +272,8 @@ def main(argv=None):
               f"structure 'other' -> {r['other_as']} (fair)")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"args": vars(args), "frames": rows,
+        settings = {k: v for k, v in vars(args).items() if k != "rooms"}
+        Path(args.json).write_text(json.dumps({"args": settings, "frames": rows,
                                                "mean": summary}, indent=1) + "\n")
     return 0
 

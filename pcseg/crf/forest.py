@@ -9,7 +9,10 @@ read without pickle (:func:`load_forest`).
 
 Its features are those of :func:`pcseg.crf.features.geometry.frame_features`: Lab colour,
 its local mean and texture, height above the floor, the normal against up, depth and
-image row, from the frame's own gravity estimate. The unary of class k at pixel s is
+image row, from the frame's own gravity estimate, and (version 2) the untrained structure
+mode's layout evidence: its geometric floor / ceiling / wall costs and the offset in
+front of the nearest layout wall (computed only for a model whose trees split on them).
+The unary of class k at pixel s is
 
     D(s, k) = -w log max(p_k(s), p_min)
 
@@ -23,9 +26,15 @@ terms can overrule where the forest is unsure.
 Model files are ``.npz`` archives (:func:`save_forest`) of the tree arrays and one
 ``meta`` string, JSON::
 
-    {"format": "pcseg-forest-model", "version": 1, "features": ["L", ...],
+    {"format": "pcseg-forest-model", "version": 2, "features": ["L", ...],
      "classes": [{"id": 5, "name": "floor"}, ...], "settings": {...},
      "label_kind": "nyu13", "training": {...}}
+
+The version names the feature set the splits index
+(:data:`pcseg.crf.features.geometry.FEATURE_SETS`): version 1 files (before the structure
+features) are still read, as their channels are the first ones of version 2; ``features``
+must be exactly that version's list, so that a file from a pcseg with other features is
+refused rather than read with shifted columns.
 
 :func:`load_label_model` reads either kind of model file (this one or the JSON Gaussian
 models of :mod:`pcseg.crf.models`).
@@ -47,7 +56,9 @@ from pcseg.atomic import write_bytes
 from pcseg.compiled import dispatch, kernel
 from pcseg.crf.features.geometry import (
     DEFAULT_CAMERA_HEIGHT_M,
+    FEATURE_SETS,
     GEOMETRY_FEATURES,
+    STRUCTURE_FEATURES,
     frame_features,
 )
 from pcseg.errors import InputError
@@ -61,7 +72,8 @@ __all__ = ["FOREST_FORMAT", "FOREST_VERSION", "MAX_CLASSES", "MAX_NODES", "MAX_T
            "load_label_model", "save_forest"]
 
 FOREST_FORMAT = "pcseg-forest-model"
-FOREST_VERSION = 1
+#: The version written for models over the full :data:`GEOMETRY_FEATURES`.
+FOREST_VERSION = max(FEATURE_SETS)
 #: Bounds checked on load: a file beyond them is refused before its arrays are read.
 MAX_CLASSES = 256
 MAX_TREES = 2000
@@ -93,10 +105,12 @@ class ForestModel:
     ids : list of int
         Class id of each label (for example the NYU class number).
     feature_names : tuple of str
-        The features the trees were fitted on (:data:`GEOMETRY_FEATURES`).
+        The channels the splits index: a feature set of
+        :data:`pcseg.crf.features.geometry.FEATURE_SETS` (default all of
+        :data:`GEOMETRY_FEATURES`).
     settings : dict
-        ``context_fraction``, ``camera_height_m``, ``min_probability`` (p_min) and
-        ``unary_weight`` (w).
+        ``context_fraction``, ``camera_height_m``, ``min_probability`` (p_min),
+        ``unary_weight`` (w) and ``max_walls`` (of the structure features).
     extra : dict
         Entries of the model file kept as they are (``label_kind``, ``training``).
     """
@@ -115,9 +129,19 @@ class ForestModel:
     supervised: bool = True
 
     def __post_init__(self) -> None:
+        self.feature_names = tuple(self.feature_names)
+        if self.feature_names not in FEATURE_SETS.values():
+            raise InputError(f"forest model uses features {list(self.feature_names)}; this "
+                             f"pcseg computes {list(GEOMETRY_FEATURES)} (version "
+                             f"{FOREST_VERSION}) or the first {len(FEATURE_SETS[1])} of them "
+                             "(version 1)")
         _check_arrays(self, "forest model")
         self.settings = {"context_fraction": 0.025, "camera_height_m": DEFAULT_CAMERA_HEIGHT_M,
-                         "min_probability": 1e-3, "unary_weight": 1.0, **dict(self.settings)}
+                         "min_probability": 1e-3, "unary_weight": 1.0, "max_walls": 4,
+                         **dict(self.settings)}
+        mw = self.settings["max_walls"]
+        if not (isinstance(mw, int) and not isinstance(mw, bool) and 1 <= mw <= 16):
+            raise InputError(f"forest model max_walls is {mw!r}; expected an integer 1..16")
         p_min = self.settings["min_probability"]
         if not (isinstance(p_min, (int, float)) and 0 < p_min < 1):
             raise InputError(f"forest model min_probability is {p_min!r}; expected 0 < p < 1")
@@ -133,10 +157,6 @@ class ForestModel:
         if len(set(self.ids)) != k:
             raise InputError(f"forest model class ids {self.ids} repeat; expected one label "
                              "per class")
-        self.feature_names = tuple(self.feature_names)
-        if self.feature_names != GEOMETRY_FEATURES:
-            raise InputError(f"forest model uses features {list(self.feature_names)}; this "
-                             f"pcseg computes {list(GEOMETRY_FEATURES)}")
         self._roots = np.concatenate([[0], np.cumsum(self.tree_nodes)[:-1]]).astype(np.int64)
         # Global child indices for the traversal (-1 stays -1 on leaves).
         off = np.repeat(self._roots, self.tree_nodes)
@@ -161,11 +181,23 @@ class ForestModel:
         """Number of trees T."""
         return len(self.tree_nodes)
 
+    @property
+    def version(self) -> int:
+        """The model file version of this model's feature set."""
+        return next(v for v, f in FEATURE_SETS.items() if f == self.feature_names)
+
+    @property
+    def uses_structure(self) -> bool:
+        """Whether any split reads a structure feature (the frame's wall search is needed)."""
+        first = GEOMETRY_FEATURES.index(STRUCTURE_FEATURES[0])
+        return bool(((self.children_left >= 0) & (self.feature >= first)).any())
+
     def pixel_features(self, features: Features) -> np.ndarray:
         """(H, W, F) float32 inputs of the trees for a frame's features (gravity estimated)."""
         x, _ = frame_features(features.lab, features.points, features.normals,
                               features.valid, self.settings["context_fraction"],
-                              self.settings["camera_height_m"])
+                              self.settings["camera_height_m"], structure=self.uses_structure,
+                              max_walls=self.settings["max_walls"])
         return x
 
     def probabilities(self, features: Features) -> np.ndarray:
@@ -186,7 +218,7 @@ class ForestModel:
 
     def meta(self) -> dict[str, Any]:
         """The ``meta`` JSON of the model file (see the module docstring)."""
-        return {"format": FOREST_FORMAT, "version": FOREST_VERSION,
+        return {"format": FOREST_FORMAT, "version": self.version,
                 "features": list(self.feature_names),
                 "classes": [{"id": int(i), "name": n} for i, n in zip(self.ids, self.names)],
                 "settings": dict(self.settings), **self.extra}
@@ -233,12 +265,16 @@ def _check_arrays(m: ForestModel, where: str) -> None:
     if bad.any():
         raise InputError(f"{where} has {int(bad.sum())} child indices outside their tree or "
                          "not after their parent")
-    if (~leaf & ((m.feature < 0) | (m.feature >= len(GEOMETRY_FEATURES)))).any():
-        raise InputError(f"{where} splits on features outside 0..{len(GEOMETRY_FEATURES) - 1}")
+    n_features = len(m.feature_names)
+    if (~leaf & ((m.feature < 0) | (m.feature >= n_features))).any():
+        raise InputError(f"{where} splits on features outside 0..{n_features - 1}")
     total = value.sum(axis=1, keepdims=True)
     if (total[leaf] <= 0).any():
         raise InputError(f"{where} has leaves without any class fraction")
-    m.value = value / np.maximum(total, 1e-12)
+    # Rows that already sum to 1 are kept as they are, so that a saved and reloaded model
+    # has bit-identical fractions (dividing by a float32 sum of 1 +- 1 ulp changes them).
+    off = np.abs(total - 1.0) > 1e-5
+    m.value = np.where(off, value / np.maximum(total, 1e-12), value).astype(np.float32)
 
 
 @kernel
@@ -372,9 +408,15 @@ def load_forest(path: str | PathLike) -> ForestModel:
     if not isinstance(meta, dict) or meta.get("format") != FOREST_FORMAT:
         raise InputError(f"{where} is not a pcseg forest model (expected \"format\": "
                          f"\"{FOREST_FORMAT}\")")
-    if meta.get("version") != FOREST_VERSION:
-        raise InputError(f"{where} has version {meta.get('version')!r}; this pcseg reads "
-                         f"version {FOREST_VERSION}")
+    version = meta.get("version")
+    if isinstance(version, bool) or version not in FEATURE_SETS:
+        raise InputError(f"{where} has version {version!r}; this pcseg reads versions "
+                         f"{', '.join(map(str, FEATURE_SETS))}")
+    features = meta.get("features")
+    if features is None or not isinstance(features, list) or \
+            tuple(features) != FEATURE_SETS[version]:
+        raise InputError(f"{where} (version {version}) has features {features!r}; "
+                         f"expected {list(FEATURE_SETS[version])}")
     classes = meta.get("classes")
     if not isinstance(classes, list) or not all(isinstance(c, dict) for c in classes):
         raise InputError(f"{where} has no class list; expected [{{\"id\", \"name\"}}, ...]")
@@ -390,7 +432,7 @@ def load_forest(path: str | PathLike) -> ForestModel:
              if k not in ("format", "version", "features", "classes", "settings")}
     try:
         return ForestModel(**arrays, names=names, ids=ids,
-                           feature_names=tuple(meta.get("features", ())), settings=settings,
+                           feature_names=tuple(features), settings=settings,
                            extra=extra)
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None

@@ -9,7 +9,7 @@ import pytest
 from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
 
 from pcseg.crf import forest, models
-from pcseg.crf.features.geometry import GEOMETRY_FEATURES
+from pcseg.crf.features.geometry import FEATURE_SETS, GEOMETRY_FEATURES, STRUCTURE_FEATURES
 from pcseg.errors import InputError
 from pcseg.evaluation.training import forest_from_sklearn
 
@@ -109,7 +109,7 @@ def write_npz(path, meta, arrays):
     (lambda a, meta: a.__setitem__("tree_nodes", np.ones(3000, np.int64)), "1..2000"),
     (lambda a, meta: meta.__setitem__("version", 9), "has version 9"),
     (lambda a, meta: meta.__setitem__("format", "other"), "is not a pcseg forest model"),
-    (lambda a, meta: meta.__setitem__("features", ["L"]), "uses features"),
+    (lambda a, meta: meta.__setitem__("features", ["L"]), "has features"),
     (lambda a, meta: a.pop("threshold"), "lacks threshold"),
 ])
 def test_bad_files_are_one_line_input_errors(tmp_path, edit, message):
@@ -155,3 +155,41 @@ def test_split_at_a_float64_midpoint_is_exact(backend):
     x[0, 0, 7], x[0, 1, 7] = a, b
     p = forest.forest_probabilities(m, x, np.ones((1, 2), bool))
     assert p[0, :, 0].tolist() == [1.0, 0.0]
+
+
+def test_version_1_files_are_still_read_and_stay_version_1(tmp_path, backend):
+    # A model over the 11 channels before the structure features, saved as version 1.
+    sk, m2, x, cols = fitted(cols=[0, 7, 8])
+    v1 = forest.ForestModel(**arrays_of(m2), names=m2.names, ids=m2.ids,
+                            feature_names=FEATURE_SETS[1])
+    assert v1.version == 1 and not v1.uses_structure
+    path = tmp_path / "v1.npz"
+    forest.save_forest(path, v1)
+    with np.load(path, allow_pickle=False) as npz:
+        meta = json.loads(str(npz["meta"]))
+    assert meta["version"] == 1 and meta["features"] == list(FEATURE_SETS[1])
+    back = forest.load_forest(path)
+    valid = np.ones(x.shape[:2], bool)
+    assert back.version == 1
+    assert np.array_equal(forest.forest_probabilities(back, x, valid),
+                          forest.forest_probabilities(m2, x, valid))
+
+
+def test_a_version_1_file_splitting_on_a_structure_channel_is_refused(tmp_path):
+    _, m, _, _ = fitted(cols=[0, 7, 8])
+    a = arrays_of(m)
+    a["feature"][np.flatnonzero(a["children_left"] >= 0)[0]] = len(FEATURE_SETS[1])
+    meta = {**m.meta(), "version": 1, "features": list(FEATURE_SETS[1])}
+    with pytest.raises(InputError, match=r"splits on features outside 0\.\.10"):
+        forest.load_forest(write_npz(tmp_path / "bad.npz", meta, a))
+    # And a version 2 file that lists the version 1 features (shifted columns) is refused.
+    meta = {**m.meta(), "features": list(FEATURE_SETS[1])}
+    with pytest.raises(InputError, match=r"\(version 2\) has features"):
+        forest.load_forest(write_npz(tmp_path / "bad2.npz", meta, arrays_of(m)))
+
+
+def test_uses_structure_says_whether_a_split_reads_a_structure_channel():
+    assert not fitted(cols=[0, 7, 8])[1].uses_structure
+    first = GEOMETRY_FEATURES.index(STRUCTURE_FEATURES[0])
+    _, m, _, _ = fitted(cols=[7, first, first + 1])
+    assert m.uses_structure and m.version == forest.FOREST_VERSION == 2

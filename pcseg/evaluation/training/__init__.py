@@ -15,6 +15,7 @@ from pcseg.evaluation.training.fit import TrainingSummary, class_ids, lab_and_no
 from pcseg.evaluation.training.forest_fit import (
     DEFAULT_FEATURES,
     FOREST_KINDS,
+    LAYOUT_FEATURES,
     forest_from_sklearn,
     frame_samples,
     train_forest,
@@ -53,6 +54,7 @@ __all__ = [
     "LABEL_KINDS",
     "LABEL_MAP_FORMAT",
     "LABEL_MAP_VERSION",
+    "LAYOUT_FEATURES",
     "NYU13_NAMES",
     "NYU40_NAMES",
     "STRUCTURE_NAMES",

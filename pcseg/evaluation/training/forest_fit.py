@@ -3,7 +3,9 @@
 Per frame, the organized cloud and Lab colour are computed exactly as the labeling does
 (:func:`pcseg.evaluation.training.lab_and_normals`), the frame's gravity is estimated and
 the features of :func:`pcseg.crf.features.geometry.frame_features` (colour, local colour
-and texture, height above the floor, normal against up, depth, row) are sampled at up to
+and texture, height above the floor, normal against up, depth, row, and the structure
+mode's layout evidence: floor / ceiling / wall costs and the offset in front of the
+nearest layout wall) are sampled at up to
 ``pixels_per_frame`` labeled pixels with depth (uniformly, so the class frequencies of the
 data are the forest's priors). A scikit-learn ``ExtraTreesClassifier`` (or
 ``RandomForestClassifier``) is fitted on the samples of all frames and its trees exported
@@ -22,6 +24,7 @@ import numpy as np
 from pcseg.crf.features.geometry import (
     DEFAULT_CAMERA_HEIGHT_M,
     GEOMETRY_FEATURES,
+    STRUCTURE_FEATURES,
     frame_features,
 )
 from pcseg.crf.forest import ForestModel
@@ -33,13 +36,19 @@ from pcseg.evaluation.training.label_maps import LabelMap
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_FEATURES", "FOREST_KINDS", "forest_from_sklearn", "frame_samples",
-           "train_forest"]
+__all__ = ["DEFAULT_FEATURES", "FOREST_KINDS", "LAYOUT_FEATURES", "forest_from_sklearn",
+           "frame_samples", "train_forest"]
 
 #: The features the trees use by default: no chroma (a, b). Trained on two NYU frames and
 #: scored on the third, chroma splits learn one room's colours (a floor's beige) and
 #: lose 1-2 points of accuracy and mean IoU on the next room (benchmarks/training_loo.py).
 DEFAULT_FEATURES = ("L", "L_mean", "L_std", "height_m", "normal_up", "depth_m", "row")
+#: :data:`DEFAULT_FEATURES` and the structure mode's layout evidence
+#: (:data:`pcseg.crf.features.geometry.STRUCTURE_FEATURES`, a wall search per frame at
+#: training and at labeling). Leave-one-frame-out on the NYU frames they help the
+#: floor / ceiling / wall / other task (mean IoU 0.635 -> 0.707, 0.737 with synthetic rooms
+#: mixed in) but not the 13 classes (accuracy 0.597 -> 0.573), so they are not the default.
+LAYOUT_FEATURES = DEFAULT_FEATURES + STRUCTURE_FEATURES
 #: Forest kinds of :func:`train_forest`: extremely randomised trees (random thresholds,
 #: smoother probabilities; the better of the two on held-out NYU frames) or a random forest.
 FOREST_KINDS = ("extra", "random")
@@ -89,6 +98,7 @@ def frame_samples(lf: LabeledFrame, pixels: int, rng: np.random.Generator,
                   bilateral_kernel_px: int = 5, normal_smooth_px: int = 9,
                   context_fraction: float = 0.025,
                   camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M,
+                  structure: bool = False, max_walls: int = 4,
                   ) -> tuple[np.ndarray, np.ndarray, int]:
     """Features and class ids of up to ``pixels`` labeled pixels with depth of one frame.
 
@@ -102,6 +112,10 @@ def frame_samples(lf: LabeledFrame, pixels: int, rng: np.random.Generator,
         Cloud settings (those of the labeling).
     context_fraction, camera_height_m : float
         Feature settings (:func:`pcseg.crf.features.geometry.gravity_features`).
+    structure : bool
+        Also compute the structure features (the frame's wall search); otherwise they are 0.
+    max_walls : int
+        Most wall directions of the structure features.
 
     Returns
     -------
@@ -113,7 +127,8 @@ def frame_samples(lf: LabeledFrame, pixels: int, rng: np.random.Generator,
     """
     lab, normals, valid, points = lab_and_normals(lf.frame, bilateral_kernel_px,
                                                   normal_smooth_px)
-    x, gravity = frame_features(lab, points, normals, valid, context_fraction, camera_height_m)
+    x, gravity = frame_features(lab, points, normals, valid, context_fraction, camera_height_m,
+                                structure, max_walls)
     log.info("%s: gravity %s", lf.name, gravity.message)
     m = valid & (lf.labels != UNLABELED)
     idx = np.flatnonzero(m)
@@ -179,6 +194,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         raise InputError(f"features {list(features)}: expected distinct names of "
                          f"{', '.join(GEOMETRY_FEATURES)}")
     cols = [GEOMETRY_FEATURES.index(f) for f in features]
+    structure = any(f in STRUCTURE_FEATURES for f in features)
     out_kind, out_names = output_classes(kind, label_map)
     for name, v, lo in (("trees", trees, 1), ("max_depth", max_depth, 1),
                         ("min_samples_leaf", min_samples_leaf, 1),
@@ -206,7 +222,8 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
             raise InputError(f"frame {lf.name} has {lf.kind} labels; expected {kind}")
         lf = lf.merged(label_map)
         x, y, n = frame_samples(lf, pixels_per_frame, rng, bilateral_kernel_px,
-                                normal_smooth_px, context_fraction, camera_height_m)
+                                normal_smooth_px, context_fraction, camera_height_m,
+                                structure)
         xs.append(x)
         ys.append(y)
         counts += np.bincount(y, minlength=len(out_names))

@@ -53,3 +53,32 @@ def test_rare_classes_are_left_out(labeled_synth):
     model, summary = training.train_forest([lf], "synth", trees=2, max_depth=4,
                                            pixels_per_frame=20000, min_pixels=50)
     assert 2 not in model.ids and summary.skipped == ["ceiling"]
+
+
+def test_layout_features_are_the_same_at_training_and_at_labeling(synth_frame, labeled_synth,
+                                                                  tmp_path):
+    from pcseg.crf.features.geometry import GEOMETRY_FEATURES, STRUCTURE_FEATURES
+    from pcseg.pipeline.frame import frame_inputs
+
+    model, summary = training.train_forest([labeled_synth], "synth", trees=8, max_depth=10,
+                                           pixels_per_frame=4000,
+                                           features=training.LAYOUT_FEATURES)
+    used = {model.feature_names[i] for i in model.feature[model.children_left >= 0]}
+    assert used & set(STRUCTURE_FEATURES) and model.uses_structure and model.version == 2
+    # The samples the trees were fitted on are the channels the labeling computes.
+    x_train, y, _ = training.frame_samples(labeled_synth, 10 ** 6, np.random.default_rng(0),
+                                           structure=True)
+    inputs = frame_inputs(synth_frame.frame, LabelConfig())
+    x_label = model.pixel_features(inputs.features)
+    m = inputs.features.valid & (labeled_synth.labels > 0)
+    assert np.array_equal(x_label[m], x_train)
+    s = [GEOMETRY_FEATURES.index(f) for f in STRUCTURE_FEATURES]
+    floor = x_train[y == 1][:, s[0]]
+    assert np.median(floor) < 0 < np.median(x_train[y == 4][:, s[0]])   # floor evidence
+    path = tmp_path / "layout.npz"
+    training.save_trained_model(path, model, "synth", summary)
+    result = label_frame(synth_frame.frame, LabelConfig(), model=load_label_model(path))
+    ids = training.class_ids(result.labels, model)
+    gt = synth_frame.classes
+    scored = (gt > 0) & (ids >= 0)
+    assert (ids[scored] == gt[scored]).mean() >= 0.9
