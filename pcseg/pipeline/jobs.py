@@ -415,7 +415,10 @@ class _SequenceRun:
             **head,
             "input": str(o.input), "format": seq.format, "frames_listed": len(seq),
             "frames_labeled": len(per_frame),
-            "skipped": [{"index": i, "name": n, "reason": r} for i, n, r in self.listed.skipped],
+            # A frame read ahead of the one interrupted is not reported: a resumed run
+            # reads it again.
+            "skipped": [{"index": i, "name": n, "reason": r} for i, n, r in self.listed.skipped
+                        if interrupted is None or i < self.interrupted_at],
             "reordered_by_time": bool(getattr(seq, "reordered", False)),
             "clique_mode": o.clique, "parameters": self.config.to_dict(),
             "later_rounds": o.later_rounds,

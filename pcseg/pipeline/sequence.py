@@ -13,6 +13,15 @@ the sequence length. For each frame:
 4. flicker against the warped previous labels is measured whatever the clique mode, so
    that runs with different modes compare.
 
+By default the next frame is read and its cloud and features
+(:func:`pcseg.pipeline.frame_inputs`, which do not depend on the previous labels) are
+computed on one worker thread while the current frame is labeled (``read_ahead``): the
+image decoding, Open3D, OpenCV and the compiled kernels release the GIL, so on a second
+core this work leaves the labeling loop's wall time; the CPU time is the same, and the
+labels are identical (the same functions on the same inputs). Frames above
+:data:`READ_AHEAD_MAX_PIXELS` are only read ahead, not prepared, so that a big frame's
+features are not held twice.
+
 :class:`ListedFrames` reads a :class:`pcseg.io.Sequence`'s frames by their index in its
 list, skipping (and recording) those that cannot be read or do not fit, so that every
 labeled frame keeps its identity (:attr:`FrameStep.source_index`): a skipped frame leaves
@@ -24,6 +33,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +58,11 @@ __all__ = ["FrameStep", "ListedFrames", "label_sequence", "summarize_flicker"]
 #: ``Frame.meta`` key of a frame's index in its listed sequence (set by :class:`ListedFrames`).
 INDEX_KEY = "index"
 
+#: Largest frame (pixels) whose inputs are prepared ahead: the features of the frame in
+#: flight are about 60 bytes a pixel (18 MB at 640x480, 700 MB at 12 MP) on top of the
+#: frame being labeled.
+READ_AHEAD_MAX_PIXELS = 4_000_000
+
 
 class ListedFrames:
     """The frames of a sequence in listed order, each tagged with its index in the list.
@@ -71,15 +86,22 @@ class ListedFrames:
     skipped : list of (int, str, str)
         (listed index, frame name, reason) of the frames skipped so far.
     current : int or None
-        The listed index being read or labeled (the last one yielded), None before the
-        first.
+        (property) The listed index being labeled (set by :func:`label_sequence`, which may
+        read a frame ahead), else the one being read (the last one yielded); None before
+        the first.
     """
 
     def __init__(self, sequence: Sequence, start: int = 0, stop: int | None = None) -> None:
         self.sequence = sequence
         self.indices = range(len(sequence))[start:stop]
         self.skipped: list[tuple[int, str, str]] = []
-        self.current: int | None = None
+        self.reading: int | None = None
+        self.labeling: int | None = None
+
+    @property
+    def current(self) -> int | None:
+        """The listed index being labeled, else the one being read (None before the first)."""
+        return self.labeling if self.labeling is not None else self.reading
 
     def __len__(self) -> int:
         """Listed frames visited (skipped ones included)."""
@@ -87,8 +109,9 @@ class ListedFrames:
 
     def __iter__(self) -> Iterator[Frame]:
         self.skipped = []
+        self.reading = self.labeling = None
         for i in self.indices:
-            self.current = i
+            self.reading = i
             try:
                 frame = self.sequence[i]
             except InputError as exc:
@@ -121,7 +144,8 @@ class FrameStep:
     tied_fraction : float
         Fraction of valid pixels with an inter-frame clique.
     ms : float
-        Wall time for the frame (motion, labeling, flicker).
+        Wall time for the frame on the labeling thread (motion, labeling, flicker; the
+        cloud and features too unless they were prepared ahead, see ``read_ahead``).
     source_index : int
         (property) The frame's index in its listed sequence (:class:`ListedFrames`), or
         :attr:`index` for frames given otherwise.
@@ -155,7 +179,7 @@ def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
                    clique_mode: str = "warped", model: LabelModel | None = None,
                    later_rounds: int = 1, use_poses: bool = True, measure_flicker: bool = True,
                    make_model: Callable[[Frame, FrameInputs], LabelModel] | None = None,
-                   ) -> Iterator[FrameStep]:
+                   read_ahead: bool = True) -> Iterator[FrameStep]:
     """Label frames in order.
 
     Parameters
@@ -179,6 +203,10 @@ def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
         ``make_model(frame, inputs) -> model`` builds the first frame's model from its
         :func:`pcseg.pipeline.frame_inputs` when ``model`` is None (e.g.
         :func:`pcseg.structure.prepare_structure`).
+    read_ahead : bool
+        Read the next frame and compute its cloud and features on a worker thread while
+        the current one is labeled (module docstring); False does everything on the
+        calling thread. The labels are the same either way.
 
     Yields
     ------
@@ -189,13 +217,44 @@ def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
     config = config or LabelConfig()
     later = LabelConfig(**{**config.to_dict(), "rounds": later_rounds})
     return _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker,
-                  make_model)
+                  make_model, read_ahead)
 
 
-def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker, make_model):
+def _prepared(frame: Frame, config: LabelConfig) -> FrameInputs | None:
+    return frame_inputs(frame, config) if frame.depth_m.size <= READ_AHEAD_MAX_PIXELS else None
+
+
+def _read_ahead(frames: Iterable[Frame], config: LabelConfig, later: LabelConfig,
+                ) -> Iterator[tuple[Frame, FrameInputs | None]]:
+    """(frame, inputs) in order, the next pair made on a worker thread while the caller
+    works on the current one; inputs None for frames above READ_AHEAD_MAX_PIXELS.
+    An error reading or preparing a frame is raised when that frame is due, as without
+    the worker."""
+    it = iter(frames)
+
+    def fetch(cfg):
+        frame = next(it, None)
+        return None if frame is None else (frame, _prepared(frame, cfg))
+
+    # One frame ahead at most; the pool's exit waits for a frame in flight, so nothing of
+    # this run is still running when the generator is closed.
+    with ThreadPoolExecutor(1, thread_name_prefix="pcseg-read-ahead") as pool:
+        pending = pool.submit(fetch, config)
+        while (item := pending.result()) is not None:
+            pending = pool.submit(fetch, later)
+            yield item
+
+
+def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker, make_model,
+           read_ahead=True):
     prev: _Previous | None = None
-    for index, frame in enumerate(frames):
+    listed = frames if isinstance(frames, ListedFrames) else None
+    pairs = _read_ahead(frames, config, later) if read_ahead else \
+        ((frame, None) for frame in frames)
+    for index, (frame, inputs) in enumerate(pairs):
         t0 = time.perf_counter()
+        if listed is not None:
+            listed.labeling = frame.meta.get(INDEX_KEY)
         motion = None
         if prev is not None and (clique_mode == "warped" or measure_flicker):
             motion = estimate_motion(prev.frame, frame, use_poses)
@@ -209,16 +268,15 @@ def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker
         if clique_mode == "warped" and motion is not None and not motion.ok:
             used = "same-pixel"
         cfg = later if prev is not None else config
-        inputs = None
         if prev is None and model is None and make_model is not None:
-            inputs = frame_inputs(frame, cfg)
+            inputs = frame_inputs(frame, cfg) if inputs is None else inputs
             model = make_model(frame, inputs)
         elif prev is not None and hasattr(model, "track"):
             # Moved by the camera motion, refitted only when it stops explaining the frame.
-            inputs = frame_inputs(frame, cfg)
+            inputs = frame_inputs(frame, cfg) if inputs is None else inputs
             model = model.track(inputs.features, motion)
         elif prev is not None and hasattr(model, "for_frame"):
-            inputs = frame_inputs(frame, cfg)
+            inputs = frame_inputs(frame, cfg) if inputs is None else inputs
             model = model.for_frame(inputs.features)
         result = label_frame(frame, cfg, model=model, prev_labels=ref, init=ref, inputs=inputs)
         labels = result.labels

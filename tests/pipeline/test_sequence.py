@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from pcseg import synth
 from pcseg.pipeline.frame import LabelConfig
@@ -70,3 +71,31 @@ def test_listed_frames_keep_their_index_and_skip_odd_frames(tmp_path):
     # frames given as a plain list count from 0
     frames = synthetic_frames(2)
     assert [s.source_index for s in label_sequence(frames, LabelConfig(segments=2))] == [0, 1]
+
+
+def test_reading_ahead_gives_the_same_labels_and_leaves_no_thread():
+    import threading
+
+    frames = synthetic_frames(4)
+    cfg = LabelConfig(segments=3)
+    ahead = [s.result.labels for s in label_sequence(frames, cfg, "warped")]
+    inline = [s.result.labels for s in label_sequence(frames, cfg, "warped", read_ahead=False)]
+    assert all(np.array_equal(a, b) for a, b in zip(ahead, inline, strict=True))
+    # Closed after one frame: the worker (which had the next frame in flight) is gone.
+    steps = label_sequence(frames, cfg, "warped")
+    next(steps)
+    steps.close()
+    assert not [t for t in threading.enumerate() if t.name.startswith("pcseg-read-ahead")]
+
+
+def test_an_error_preparing_a_frame_read_ahead_comes_when_that_frame_is_due():
+    from pcseg.errors import InputError
+
+    frames = synthetic_frames(3)
+    bad = frames[1]
+    frames[1] = type(bad)(bad.color, np.zeros_like(bad.depth_m), bad.intrinsics, name="empty")
+    steps = label_sequence(frames, LabelConfig(segments=3, levels=1, rounds=1), "none")
+    first = next(steps)  # frame 1 is already prepared (and failed) on the worker
+    assert first.index == 0
+    with pytest.raises(InputError, match="empty: no pixel has both a depth and a normal"):
+        next(steps)
