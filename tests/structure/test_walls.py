@@ -79,3 +79,32 @@ def test_a_vertical_surface_high_up_is_not_ceiling():
     assert (best[high] == OTHER).all()
     old = StructureParams(ceiling_max_tilt_deg=90.0)
     assert (geometric_unaries(cloud, gravity, [], old).argmin(axis=2)[high] == CEILING).any()
+
+
+def test_a_wardrobe_filling_the_view_with_the_wall_beside_it_is_not_a_wall():
+    # Synthetic room 3: a wardrobe front fills the right half of the view, nothing of its
+    # direction lies behind it; the wall it stands against is seen beside it, and goes on
+    # behind the front's plane. That wall crossing the front makes it furniture.
+    import numpy as np
+
+    from pcseg import synth
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
+    from pcseg.structure import OTHER, find_walls, geometric_unaries
+
+    sf = next(iter(synth.make_sequence(3, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    gravity = estimate_gravity(features)
+    other = (sf.classes == 4) & features.valid
+    ids, counts = np.unique(sf.instances[other], return_counts=True)
+    front = other & (sf.instances == ids[counts.argmax()])  # the wardrobe
+    assert front.mean() > 0.3
+    walls = find_walls(features, gravity)
+    best = geometric_unaries(features, gravity, walls).argmin(axis=2)
+    assert (best[front] == OTHER).mean() > 0.9
+    wall = (sf.classes == 3) & features.valid
+    assert (best[wall] >= 3).mean() > 0.8  # the wall beside it stays wall
+    old = find_walls(features, gravity, crossing_share=1.0)
+    assert len(old) == len(walls) + 1
+    best = geometric_unaries(features, gravity, old).argmin(axis=2)
+    assert (best[front] >= 3).mean() > 0.5
