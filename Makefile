@@ -3,17 +3,27 @@ PY      ?= python3
 VENV    ?= .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-SYSLIBS := libusb-1.0-0 libgomp1 libgl1 libegl1 libvulkan1 mesa-vulkan-drivers cloudcompare
+SYSLIBS := libusb-1.0-0 libgomp1 libgl1 libegl1 libvulkan1 mesa-vulkan-drivers
+# Only the tests need it (tests/output/test_ply_readers.py runs it on the PLY files).
+TESTLIBS := cloudcompare
 
-.PHONY: demo test lint bench syslibs clean
+.PHONY: demo test lint bench syslibs testlibs clean
 
-# System libraries Open3D needs (CPU offscreen rendering goes through Mesa's lavapipe), and
-# CloudCompare, which tests/output/test_ply_readers.py runs on the PLY files.
+# System libraries Open3D needs (CPU offscreen rendering goes through Mesa's lavapipe).
 syslibs:
 	@missing=""; for p in $(SYSLIBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
 	  echo "installing system libraries:$$missing"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+# Test-only system packages, without their recommends (half the download: Qt's extras).
+testlibs:
+	@missing=""; for p in $(TESTLIBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing test system packages:$$missing"; \
+	  ls /var/lib/apt/lists/*_Packages >/dev/null 2>&1 || apt-get update -qq; \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing >/dev/null; \
 	fi
 
 $(STAMP): pyproject.toml
@@ -34,7 +44,7 @@ demo: $(STAMP)
 	@echo "outputs in out/demo: labels.png overlay.png cloud.ply regions/ render.png summary.json"
 	@echo "structure labels in out/demo_structure: views.png structure.glb legend.json ..."
 
-test: lint
+test: lint testlibs
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
