@@ -179,7 +179,7 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
         frame = step.frame
         timings["label"].append(step.ms)
         t0 = time.perf_counter()
-        pose, reason = tracker.track(step.index, frame, step.motion)
+        pose, reason = tracker.track(step.index, frame, step.motion, step.result.features)
         timings["track"].append((time.perf_counter() - t0) * 1e3)
         if pose is None:
             log.warning("%s: not fused: %s", frame.name, reason)

@@ -7,6 +7,18 @@ is the poses' frame; a frame without a (finite) pose is skipped. Otherwise the p
 chained RGB-D odometry (:func:`pcseg.temporal.estimate_motion`) from the last tracked
 frame, world is the first camera, and a frame whose odometry fails is skipped (the next
 frame is tracked against the last good one).
+
+Chained frame-to-frame odometry drifts in roll and pitch, so that walls fused from late
+frames lean against those from early ones. Gravity is fixed in the room, and each frame
+sees it (floor, table tops and walls, :func:`pcseg.cloud.gravity.estimate_gravity`): with
+``level_gain > 0`` every ``level_every``-th odometry pose is *levelled*, turned about a
+horizontal axis through its camera centre so that the frame's own up, carried into the
+world by the pose, moves ``level_gain`` of the way towards the world's up (the first
+confident frame's). Yaw and translation are kept; only frames whose up is constrained by a
+horizontal surface (``ok``, floor / ceiling / horizontal evidence, confidence at least
+``level_min_confidence``) and lies within ``level_max_deg`` of the world's up take part.
+The levelled pose is the base of the next frame's chain. Poses from the layout are never
+changed.
 """
 
 from __future__ import annotations
@@ -20,14 +32,22 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pcseg.atomic import atomic_path, write_text
+from pcseg.errors import InputError
 from pcseg.temporal import Motion, estimate_motion
 
 if TYPE_CHECKING:
+    from pcseg.cloud.organized import OrganizedCloud
+    from pcseg.crf.features import Features
     from pcseg.io import Frame, Intrinsics
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PoseTracker", "write_trajectory_json", "write_tum_poses", "rotation_quaternion"]
+__all__ = ["PoseTracker", "level_rotation", "write_trajectory_json", "write_tum_poses",
+           "rotation_quaternion"]
+
+#: Normals sampled for a frame's levelling up (a quarter of the cost of the 60 000 that
+#: labeling uses, within 0.15 degrees of its up on 7-Scenes).
+_LEVEL_SAMPLES = 8000
 
 
 def _valid_pose(pose: np.ndarray | None) -> bool:
@@ -38,6 +58,39 @@ def _valid_pose(pose: np.ndarray | None) -> bool:
         return False
     r = p[:3, :3]
     return bool(np.allclose(r.T @ r, np.eye(3), atol=1e-3) and np.linalg.det(r) > 0)
+
+
+def level_rotation(up_from: np.ndarray, up_to: np.ndarray, fraction: float = 1.0
+                   ) -> tuple[np.ndarray, float]:
+    """The rotation about ``up_from x up_to`` that turns ``up_from`` ``fraction`` of the
+    way towards ``up_to``.
+
+    Parameters
+    ----------
+    up_from, up_to : (3,) float
+        Directions (need not be unit).
+    fraction : float
+        0 (identity) .. 1 (``up_from`` onto ``up_to``).
+
+    Returns
+    -------
+    rotation : (3, 3) float64
+    angle_deg : float
+        The full angle between the two directions (not scaled by ``fraction``).
+    """
+    a = np.asarray(up_from, np.float64)
+    b = np.asarray(up_to, np.float64)
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    angle = math.atan2(s, float(a @ b))
+    if s < 1e-12:
+        return np.eye(3), math.degrees(angle)
+    k = axis / s
+    th = angle * fraction
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    rot = np.eye(3) + math.sin(th) * kx + (1.0 - math.cos(th)) * (kx @ kx)
+    return rot, math.degrees(angle)
 
 
 class PoseTracker:
@@ -51,22 +104,56 @@ class PoseTracker:
         Farther depths are ignored by odometry.
     min_fitness : float
         Odometry with a smaller inlier fraction counts as failed.
+    level_gain : float
+        0..1: share of a frame's roll/pitch disagreement with the world's up that its
+        odometry pose is turned by; 0 keeps the chained odometry as it is.
+    level_every : int
+        Level every n-th odometry frame (each costs a gravity estimate).
+    level_min_confidence : float
+        Least :attr:`pcseg.cloud.gravity.GravityEstimate.confidence` of a frame that
+        levels its pose.
+    level_max_deg : float
+        A frame whose up is farther than this from the world's up is not used (a wrong
+        estimate: a wall taken for the floor, a slanted surface).
 
     Attributes
     ----------
     source : str or None
         ``"poses"`` or ``"odometry"`` once the first frame is tracked.
+    world_up : (3,) float64 or None
+        Up in world coordinates that odometry poses are levelled towards (the first
+        confident frame's).
+    levelled : int
+        Odometry poses levelled so far.
+    level_deg : list of float
+        Disagreement (degrees) of each frame that levelled its pose, before levelling.
     """
 
     def __init__(self, use_poses: bool = True, depth_max_m: float = 5.0,
-                 min_fitness: float = 0.3):
+                 min_fitness: float = 0.3, level_gain: float = 0.5, level_every: int = 3,
+                 level_min_confidence: float = 0.3, level_max_deg: float = 10.0):
+        if not 0.0 <= level_gain <= 1.0:
+            raise InputError(f"level_gain is {level_gain}; expected 0..1")
+        if int(level_every) != level_every or level_every < 1:
+            raise InputError(f"level_every is {level_every}; expected an integer >= 1")
+        if not level_max_deg > 0:
+            raise InputError(f"level_max_deg is {level_max_deg}; expected > 0")
         self.use_poses = use_poses
         self.depth_max_m = depth_max_m
         self.min_fitness = min_fitness
+        self.level_gain = float(level_gain)
+        self.level_every = int(level_every)
+        self.level_min_confidence = float(level_min_confidence)
+        self.level_max_deg = float(level_max_deg)
         self.source: str | None = None
+        self.world_up: np.ndarray | None = None
+        self.levelled = 0
+        self.level_deg: list[float] = []
         self._last: tuple[int, Frame, np.ndarray] | None = None
+        self._odometry_frames = 0
 
-    def track(self, index: int, frame: Frame, motion: Motion | None = None
+    def track(self, index: int, frame: Frame, motion: Motion | None = None,
+              cloud: Features | OrganizedCloud | None = None
               ) -> tuple[np.ndarray | None, str]:
         """The pose of one frame.
 
@@ -78,6 +165,10 @@ class PoseTracker:
         motion : pcseg.temporal.Motion, optional
             Motion from the previous frame of the stream, already estimated (by the
             labeling); reused when it is odometry from the last tracked frame.
+        cloud : pcseg.crf.features.Features or pcseg.cloud.organized.OrganizedCloud, optional
+            The frame's camera-frame points and normals (the labeling's features), from
+            which its up is estimated to level an odometry pose; without it the pose is
+            not levelled.
 
         Returns
         -------
@@ -93,7 +184,7 @@ class PoseTracker:
                 self.source = "poses"
             else:
                 self.source = "odometry"
-                pose = np.eye(4)
+                pose = self._level(np.eye(4), cloud)
                 self._last = (index, frame, pose)
                 return pose, ""
         if self.source == "poses":
@@ -111,9 +202,39 @@ class PoseTracker:
         if not motion.ok:
             return None, f"odometry failed (fitness {motion.fitness:.2f})"
         # motion.transform maps the previous camera to the current one.
-        pose = last_pose @ np.linalg.inv(motion.transform)
+        pose = self._level(last_pose @ np.linalg.inv(motion.transform), cloud)
         self._last = (index, frame, pose)
         return pose, ""
+
+    def _level(self, pose: np.ndarray, cloud: Features | OrganizedCloud | None
+               ) -> np.ndarray:
+        """``pose`` levelled by the frame's own up (see the module docstring)."""
+        k = self._odometry_frames
+        self._odometry_frames += 1
+        if cloud is None or self.level_gain <= 0.0 or k % self.level_every:
+            return pose
+        from pcseg.cloud.gravity import estimate_gravity
+        rot = pose[:3, :3]
+        # The predicted up as the prior keeps the estimate on the vertical axis of a
+        # Manhattan room (any of its three axes fits the normals).
+        prior = None if self.world_up is None else rot.T @ self.world_up
+        g = estimate_gravity(cloud, prior=prior, max_samples=_LEVEL_SAMPLES)
+        horizontal = any(e in g.method.split("+") for e in ("floor", "ceiling", "horizontal"))
+        if not (g.ok and horizontal and g.confidence >= self.level_min_confidence):
+            return pose
+        up_world = rot @ np.asarray(g.up, np.float64)
+        if self.world_up is None:
+            self.world_up = up_world / np.linalg.norm(up_world)
+            return pose
+        turn, angle = level_rotation(up_world, self.world_up, self.level_gain)
+        if angle > self.level_max_deg:
+            log.debug("up %.1f deg from the world's: not levelled", angle)
+            return pose
+        out = pose.copy()
+        out[:3, :3] = turn @ rot
+        self.levelled += 1
+        self.level_deg.append(angle)
+        return out
 
 
 def rotation_quaternion(rotation: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pcseg.fusion import PoseTracker, write_trajectory_json, write_tum_poses
-from pcseg.fusion.trajectory import rotation_quaternion
+from pcseg.fusion.trajectory import level_rotation, rotation_quaternion
 from pcseg.io import Frame, Intrinsics
 
 
@@ -82,3 +82,84 @@ def test_failed_odometry_skips_the_frame_and_the_next_is_tracked_against_the_las
     assert pose is None and reason.startswith("odometry failed")
     pose, _ = tracker.track(2, good)
     assert pose is not None and np.allclose(pose, np.eye(4), atol=1e-3)
+
+
+@pytest.mark.parametrize("fraction", [1.0, 0.5, 0.0])
+def test_level_rotation_turns_one_direction_towards_the_other_about_their_normal(fraction):
+    a = np.array([0.1, -1.0, 0.2])
+    b = np.array([0.0, -1.0, 0.0])
+    turn, angle = level_rotation(a, b, fraction)
+    full = np.degrees(np.arccos(a @ b / np.linalg.norm(a)))
+    assert angle == pytest.approx(full, abs=1e-9)
+    assert np.allclose(turn.T @ turn, np.eye(3), atol=1e-12) and np.linalg.det(turn) > 0
+    moved = turn @ (a / np.linalg.norm(a))
+    assert np.degrees(np.arccos(np.clip(moved @ b, -1, 1))) == pytest.approx(
+        (1 - fraction) * full, abs=1e-6)
+    axis = np.cross(a, b)
+    assert np.allclose(turn @ axis, axis, atol=1e-12)  # no turn about up: yaw is kept
+
+
+def _tilt_errors(poses, truth, up0):
+    """Angle (degrees) between each estimated and true camera's view of frame 0's up."""
+    rel0 = np.linalg.inv(truth[0])
+    out = []
+    for p, q in zip(poses, truth):
+        a, b = p[:3, :3].T @ up0, (rel0 @ q)[:3, :3].T @ up0
+        out.append(np.degrees(np.arccos(np.clip(a @ b, -1, 1))))
+    return np.array(out)
+
+
+def test_levelling_stops_the_roll_drift_of_chained_odometry():
+    """Odometry that rolls 0.3 degrees too far each frame (simulated on a synthetic
+    capture, its true motion composed with the error) drifts about 6 degrees in 24 frames; the
+    frames' own up (floor in view) keeps the levelled chain within about two degrees."""
+    from pcseg import synth
+    from pcseg.cloud.organized import organized_cloud
+    from pcseg.temporal import Motion
+
+    frames = list(synth.make_sequence(3, 24, width=160, height=120, noise=True,
+                                      shape="rect"))
+    truth = [f.frame.pose for f in frames]
+    err = np.eye(4)
+    err[:3, :3] = Rotation.from_euler("z", 0.3, degrees=True).as_matrix()
+    runs = {}
+    for gain in (0.0, 0.5):
+        tracker = PoseTracker(use_poses=True, level_gain=gain)
+        tracker.use_poses = False  # the layout's poses serve as ground truth only
+        poses = []
+        for i, f in enumerate(frames):
+            motion = None if i == 0 else Motion(
+                err @ np.linalg.inv(truth[i]) @ truth[i - 1], "odometry", True)
+            cloud = organized_cloud(f.frame.depth_m, f.frame.intrinsics)
+            pose, reason = tracker.track(i, f.frame, motion, cloud)
+            assert pose is not None, reason
+            poses.append(pose)
+        runs[gain] = (_tilt_errors(poses, truth, frames[0].up_camera), tracker)
+    drifted, _ = runs[0.0]
+    levelled, tracker = runs[0.5]
+    assert drifted[-1] > 5.0
+    assert tracker.levelled >= 5 and tracker.world_up is not None
+    assert levelled[8:].max() < 2.5, levelled.round(2)
+    # Translations of the chain are the odometry's; levelling turns them only by the
+    # levelled rotations, so the camera path stays close to the truth.
+    assert np.linalg.norm(poses[-1][:3, 3] - (np.linalg.inv(truth[0]) @ truth[-1])[:3, 3]) < 0.1
+
+
+def test_layout_poses_are_never_levelled():
+    from pcseg import synth
+    from pcseg.cloud.organized import organized_cloud
+    frames = list(synth.make_sequence(5, 3, width=96, height=72, noise=True))
+    tracker = PoseTracker(level_gain=1.0, level_every=1)
+    for i, f in enumerate(frames):
+        pose, _ = tracker.track(i, f.frame, None, organized_cloud(f.frame.depth_m,
+                                                                   f.frame.intrinsics))
+        assert np.array_equal(pose, f.frame.pose)
+    assert tracker.source == "poses" and tracker.levelled == 0
+
+
+@pytest.mark.parametrize("options", [{"level_gain": 1.5}, {"level_gain": -0.1},
+                                     {"level_every": 0}, {"level_max_deg": 0.0}])
+def test_bad_levelling_options_are_refused(options):
+    from pcseg.errors import InputError
+    with pytest.raises(InputError):
+        PoseTracker(**options)
