@@ -133,7 +133,7 @@ class LabelResult:
 
     def save(self, folder: str | PathLike, per_region: bool = False,
              min_region_points: int = 500, render: bool = True,
-             overwrite: bool = False) -> dict[str, Any]:
+             overwrite: bool = False, ply_colors: str = "photo") -> dict[str, Any]:
         """Write the files ``pcseg label`` writes into ``folder``, as one folder.
 
         labels.png, overlay.png, cloud.ply, render.png (or, in structure mode, views.png,
@@ -152,6 +152,9 @@ class LabelResult:
         overwrite : bool
             Replace ``folder`` even if it is a non-empty folder that is not a pcseg output
             (an earlier pcseg output is always replaced as a whole).
+        ply_colors : {"photo", "labels"}
+            The PLY files' vertex colours: the photo's, or pcseg's palette colour of each
+            point's label (so that any viewer shows the labeling).
 
         Returns
         -------
@@ -159,14 +162,16 @@ class LabelResult:
             What was written (the ``outputs`` of summary.json) and a ``render_error``
             when rendering failed.
         """
-        from pcseg.output.frame_files import save_frame
+        from pcseg.output.frame_files import check_ply_colors, save_frame
 
+        check_ply_colors(ply_colors)
         if min_region_points < 1:
             raise InputError(f"min_region_points is {min_region_points}; expected >= 1")
         return save_frame(Path(folder), self.frame, self.result, gravity=self.gravity,
                           per_region=per_region, min_region_points=min_region_points,
                           render=render, inputs=self.options, config=self.config,
-                          timings=dict(self.result.timings_ms), overwrite=overwrite)
+                          timings=dict(self.result.timings_ms), overwrite=overwrite,
+                          ply_colors=ply_colors)
 
 
 def as_intrinsics(intrinsics: IntrinsicsLike, width: int, height: int) -> Intrinsics:

@@ -118,6 +118,24 @@ def test_save_writes_the_files_of_pcseg_label(small, tmp_path):
     np.testing.assert_array_equal(png.astype(np.int32) - 1, r.labels)
 
 
+def test_save_paints_the_cloud_with_label_colours(small, tmp_path):
+    from plyfile import PlyData
+
+    from pcseg.output.palette import colorize
+
+    color, depth, intr = small
+    r = pcseg.label(color, depth, intr, segments=3, levels=1, rounds=1)
+    r.save(tmp_path / "frame", render=False, ply_colors="labels")
+    v = PlyData.read(str(tmp_path / "frame" / "cloud.ply"))["vertex"]
+    rgb = np.stack([v["red"], v["green"], v["blue"]], axis=1)
+    expected = colorize(r.labels).reshape(-1, 3)[v["pixel_index"]]
+    np.testing.assert_array_equal(rgb, expected)
+    assert len(np.unique(rgb, axis=0)) == len(np.unique(v["label"]))
+    with pytest.raises(pcseg.InputError, match="photo, labels"):
+        r.save(tmp_path / "other", render=False, ply_colors="rainbow")
+    assert not (tmp_path / "other").exists()
+
+
 def test_label_sequence_yields_results_in_order():
     results = list(pcseg.label_sequence(SAMPLES / "sevenscenes_3", levels=1, rounds=1))
     assert [r.index for r in results] == [0, 1, 2]
