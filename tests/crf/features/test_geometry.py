@@ -64,3 +64,22 @@ def test_shapes_are_checked(room):
         gravity_features(lab, points[:5], normals, valid, g)
     with pytest.raises(InputError, match="context_fraction"):
         gravity_features(lab, points, normals, valid, g, context_fraction=0.0)
+
+
+def test_structure_channels_say_floor_wall_and_other_where_they_are(room):
+    from pcseg.crf.features.geometry import NO_WALL_OFFSET_M, STRUCTURE_FEATURES
+
+    sf, lab, normals, valid, points = room
+    plain, _ = frame_features(lab, points, normals, valid)
+    x, _ = frame_features(lab, points, normals, valid, structure=True)
+    s = [GEOMETRY_FEATURES.index(f) for f in STRUCTURE_FEATURES]
+    assert (plain[..., s] == 0).all()                     # not asked for: not computed
+    assert np.array_equal(plain[..., :s[0]], x[..., :s[0]])
+    floor_c, _, wall_c, offset = (x[..., i] for i in s)
+    floor, wall, other = (valid & (sf.classes == c) for c in (1, 3, 4))
+    # < 0 where the structure mode prefers the class over other, > 0 where it does not.
+    assert np.median(floor_c[floor]) < 0 < np.median(floor_c[wall | other])
+    assert np.median(wall_c[wall]) < 0 < np.median(wall_c[floor])
+    assert np.median(np.abs(offset[wall])) < 0.1          # walls lie on the layout walls
+    assert np.median(offset[other]) > 0.1                 # furniture stands in front
+    assert np.abs(offset).max() <= NO_WALL_OFFSET_M and (x[~valid] == 0).all()
