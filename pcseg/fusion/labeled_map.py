@@ -20,7 +20,7 @@ import numpy as np
 from pcseg.fusion.alignment import Alignment, map_alignment, rotate_vectors, transform_points
 from pcseg.fusion.build import FusedCapture
 from pcseg.fusion.layout import MapLayout, map_layout
-from pcseg.fusion.objects import mesh_components, vertex_areas
+from pcseg.fusion.objects import mesh_components, smooth_normals, vertex_areas
 from pcseg.structure.params import FIRST_WALL, FLOOR, OTHER
 
 log = logging.getLogger(__name__)
@@ -108,7 +108,8 @@ def _fill_unvoted(points: np.ndarray, labels: np.ndarray) -> np.ndarray:
 
 
 def finish_map(capture: FusedCapture, structure: bool = False, weight_threshold: float = 1.0,
-               max_walls: int | None = None) -> LabeledMap:
+               max_walls: int | None = None, normal_smoothing: int = 3,
+               layout_options: dict[str, Any] | None = None) -> LabeledMap:
     """The labeled map of a fused capture.
 
     Parameters
@@ -121,6 +122,11 @@ def finish_map(capture: FusedCapture, structure: bool = False, weight_threshold:
         Voxels fused from fewer observations are not meshed.
     max_walls : int, optional
         Most walls of the layout (the largest are kept); default no limit.
+    normal_smoothing : int
+        Rounds of neighbour averaging of the normals the layout decides on
+        (:func:`pcseg.fusion.objects.smooth_normals`); the map keeps the TSDF's normals.
+    layout_options : dict, optional
+        More keyword arguments of :func:`pcseg.fusion.layout.map_layout`.
 
     Returns
     -------
@@ -147,8 +153,9 @@ def finish_map(capture: FusedCapture, structure: bool = False, weight_threshold:
     if structure:
         t0 = time.perf_counter()
         camera_top = max((p[2, 3] for p in poses), default=1.5)
-        layout = map_layout(points, normals, areas, labels, confidence, camera_top,
-                            voxel_size_m=capture.grid.voxel_size_m)
+        layout_normals = smooth_normals(normals, surface.triangles, normal_smoothing)
+        layout = map_layout(points, layout_normals, areas, labels, confidence, camera_top,
+                            voxel_size_m=capture.grid.voxel_size_m, **(layout_options or {}))
         if max_walls is not None and len(layout.walls) > max_walls:
             extra = layout.labels >= FIRST_WALL + max_walls
             layout.labels[extra] = OTHER

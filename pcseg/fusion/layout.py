@@ -14,7 +14,10 @@ walls
     a wall only where it does not stand in front of that one (an L-shaped room). Each
     gets its own label ``wall-1..N`` (by area), for the whole capture. Vertical surface
     in front of a wall (cabinet fronts, bookcases, furniture sides) is ``other``; points
-    just behind a wall plane (a window recess, a door frame) stay wall.
+    just behind a wall plane (a window recess, a door frame) stay wall. A plane with more
+    map surface well behind it than on it (a free-standing cabinet) does not bound the
+    room and is ``other``. The layout is decided on neighbour-averaged normals
+    (:func:`pcseg.fusion.labeled_map.finish_map`): far walls are fused from noisy depth.
 other
     Everything else. Where geometry does not decide (on a wall plane, within the margin),
     the frames' votes do: a flat picture voted ``other`` stays ``other``.
@@ -164,11 +167,31 @@ def _refine_direction(p, n, areas, vertical, d, rounds=2):
     return d
 
 
+def _assign(p, n, nz, votes, plane_list, active, margin, aligned_deg, horizontal):
+    """Nearest wall plane (index, |distance|) of each point among the ``active`` planes."""
+    best = np.full(len(p), -1, np.int64)
+    best_e = np.full(len(p), np.inf)
+    for j in active:
+        d, offset, extent, axis = plane_list[j]
+        e = p @ d - offset
+        t = p @ axis
+        inside = (t > extent[0] - margin) & (t < extent[1] + margin)
+        aligned = (n @ d > math.cos(math.radians(aligned_deg))) | \
+            ((votes >= FIRST_WALL) & (np.abs(nz) < 0.5))
+        cand = inside & aligned & (e < margin) & (e > -0.3) & ~horizontal
+        better = cand & (np.abs(e) < best_e)
+        best[better] = j
+        best_e[better] = np.abs(e[better])
+    return best, best_e
+
+
 def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
                vote_labels: np.ndarray, vote_confidence: np.ndarray, camera_top_m: float,
                voxel_size_m: float = 0.02, min_wall_area_m2: float = 0.25,
                min_wall_height_m: float = 0.5, ceiling_clearance_m: float = 0.3,
-               floor_tolerance_m: float | None = None) -> MapLayout:
+               floor_tolerance_m: float | None = None, behind_m: float = 0.3,
+               behind_ratio: float = 1.0, aligned_deg: float = 35.0,
+               flat_other_confidence: float = 0.6) -> MapLayout:
     """Floor, ceiling, walls and other of a fused map (see the module docstring).
 
     Parameters
@@ -193,6 +216,15 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     ceiling_clearance_m : float
     floor_tolerance_m : float, optional
         Default ``max(0.05, 2.5 voxels)``.
+    behind_m, behind_ratio : float
+        A plane with more than ``behind_ratio`` times its own area of map surface more
+        than ``behind_m`` behind it (over its extent) does not bound the room: not a wall.
+    aligned_deg : float
+        A point joins a wall plane when its normal is within this angle of the plane's
+        (or the frames voted it a wall and it is near vertical).
+    flat_other_confidence : float
+        Points on a wall plane but more than 1.5 cm (0.6 voxel) in front of it, voted
+        ``other`` with at least this share, stay ``other`` (pictures).
 
     Returns
     -------
@@ -240,6 +272,13 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
                 continue
             t = p[on] @ axis
             extent = np.percentile(t, [1, 99])
+            # A wall bounds the room: the map does not go on behind it. Surface seen
+            # well behind a plane over its extent (a free-standing cabinet's front with
+            # the room's wall and floor beyond it) makes it furniture.
+            t_all = p @ axis
+            behind = (p @ d < offset - behind_m) & (t_all > extent[0]) & (t_all < extent[1])
+            if areas[behind].sum() > behind_ratio * areas[on].sum():
+                continue
             # A plane in front of a chosen one, over its extent, is furniture.
             if any(offset > o + margin and
                    min(extent[1], e[1]) - max(extent[0], e[0]) > 0.2 * (extent[1] - extent[0])
@@ -249,25 +288,27 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
         for offset, extent in chosen:
             plane_list.append((d, float(offset), extent, axis))
 
-    # ---- assign: each vertical point to the wall plane it lies on (or just behind)
-    best = np.full(len(p), -1, np.int64)
-    best_e = np.full(len(p), np.inf)
-    for j, (d, offset, extent, axis) in enumerate(plane_list):
-        e = p @ d - offset
-        t = p @ axis
-        inside = (t > extent[0] - margin) & (t < extent[1] + margin)
-        aligned = (n @ d > math.cos(math.radians(35))) | \
-            ((votes >= FIRST_WALL) & (np.abs(nz) < 0.5))
-        cand = inside & aligned & (e < margin) & (e > -0.3) & ~floor & ~ceiling
-        better = cand & (np.abs(e) < best_e)
-        best[better] = j
-        best_e[better] = np.abs(e[better])
-    # Flat objects on a wall (pictures) that the frames call "other" stay "other".
-    flat_other = (votes == OTHER) & (conf >= 0.6) & (best_e > max(0.015, 0.6 * voxel_size_m))
-    on_wall = (best >= 0) & ~flat_other
-    areas_by_plane = np.bincount(best[on_wall], weights=areas[on_wall],
-                                 minlength=len(plane_list))
-    order = [j for j in np.argsort(-areas_by_plane) if areas_by_plane[j] >= min_wall_area_m2]
+    # ---- assign: each vertical point to the wall plane it lies on (or just behind).
+    # A plane that ends up with too little surface is dropped and its points assigned
+    # again among the others: a spurious direction (19 degrees off a wall) makes a row
+    # of small planes that cut across the wall and took its points, nearest first, out
+    # of the real wall (they became "other").
+    active = list(range(len(plane_list)))
+    for _ in range(4):
+        best, best_e = _assign(p, n, nz, votes, plane_list, active, margin, aligned_deg,
+                               floor | ceiling)
+        # Flat objects on a wall (pictures) that the frames call "other" stay "other".
+        flat_other = (votes == OTHER) & (conf >= flat_other_confidence) & \
+            (best_e > max(0.015, 0.6 * voxel_size_m))
+        on_wall = (best >= 0) & ~flat_other
+        areas_by_plane = np.bincount(best[on_wall], weights=areas[on_wall],
+                                     minlength=len(plane_list))
+        kept = [j for j in active if areas_by_plane[j] >= min_wall_area_m2]
+        if len(kept) == len(active):
+            break
+        active = kept
+    order = [j for j in np.argsort(-areas_by_plane)
+             if j in active and areas_by_plane[j] >= min_wall_area_m2]
     for rank, j in enumerate(order):
         d, offset, extent, _ = plane_list[j]
         walls.append(MapWall(f"wall-{rank + 1}", d, offset, float(areas_by_plane[j]),

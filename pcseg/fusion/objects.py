@@ -1,5 +1,5 @@
-"""Connected labeled regions of a map's mesh: :func:`mesh_components`, :func:`submesh`,
-:func:`vertex_areas`."""
+"""Connected labeled regions of a map's mesh and mesh helpers: :func:`mesh_components`,
+:func:`submesh`, :func:`vertex_areas`, :func:`smooth_normals`."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["mesh_components", "submesh", "vertex_areas"]
+__all__ = ["mesh_components", "submesh", "vertex_areas", "smooth_normals"]
 
 
 def vertex_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -21,6 +21,44 @@ def vertex_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     for k in range(3):
         out += np.bincount(t[:, k], weights=a / 3, minlength=len(p))
     return out
+
+
+def smooth_normals(normals: np.ndarray, triangles: np.ndarray, rounds: int = 4) -> np.ndarray:
+    """Vertex normals averaged over their mesh neighbours, ``rounds`` times.
+
+    Each round replaces a normal by the sum of its own and its edge neighbours' and
+    normalises it; after ``r`` rounds a normal averages a patch of about ``r`` vertices'
+    radius (``r`` voxels). Far from the cameras the fused depth noise makes the TSDF
+    surface bumpy and its gradient normals tilt by tens of degrees on a flat wall; the
+    patch average brings them back to the plane's.
+
+    Parameters
+    ----------
+    normals : (N, 3) float
+        Unit normals.
+    triangles : (T, 3) int
+    rounds : int
+        0 returns a copy.
+
+    Returns
+    -------
+    (N, 3) float32
+        Unit normals (a vertex whose neighbourhood sums to zero keeps its own).
+    """
+    n = np.asarray(normals, np.float64).reshape(-1, 3)
+    out = n.copy()
+    t = np.asarray(triangles, np.int64).reshape(-1, 3)
+    if rounds <= 0 or not len(t):
+        return out.astype(np.float32)
+    a = np.concatenate([t[:, 0], t[:, 1], t[:, 2], np.arange(len(n))])
+    b = np.concatenate([t[:, 1], t[:, 2], t[:, 0], np.arange(len(n))])
+    graph = coo_matrix((np.ones(len(a), np.float64), (a, b)), shape=(len(n), len(n))).tocsr()
+    graph = graph + graph.T  # every edge both ways (the diagonal twice: a vertex's own weight)
+    for _ in range(int(rounds)):
+        s = graph @ out
+        norm = np.linalg.norm(s, axis=1, keepdims=True)
+        out = np.where(norm > 1e-9, s / np.maximum(norm, 1e-12), out)
+    return out.astype(np.float32)
 
 
 def mesh_components(labels: np.ndarray, triangles: np.ndarray) -> np.ndarray:

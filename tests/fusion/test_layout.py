@@ -66,3 +66,44 @@ def test_a_ceiling_needs_to_be_above_the_cameras():
     layout = map_layout(pts, nrm, np.full(len(pts), 0.03 ** 2), np.full(len(pts), OTHER),
                         np.ones(len(pts)), camera_top_m=2.6, voxel_size_m=0.03)
     assert (layout.labels[which == names.index("ceiling")] != CEILING).all()
+
+
+def test_a_free_standing_front_with_the_room_behind_it_is_not_a_wall():
+    # A cabinet turned 40 degrees in the middle of the room: its front is the outermost
+    # (only) plane of its direction, but the south wall and the floor go on behind it.
+    pts, nrm, which, names = _room()
+    u = np.arange(-0.5, 0.5, 0.03)
+    h = np.arange(0.0, 0.9, 0.03)
+    uu, hh = np.meshgrid(u, h)
+    d = np.array([np.cos(np.radians(40)), np.sin(np.radians(40)), 0.0])
+    axis = np.cross([0, 0, 1.0], d)
+    front = (0.3 * d)[None] + uu.reshape(-1, 1) * axis[None]
+    front[:, 2] = hh.ravel()
+    pts = np.concatenate([pts, front])
+    nrm = np.concatenate([nrm, np.tile(d, (len(front), 1))])
+    which = np.concatenate([which, np.full(len(front), len(names))])
+    layout = map_layout(pts, nrm, np.full(len(pts), 0.03 ** 2), np.full(len(pts), OTHER),
+                        np.ones(len(pts)), camera_top_m=1.6, voxel_size_m=0.03)
+    assert (layout.labels[which == len(names)] == OTHER).all()
+    assert len(layout.walls) == 3
+
+
+def test_wall_points_are_not_lost_to_small_planes_of_a_stray_direction():
+    # Noise on a far wall: its points scatter by a centimetre and many normals tilt by
+    # 28 degrees, enough for a direction of its own whose planes cut across the wall in
+    # thin slices. The slices are too small to be walls; they must not keep the wall's
+    # points (which would then be "other").
+    pts, nrm, which, names = _room()
+    rng = np.random.default_rng(0)
+    south = np.flatnonzero(which == names.index("south"))
+    pts[south, 1] += rng.normal(0, 0.008, len(south))
+    tilted = rng.choice(south, len(south) * 6 // 10, replace=False)
+    a = np.radians(28)
+    nrm[tilted] = [np.sin(a), np.cos(a), 0.0]
+    layout = map_layout(pts, nrm, np.full(len(pts), 0.03 ** 2), np.full(len(pts), OTHER),
+                        np.ones(len(pts)), camera_top_m=1.6, voxel_size_m=0.03)
+    lab = layout.labels[south]
+    # 88 % before the small planes gave their points back; the rest are the points the
+    # noise puts more than 0.6 voxel in front of the plane, voted "other" here (pictures).
+    assert (lab >= FIRST_WALL).mean() > 0.95
+    assert len(np.unique(lab[lab >= FIRST_WALL])) == 1

@@ -40,3 +40,29 @@ def test_submesh_and_areas():
     verts, sub = submesh(pts[:, 0] <= 2, tris)
     assert len(sub) == 4 and sub.max() < len(verts)
     assert vertex_areas(pts[verts], sub).sum() == pytest.approx(2.0)
+
+
+def _plane_grid(n, step=0.02):
+    """An n x n vertex grid in the z = 0 plane, two triangles per cell."""
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    pts = np.stack([ii.ravel() * step, jj.ravel() * step, np.zeros(n * n)], 1)
+    idx = ii * n + jj
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[:-1, 1:], idx[1:, 1:]
+    tris = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                           np.stack([b, d, c], -1).reshape(-1, 3)])
+    return pts, tris
+
+
+def test_smoothed_normals_come_back_to_the_plane():
+    from pcseg.fusion.objects import smooth_normals
+    pts, tris = _plane_grid(40)
+    rng = np.random.default_rng(1)
+    noisy = np.array([0, 0, 1.0]) + rng.normal(0, 0.4, (len(pts), 3))
+    noisy /= np.linalg.norm(noisy, axis=1, keepdims=True)
+    before = np.degrees(np.arccos(np.clip(noisy[:, 2], -1, 1)))
+    out = smooth_normals(noisy, tris, rounds=3)
+    after = np.degrees(np.arccos(np.clip(out[:, 2], -1, 1)))
+    assert out.shape == noisy.shape and out.dtype == np.float32
+    assert np.allclose(np.linalg.norm(out, axis=1), 1, atol=1e-5)
+    assert np.median(after) < 0.4 * np.median(before)
+    assert np.array_equal(smooth_normals(noisy, tris, rounds=0), noisy.astype(np.float32))
