@@ -40,6 +40,10 @@ depth). A label whose plane was not found in the frame (no floor visible, say) c
 ``absent_cost`` everywhere. The label order and class ids are those of
 :mod:`pcseg.structure.params`.
 
+The per-pixel work (``G``, the capped colour costs, their sum and argmin, and the colour
+refit's sums) is :mod:`pcseg.structure.unaries`: one compiled pass each, with the numpy
+reference beside it.
+
 Limits: from one frame, a large piece of furniture with no wall visible behind it (a
 row of kitchen cabinets, a wardrobe filling the view) looks like a wall and is labeled
 as one; pictures, doors, blinds and radiators flush with a wall are labeled wall unless
@@ -266,9 +270,9 @@ class StructureModel:
                                                           len(walls) - n_old, axis=0)])
         std = np.concatenate([self.color_std, np.repeat(self.color_std[OTHER:OTHER + 1],
                                                         len(walls) - n_old, axis=0)])
-        geom = geometric_unaries(features, gravity, walls, self.params)
+        labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
+        geom = geometric_costs(features, gravity, walls, self.params, labels)
         if len(walls) > n_old:
-            labels = np.where(features.valid, geom.argmin(axis=2), -1)
             fit_mean, fit_std = fit_colors(features.lab, labels, len(mean), mean, std)
             new = slice(FIRST_WALL + n_old, None)
             mean[new], std[new] = fit_mean[new], fit_std[new]
@@ -412,8 +416,8 @@ def structure_model(features: Features, gravity: GravityEstimate, max_walls: int
         raise InputError(f"max_walls is {max_walls}; expected an integer from 1 to 16")
     params = params or StructureParams()
     walls = find_walls(features, gravity, max_walls=int(max_walls), **options)
-    geom = geometric_unaries(features, gravity, walls, params)
-    labels = np.where(features.valid, geom.argmin(axis=2), -1)
+    labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
+    geom = geometric_costs(features, gravity, walls, params, labels)
     k = FIRST_WALL + len(walls)
     mean, std = fit_colors(features.lab, labels, k)
     model = StructureModel(gravity, walls, mean, std, params, max_walls=int(max_walls))

@@ -106,18 +106,24 @@ def _no_geometry(n_labels: int):
             np.zeros(3), np.zeros(10))
 
 
+_F = np.float32
+_HALF, _ZERO = _F(0.5), _F(0.0)
+
+
 @kernel(inline=True)
 def _acos_deg(x):
-    """arccos(x) in degrees, |error| < 1.2e-6 degrees (Abramowitz and Stegun 4.4.46; a
-    libm acos call cost most of the kernel's time), for x clipped to [-1, 1]."""
-    x = min(max(x, -1.0), 1.0)
+    """arccos(x) in degrees for float32 x (clipped to [-1, 1]): Abramowitz and Stegun
+    4.4.46, |error| < 1.2e-6 degrees plus float32 rounding, as numpy's float32 arccos.
+    A libm acos call is not vectorized and cost most of the kernel's time."""
+    x = min(max(x, _F(-1.0)), _F(1.0))
     t = abs(x)
-    p = (1.5707963050 + t * (-0.2145988016 + t * (0.0889789874 + t * (-0.0501743046 + t * (
-        0.0308918810 + t * (-0.0170881256 + t * (0.0066700901 + t * -0.0012624911)))))))
-    a = math.sqrt(1.0 - t) * p
-    if x < 0.0:
-        a = math.pi - a
-    return a * (180.0 / math.pi)
+    p = (_F(1.5707963050) + t * (_F(-0.2145988016) + t * (_F(0.0889789874) + t * (
+        _F(-0.0501743046) + t * (_F(0.0308918810) + t * (_F(-0.0170881256) + t * (
+            _F(0.0066700901) + t * _F(-0.0012624911))))))))
+    a = np.sqrt(_F(1.0) - t) * p
+    if x < _ZERO:
+        a = _F(math.pi) - a
+    return a * _F(180.0 / math.pi)
 
 
 @kernel
@@ -127,6 +133,7 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
     """Per valid pixel: the geometric costs (``do_geometry``; else read from ``geom``),
     plus ``color_weight`` times the capped Gaussian colour costs (``do_color``), into
     ``out[s, :]``; ``best[s]`` the first label of least cost. 0 and -1 on invalid pixels.
+    Every float input is float32 and so is the arithmetic, as in the numpy reference.
     """
     h, w = valid.shape
     k = out.shape[2]
@@ -134,27 +141,31 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
     sn0, sn1, sd0, sd1 = scalars[0], scalars[1], scalars[2], scalars[3]
     front, back, ceil_factor, max_tilt = scalars[4], scalars[5], scalars[6], scalars[7]
     low, cap = scalars[8], scalars[9]
+    one = _F(1.0)
     # Row by row through planar buffers: each loop over a row's pixels is contiguous and
     # branch-free, so it compiles to SIMD (the interleaved (H, W, 3) layout prevents it).
-    p = np.empty((3, w), np.float64)
-    n = np.empty((3, w), np.float64)
-    inv_n = np.empty(w, np.float64)
-    inv_d = np.empty(w, np.float64)
-    g = np.empty((k, w), np.float64)
-    e = np.empty((k, w), np.float64)
-    least = np.empty(w, np.float64)
+    p = np.empty((3, w), np.float32)
+    n = np.empty((3, w), np.float32)
+    inv_n = np.empty(w, np.float32)
+    inv_d = np.empty(w, np.float32)
+    g = np.empty((k, w), np.float32)
+    e = np.empty((k, w), np.float32)
+    least = np.empty(w, np.float32)
+    arg = np.empty(w, np.int32)
     for r in range(h):
         if do_geometry:
-            for q in range(w):
-                for d in range(3):
+            for d in range(3):
+                for q in range(w):
                     p[d, q] = points[r, q, d]
                     n[d, q] = normals[r, q, d]
+            for q in range(w):
                 z = p[2, q]
-                inv_n[q] = 1.0 / (sn0 + sn1 * z)
-                inv_d[q] = 1.0 / (sd0 + sd1 * z * z)
+                inv_n[q] = one / (sn0 + sn1 * z)
+                inv_d[q] = one / (sd0 + sd1 * z * z)
             for j in range(k):
+                bj = base[j]
                 for q in range(w):
-                    g[j, q] = base[j]
+                    g[j, q] = bj
             for i in range(n_planes):
                 a0, a1, a2, a3 = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
                 lbl = plane_label[i]
@@ -162,26 +173,27 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 for q in range(w):
                     dist = p[0, q] * a0 + p[1, q] * a1 + p[2, q] * a2 + a3
                     if sided:
-                        dist = max(dist - front, 0.0) + min(dist + back, 0.0)
+                        dist = max(dist - front, _ZERO) + min(dist + back, _ZERO)
                     a = _acos_deg(n[0, q] * a0 + n[1, q] * a1 + n[2, q] * a2) * inv_n[q]
                     t = dist * inv_d[q]
-                    g[lbl, q] = min(g[lbl, q], min(0.5 * a * a, cap) + min(0.5 * t * t, cap))
+                    g[lbl, q] = min(g[lbl, q], min(_HALF * a * a, cap) + min(_HALF * t * t, cap))
             u0, u1, u2 = up[0], up[1], up[2]
-            inv_f = 1.0 / ceil_factor
+            inv_f = one / ceil_factor
             for q in range(w):
                 tilt = _acos_deg(-(n[0, q] * u0 + n[1, q] * u1 + n[2, q] * u2))
                 a = tilt * inv_f * inv_n[q]
-                cost = cap if tilt > max_tilt else min(0.5 * a * a, cap)
-                below = max(low - (p[0, q] * u0 + p[1, q] * u1 + p[2, q] * u2), 0.0) * inv_d[q]
-                g[ceiling, q] = cost + min(0.5 * below * below, cap)
+                cost = cap if tilt > max_tilt else min(_HALF * a * a, cap)
+                below = max(low - (p[0, q] * u0 + p[1, q] * u1 + p[2, q] * u2), _ZERO) * inv_d[q]
+                g[ceiling, q] = cost + min(_HALF * below * below, cap)
         else:
-            for q in range(w):
-                for j in range(k):
+            for j in range(k):
+                for q in range(w):
                     g[j, q] = geom[r, q, j]
         if do_color:
-            for q in range(w):
-                for d in range(3):
+            for d in range(3):
+                for q in range(w):
                     p[d, q] = lab[r, q, d]
+            for q in range(w):
                 least[q] = np.inf
             for j in range(k):
                 m0, m1, m2 = mean[j, 0], mean[j, 1], mean[j, 2]
@@ -189,7 +201,7 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 cj = const[j]
                 for q in range(w):
                     d0, d1, d2 = p[0, q] - m0, p[1, q] - m1, p[2, q] - m2
-                    v = cj + d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2
+                    v = d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + cj
                     e[j, q] = v
                     least[q] = min(least[q], v)
             for j in range(k):
@@ -197,19 +209,23 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 for q in range(w):
                     g[j, q] += cw * min(e[j, q], least[q] + cc)
         for q in range(w):
-            if not valid[r, q]:
+            least[q] = g[0, q]
+            arg[q] = 0
+        for j in range(1, k):
+            for q in range(w):
+                v = g[j, q]
+                if v < least[q]:
+                    least[q] = v
+                    arg[q] = j
+        for q in range(w):
+            if valid[r, q]:
                 for j in range(k):
-                    out[r, q, j] = 0.0
+                    out[r, q, j] = g[j, q]
+                best[r, q] = arg[q]
+            else:
+                for j in range(k):
+                    out[r, q, j] = _ZERO
                 best[r, q] = -1
-                continue
-            b = 0
-            vb = np.float32(g[0, q])
-            for j in range(k):
-                v = np.float32(g[j, q])
-                out[r, q, j] = v
-                if v < vb:
-                    b, vb = j, v
-            best[r, q] = b
 
 
 def _call_kernel(features, geom, tables, n_labels, params, mean, std, do_geometry,
@@ -219,9 +235,10 @@ def _call_kernel(features, geom, tables, n_labels, params, mean, std, do_geometr
     planes, plane_label, one_sided, base, up, scalars = tables
     if mean is None:
         mean, std = np.zeros((n_labels, 3)), np.ones((n_labels, 3))
+    f32 = np.float32
     std = np.asarray(std, np.float64)
-    inv2var = 1.0 / (2.0 * std ** 2)
-    const = np.log(std).sum(axis=1) + 3 * 0.5 * math.log(2.0 * math.pi)
+    inv2var = (1.0 / (2.0 * std ** 2)).astype(f32)
+    const = (np.log(std).sum(axis=1) + 3 * 0.5 * math.log(2.0 * math.pi)).astype(f32)
     out = np.empty((h, w, n_labels), np.float32)
     if best is None:
         best = np.empty((h, w), np.int32)
@@ -233,10 +250,11 @@ def _call_kernel(features, geom, tables, n_labels, params, mean, std, do_geometr
                       np.ascontiguousarray(valid, bool),
                       np.zeros((1, 1, 1), np.float32) if geom is None else
                       np.ascontiguousarray(geom, np.float32),
-                      planes, plane_label, one_sided, base, up, scalars, CEILING,
-                      np.asarray(mean, np.float64), inv2var, const,
-                      color_caps(params, n_labels).astype(np.float64),
-                      float(params.color_weight), do_geometry, do_color, out, best)
+                      planes.astype(f32), plane_label, one_sided, base.astype(f32),
+                      up.astype(f32), scalars.astype(f32), CEILING,
+                      np.ascontiguousarray(mean, f32), inv2var, const,
+                      color_caps(params, n_labels), f32(params.color_weight), do_geometry,
+                      do_color, out, best)
     return out
 
 
