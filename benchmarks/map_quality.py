@@ -12,14 +12,23 @@ Runs, in one process (so that the timings compare):
     the same frames through RGB-D odometry alone: the RMS distance of the floor and wall
     vertices to their fitted planes, the walls' tilt from vertical, frames used.
 
+``scale``
+    Memory against frames: one synthetic room (640x480, Kinect noise) with the camera
+    going round it for ``--scale-frames`` frames at 30 fps, and the same path sampled
+    at a tenth of the rate (every 10th pose: the same mapped volume, a tenth of the
+    frames); ``pcseg map`` on each in a child process, its peak RSS (``os.wait4``'s
+    ``ru_maxrss``, as ``/usr/bin/time -v`` reports it) and wall time.
+
 For each: ms per frame of labeling + fusion (mean over the run), of the fusion alone
 (median: TSDF integration and label votes), peak RSS; and, measured in the same run on
 the same frames and poses, Open3D's own ``VoxelBlockGrid`` integration (tsdf, weight,
 colour) as the reference cost of fusion. Writes ``OUT/map_quality.json`` and
 ``OUT/map_quality.md`` and each map under ``OUT/<name>/``.
 
-    .venv/bin/python benchmarks/map_quality.py                      # every run, all frames
+    .venv/bin/python benchmarks/map_quality.py                      # all runs but scale
     .venv/bin/python benchmarks/map_quality.py --max-frames 30 --runs synthetic sevenscenes
+    .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 7 21 22 23
+    .venv/bin/python benchmarks/map_quality.py --runs scale --scale-frames 1000   # ~30 min
 
 On a shared machine keep ``--max-frames`` small; timings are noisy then (compare ratios).
 """
@@ -27,6 +36,8 @@ On a shared machine keep ``--max-frames`` small; timings are noisy then (compare
 import argparse
 import json
 import logging
+import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -48,7 +59,7 @@ REAL = {
     "redwood": (DATA / "redwood_livingroom1" / "clean_micro211", {}),
     "redwood-odometry": (DATA / "redwood_livingroom1" / "clean_micro211", {"no_poses": True}),
 }
-RUNS = ("synthetic", *REAL)
+RUNS = ("synthetic", *REAL, "scale")
 
 
 def open3d_reference_ms(folder, summary, voxel_m, depth_max_m, max_frames):
@@ -147,11 +158,43 @@ def run_one(name, folder, options, out, max_frames, voxel_m):
     return result, row
 
 
+def child_peak(cmd):
+    """Run a command; (exit status, peak RSS MiB, wall s) of that child alone."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, usage.ru_maxrss / 1024.0, time.perf_counter() - t0
+
+
+def scale_rows(tmp, out, n_frames, seed, voxel_m):
+    """Peak RSS of ``pcseg map`` on the same room and path at n_frames and n_frames/10."""
+    room = synth.make_room(seed, shape="rect")
+    rows = {}
+    for n, fps in ((n_frames // 10, 3.0), (n_frames, 30.0)):
+        folder = Path(tmp) / f"scale{n}"
+        synth.write_sequence(folder, synth.make_sequence(seed, n, room=room, fps=fps,
+                                                         noise=True))
+        dest = out / f"scale-{n}"
+        status, peak_mb, wall_s = child_peak(
+            [sys.executable, "-m", "pcseg", "map", str(folder), "--out", str(dest),
+             "--overwrite", "--no-progress", "-q", "--voxel-size", str(voxel_m)])
+        s = json.loads((dest / "summary.json").read_text()) if status == 0 else {}
+        rows[f"scale-{n}"] = {"frames": n, "exit_status": status, "peak_rss_mb": peak_mb,
+                              "wall_s": wall_s, "voxel_memory_mb": s.get("voxel_memory_mb"),
+                              "voxel_blocks": s.get("voxel_blocks"),
+                              "vertices": s.get("vertices")}
+        print(f"scale-{n}: {json.dumps(rows[f'scale-{n}'])}", file=sys.stderr)
+    return rows
+
+
 def markdown(rows):
     lines = ["| run | frames | floor RMS (inliers) mm | wall RMS (inliers) mm | max wall tilt deg "
              "| label+fuse ms/frame | fuse ms/frame | Open3D TSDF ms/frame | peak RSS MiB |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, r in rows.items():
+        if name.startswith("scale-"):
+            continue
         st = r["ms_per_frame_by_stage"]
         fuse = (st.get("fuse") or 0) + (st.get("votes") or 0)
         walls = ", ".join(f"{1e3 * r['wall_rms_m'][k]:.0f} ({1e3 * r['wall_inlier_rms_m'][k]:.0f})"
@@ -167,17 +210,23 @@ def markdown(rows):
              f"{r['walls_with_own_label']}/{r['walls_seen']}, floor median z "
              f"{1e3 * r['floor_median_z_m']:.1f} mm" for n, r in rows.items()
              if "class_agreement" in r]
+    extra += [f"- {n}: {r['frames']} frames, peak RSS {r['peak_rss_mb']:.0f} MiB, voxel "
+              f"memory {r['voxel_memory_mb'] or 0:.0f} MiB, {r['wall_s']:.0f} s"
+              for n, r in rows.items() if n.startswith("scale-")]
     return "\n".join(lines + [""] + extra) + "\n"
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--runs", nargs="+", default=list(RUNS), choices=RUNS)
+    ap.add_argument("--runs", nargs="+", default=[r for r in RUNS if r != "scale"],
+                    choices=RUNS)
     ap.add_argument("--max-frames", type=int, default=None)
     ap.add_argument("--voxel-size", type=float, default=0.02)
     ap.add_argument("--synthetic-frames", type=int, default=40)
     ap.add_argument("--synthetic-width", type=int, default=320)
-    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[7],
+                    help="synthetic rooms (several: rows synthetic-SEED)")
+    ap.add_argument("--scale-frames", type=int, default=1000)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "map_quality")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -186,19 +235,26 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.runs:
             if name == "synthetic":
-                folder = Path(tmp) / "synthetic"
                 n = args.synthetic_frames if args.max_frames is None else \
                     min(args.synthetic_frames, args.max_frames)
-                room = synthetic_capture(folder, n, args.seed, args.synthetic_width)
-                result, row = run_one(name, folder, {}, args.out, None, args.voxel_size)
-                row.update(synthetic_scores(result, room))
-            else:
-                folder, options = REAL[name]
-                if not folder.exists():
-                    print(f"{name}: {folder} missing, skipped", file=sys.stderr)
-                    continue
-                _, row = run_one(name, folder, options, args.out, args.max_frames,
-                                 args.voxel_size)
+                for seed in args.seeds:
+                    key = name if len(args.seeds) == 1 else f"{name}-{seed}"
+                    folder = Path(tmp) / key
+                    room = synthetic_capture(folder, n, seed, args.synthetic_width)
+                    result, row = run_one(key, folder, {}, args.out, None, args.voxel_size)
+                    row.update(synthetic_scores(result, room))
+                    rows[key] = row
+                    print(f"{key}: {json.dumps(row)}", file=sys.stderr)
+                continue
+            if name == "scale":
+                rows.update(scale_rows(tmp, args.out, args.scale_frames, args.seeds[0],
+                                       args.voxel_size))
+                continue
+            folder, options = REAL[name]
+            if not folder.exists():
+                print(f"{name}: {folder} missing, skipped", file=sys.stderr)
+                continue
+            _, row = run_one(name, folder, options, args.out, args.max_frames, args.voxel_size)
             rows[name] = row
             print(f"{name}: {json.dumps(row)}", file=sys.stderr)
     (args.out / "map_quality.json").write_text(json.dumps(rows, indent=1) + "\n")
