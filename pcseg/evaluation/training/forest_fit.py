@@ -145,7 +145,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
                  bilateral_kernel_px: int = 5, normal_smooth_px: int = 9,
                  context_fraction: float = 0.025,
                  camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M,
-                 min_probability: float = 1e-3, seed: int = 0,
+                 min_probability: float = 1e-3, max_walls: int = 4, seed: int = 0,
                  ) -> tuple[ForestModel, TrainingSummary]:
     """Fit a random forest over colour and gravity-aware geometry from labeled frames.
 
@@ -176,6 +176,9 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         Feature settings, stored in the model.
     min_probability : float
         p_min of the unaries ``-log max(p, p_min)``.
+    max_walls : int
+        Most wall directions of the structure features (stored in the model, so that the
+        labeling searches for as many); the structure mode's default.
     seed : int
         Seeds the sampling and the forest.
 
@@ -207,7 +210,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
     rng = np.random.default_rng(seed)
     settings = {"context_fraction": float(context_fraction),
                 "camera_height_m": float(camera_height_m),
-                "min_probability": float(min_probability)}
+                "min_probability": float(min_probability), "max_walls": int(max_walls)}
     summary = TrainingSummary(settings={"model": "forest", "bilateral_kernel_px":
                                         bilateral_kernel_px, "normal_smooth_px":
                                         normal_smooth_px, "trees": trees, "max_depth": max_depth,
@@ -223,7 +226,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         lf = lf.merged(label_map)
         x, y, n = frame_samples(lf, pixels_per_frame, rng, bilateral_kernel_px,
                                 normal_smooth_px, context_fraction, camera_height_m,
-                                structure)
+                                structure, int(max_walls))
         xs.append(x)
         ys.append(y)
         counts += np.bincount(y, minlength=len(out_names))
