@@ -8,10 +8,16 @@ chained RGB-D odometry (:func:`pcseg.temporal.estimate_motion`) from the last tr
 frame, world is the first camera, and a frame whose odometry fails is skipped (the next
 frame is tracked against the last good one).
 
-Chained frame-to-frame odometry drifts in roll and pitch, so that walls fused from late
-frames lean against those from early ones. Gravity is fixed in the room, and each frame
-sees it (floor, table tops and walls, :func:`pcseg.cloud.gravity.estimate_gravity`): with
-``level_gain > 0`` every ``level_every``-th odometry pose is *levelled*, turned about a
+Frame-to-frame odometry adds up every pair's error. With ``keyframe_every > 1`` each
+frame's chained pose is refined by odometry against the current keyframe instead
+(:func:`keyframe_odometry`, started from the chained pose), so the error grows only from
+keyframe to keyframe; a new keyframe is taken every ``keyframe_every`` frames, or when the
+refinement fails or disagrees with the chain (then the chained pose is kept).
+
+Odometry drifts most visibly in roll and pitch: walls fused from late frames lean against
+those from early ones. Gravity is fixed in the room and each frame sees it (floor, table
+tops and walls, :func:`pcseg.cloud.gravity.estimate_gravity`): with ``level_gain > 0``
+every keyframe's and every ``level_every``-th odometry pose is *levelled*, turned about a
 horizontal axis through its camera centre so that the frame's own up, carried into the
 world by the pose, moves ``level_gain`` of the way towards the world's up (the first
 confident frame's). Yaw and translation are kept; only frames whose up is constrained by a
@@ -42,8 +48,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PoseTracker", "level_rotation", "write_trajectory_json", "write_tum_poses",
-           "rotation_quaternion"]
+__all__ = ["PoseTracker", "keyframe_odometry", "level_rotation", "write_trajectory_json",
+           "write_tum_poses", "rotation_quaternion"]
 
 #: Normals sampled for a frame's levelling up (a quarter of the cost of the 60 000 that
 #: labeling uses, within 0.15 degrees of its up on 7-Scenes).
@@ -58,6 +64,64 @@ def _valid_pose(pose: np.ndarray | None) -> bool:
         return False
     r = p[:3, :3]
     return bool(np.allclose(r.T @ r, np.eye(3), atol=1e-3) and np.linalg.det(r) > 0)
+
+
+#: A keyframe refinement farther than this from the chained pose is a wrong convergence.
+_KEY_MAX_DEG = 5.0
+_KEY_MAX_M = 0.15
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    d = np.linalg.inv(a) @ b
+    angle = math.degrees(math.acos(float(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))))
+    return angle < _KEY_MAX_DEG and float(np.linalg.norm(d[:3, 3])) < _KEY_MAX_M
+
+
+def keyframe_odometry(key: Frame, frame: Frame, init: np.ndarray, depth_max_m: float = 5.0,
+                      min_fitness: float = 0.3) -> np.ndarray | None:
+    """RGB-D odometry from a keyframe to a frame, started from a guess.
+
+    Open3D's multi-scale hybrid (photometric + geometric) odometry, as
+    :func:`pcseg.temporal.estimate_motion` runs it, but from ``init`` instead of the
+    identity: a keyframe may be several frames back.
+
+    Parameters
+    ----------
+    key, frame : pcseg.io.Frame
+    init : (4, 4) float64
+        Guess of the map from keyframe-camera to frame-camera coordinates.
+    depth_max_m : float
+    min_fitness : float
+
+    Returns
+    -------
+    (4, 4) float64 or None
+        Keyframe-camera to frame-camera; None when it failed (too few correspondences,
+        fitness below ``min_fitness``, not finite, or the frames differ in size).
+    """
+    import open3d as o3d
+    if key.shape != frame.shape or key.intrinsics != frame.intrinsics:
+        return None
+    odo = o3d.t.pipelines.odometry
+
+    def rgbd(f: Frame) -> o3d.t.geometry.RGBDImage:
+        return o3d.t.geometry.RGBDImage(
+            o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(f.color))),
+            o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(f.depth_m))))
+
+    criteria = [odo.OdometryConvergenceCriteria(n) for n in (10, 5, 3)]
+    try:
+        res = odo.rgbd_odometry_multi_scale(
+            rgbd(key), rgbd(frame),
+            o3d.core.Tensor(frame.intrinsics.matrix, dtype=o3d.core.float64),
+            o3d.core.Tensor(np.asarray(init, np.float64)), 1.0, depth_max_m, criteria,
+            odo.Method.Hybrid)
+    except RuntimeError:  # Open3D raises when too few correspondences are found
+        return None
+    t = res.transformation.numpy().astype(np.float64)
+    if not (np.isfinite(t).all() and res.fitness >= min_fitness):
+        return None
+    return t
 
 
 def level_rotation(up_from: np.ndarray, up_to: np.ndarray, fraction: float = 1.0
@@ -115,6 +179,9 @@ class PoseTracker:
     level_max_deg : float
         A frame whose up is farther than this from the world's up is not used (a wrong
         estimate: a wall taken for the floor, a slanted surface).
+    keyframe_every : int
+        Refine each odometry pose against a keyframe taken every this many frames; 1
+        chains frame-to-frame odometry only (each refinement costs one more odometry).
 
     Attributes
     ----------
@@ -127,15 +194,20 @@ class PoseTracker:
         Odometry poses levelled so far.
     level_deg : list of float
         Disagreement (degrees) of each frame that levelled its pose, before levelling.
+    keyframe_refined : int
+        Odometry poses refined against a keyframe so far.
     """
 
     def __init__(self, use_poses: bool = True, depth_max_m: float = 5.0,
                  min_fitness: float = 0.3, level_gain: float = 0.5, level_every: int = 3,
-                 level_min_confidence: float = 0.3, level_max_deg: float = 10.0):
+                 level_min_confidence: float = 0.3, level_max_deg: float = 10.0,
+                 keyframe_every: int = 10):
         if not 0.0 <= level_gain <= 1.0:
             raise InputError(f"level_gain is {level_gain}; expected 0..1")
         if int(level_every) != level_every or level_every < 1:
             raise InputError(f"level_every is {level_every}; expected an integer >= 1")
+        if int(keyframe_every) != keyframe_every or keyframe_every < 1:
+            raise InputError(f"keyframe_every is {keyframe_every}; expected an integer >= 1")
         if not level_max_deg > 0:
             raise InputError(f"level_max_deg is {level_max_deg}; expected > 0")
         self.use_poses = use_poses
@@ -151,6 +223,9 @@ class PoseTracker:
         self.level_deg: list[float] = []
         self._last: tuple[int, Frame, np.ndarray] | None = None
         self._odometry_frames = 0
+        self.keyframe_every = int(keyframe_every)
+        self.keyframe_refined = 0
+        self._key: tuple[int, Frame, np.ndarray] | None = None
 
     def track(self, index: int, frame: Frame, motion: Motion | None = None,
               cloud: Features | OrganizedCloud | None = None
@@ -185,7 +260,7 @@ class PoseTracker:
             else:
                 self.source = "odometry"
                 pose = self._level(np.eye(4), cloud)
-                self._last = (index, frame, pose)
+                self._last = self._key = (index, frame, pose)
                 return pose, ""
         if self.source == "poses":
             if not _valid_pose(frame.pose):
@@ -202,16 +277,36 @@ class PoseTracker:
         if not motion.ok:
             return None, f"odometry failed (fitness {motion.fitness:.2f})"
         # motion.transform maps the previous camera to the current one.
-        pose = self._level(last_pose @ np.linalg.inv(motion.transform), cloud)
+        pose = last_pose @ np.linalg.inv(motion.transform)
+        new_key = True
+        if self.keyframe_every > 1 and self._key is not None and self._key[0] != last_index:
+            key_index, key_frame, key_pose = self._key
+            refined = keyframe_odometry(key_frame, frame, np.linalg.inv(pose) @ key_pose,
+                                        self.depth_max_m, self.min_fitness)
+            if refined is not None:
+                candidate = key_pose @ np.linalg.inv(refined)
+                if _close(candidate, pose):
+                    pose = candidate
+                    self.keyframe_refined += 1
+                    new_key = index - key_index >= self.keyframe_every
+                else:
+                    log.debug("%s: keyframe odometry disagrees with the chain", frame.name)
+        elif self.keyframe_every > 1 and self._key is not None:
+            new_key = False  # the keyframe is the previous frame: the chain is the refinement
+        # A keyframe is always levelled: the frames refined against it inherit its tilt.
+        pose = self._level(pose, cloud, force=new_key and self.keyframe_every > 1)
         self._last = (index, frame, pose)
+        if new_key or self._key is None:
+            self._key = self._last
         return pose, ""
 
-    def _level(self, pose: np.ndarray, cloud: Features | OrganizedCloud | None
-               ) -> np.ndarray:
-        """``pose`` levelled by the frame's own up (see the module docstring)."""
+    def _level(self, pose: np.ndarray, cloud: Features | OrganizedCloud | None,
+               force: bool = False) -> np.ndarray:
+        """``pose`` levelled by the frame's own up (see the module docstring); every
+        ``level_every``-th frame, or this one when ``force``."""
         k = self._odometry_frames
         self._odometry_frames += 1
-        if cloud is None or self.level_gain <= 0.0 or k % self.level_every:
+        if cloud is None or self.level_gain <= 0.0 or (k % self.level_every and not force):
             return pose
         from pcseg.cloud.gravity import estimate_gravity
         rot = pose[:3, :3]

@@ -1,5 +1,7 @@
 """Poses of a map: layout poses or chained odometry, and their files."""
 
+import functools
+
 import numpy as np
 import open3d as o3d
 import pytest
@@ -109,23 +111,27 @@ def _tilt_errors(poses, truth, up0):
     return np.array(out)
 
 
+@functools.lru_cache(maxsize=1)
+def _drift_capture():
+    """24 noisy synthetic frames (160x120, floor in view) and their true poses."""
+    from pcseg import synth
+    frames = list(synth.make_sequence(3, 24, width=160, height=120, noise=True,
+                                      shape="rect"))
+    return frames, [f.frame.pose for f in frames]
+
+
 def test_levelling_stops_the_roll_drift_of_chained_odometry():
     """Odometry that rolls 0.3 degrees too far each frame (simulated on a synthetic
     capture, its true motion composed with the error) drifts about 6 degrees in 24 frames; the
     frames' own up (floor in view) keeps the levelled chain within about two degrees."""
-    from pcseg import synth
     from pcseg.cloud.organized import organized_cloud
     from pcseg.temporal import Motion
 
-    frames = list(synth.make_sequence(3, 24, width=160, height=120, noise=True,
-                                      shape="rect"))
-    truth = [f.frame.pose for f in frames]
-    err = np.eye(4)
-    err[:3, :3] = Rotation.from_euler("z", 0.3, degrees=True).as_matrix()
+    frames, truth = _drift_capture()
+    err = _pose((0, 0, 0.3), (0, 0, 0))
     runs = {}
     for gain in (0.0, 0.5):
-        tracker = PoseTracker(use_poses=True, level_gain=gain)
-        tracker.use_poses = False  # the layout's poses serve as ground truth only
+        tracker = PoseTracker(use_poses=False, level_gain=gain, keyframe_every=1)
         poses = []
         for i, f in enumerate(frames):
             motion = None if i == 0 else Motion(
@@ -163,3 +169,41 @@ def test_bad_levelling_options_are_refused(options):
     from pcseg.errors import InputError
     with pytest.raises(InputError):
         PoseTracker(**options)
+
+
+def test_keyframe_odometry_stops_the_drift_of_the_chain():
+    """The same drifting frame-to-frame motions (0.3 degrees of roll a frame), refined by
+    real odometry against a keyframe every 8 frames: the error no longer adds up."""
+    from pcseg.temporal import Motion
+
+    frames, truth = _drift_capture()
+    err = _pose((0, 0, 0.3), (0, 0, 0))
+    tracker = PoseTracker(use_poses=False, level_gain=0.0, keyframe_every=8)
+    poses = []
+    for i, f in enumerate(frames):
+        motion = None if i == 0 else Motion(
+            err @ np.linalg.inv(truth[i]) @ truth[i - 1], "odometry", True)
+        pose, reason = tracker.track(i, f.frame, motion)
+        assert pose is not None, reason
+        poses.append(pose)
+    tilt = _tilt_errors(poses, truth, frames[0].up_camera)
+    assert tracker.keyframe_refined >= 15
+    assert tilt.max() < 1.5, tilt.round(2)  # the chain alone ends 5.8 degrees off
+    rel0 = np.linalg.inv(truth[0])
+    positions = np.array([(rel0 @ q)[:3, 3] for q in truth])
+    assert np.abs(np.array([p[:3, 3] for p in poses]) - positions).max() < 0.05
+
+
+def test_keyframe_odometry_recovers_a_known_motion_from_a_guess():
+    from pcseg.fusion.trajectory import keyframe_odometry
+    frames, truth = _drift_capture()
+    key, frame = frames[0].frame, frames[6].frame
+    true = np.linalg.inv(truth[6]) @ truth[0]
+    guess = _pose((0, 0, 1.5), (0.02, 0, 0)) @ true
+    t = keyframe_odometry(key, frame, guess)
+    assert t is not None
+    d = np.linalg.inv(t) @ true
+    assert np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))) < 0.5
+    assert np.linalg.norm(d[:3, 3]) < 0.02
+    small = Frame(key.color[:60, :80], key.depth_m[:60, :80], key.intrinsics, name="small")
+    assert keyframe_odometry(small, frame, guess) is None
