@@ -110,7 +110,12 @@ def _cloud_from_maps_numba(points: np.ndarray, normals: np.ndarray, depth_m: np.
     # In place, so the cloud allocates no further (H, W, 3) arrays, whose first touch
     # costs about as much as the arithmetic.
     valid = np.empty(depth_m.shape, dtype=bool)
-    _smoothed_cloud_kernel(points, normals, depth_m, int(normal_smooth_px), valid)
+    window = int(normal_smooth_px)
+    w = depth_m.shape[1]
+    _smoothed_cloud_kernel(points, normals, depth_m, window, valid,
+                           np.zeros((window + 1, 3 * w), np.float32),
+                           np.zeros((w + window, 3), np.float64), np.empty((w, 3), np.float32),
+                           np.empty(3 * w, np.float32), np.empty(w, bool))
     return OrganizedCloud(points, normals, valid)
 
 
@@ -313,7 +318,8 @@ def _box_row_kernel(padded, window, out):
 
 
 @kernel
-def _smoothed_cloud_kernel(points, normals, depth, window, valid):
+def _smoothed_cloud_kernel(points, normals, depth, window, valid, ring, padded, box,
+                           row_points, row_valid):
     """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``
     box, then orient, normalise and mask the sums; in place.
 
@@ -323,6 +329,11 @@ def _smoothed_cloud_kernel(points, normals, depth, window, valid):
     rows. ``points`` (H, W, 3)
     float32 is zeroed where invalid; ``normals`` (H, W, 3) float32 holds the raw normals
     and receives the smoothed unit normals; ``valid`` (H, W) bool receives the mask.
+
+    Scratch from the caller (a numpy allocation in a kernel is compiled on its own on a
+    first run, issue 14): ``ring`` (window + 1, 3W) float32 zeros, ``padded``
+    (W + window, 3) float64 zeros, ``box`` (W, 3) float32, ``row_points`` (3W,) float32,
+    ``row_valid`` (W,) bool.
     """
     h, w = depth.shape
     w3 = 3 * w
@@ -330,20 +341,16 @@ def _smoothed_cloud_kernel(points, normals, depth, window, valid):
     after = window - 1 - before
     p = points.reshape(h, w3)
     n = normals.reshape(h, w3)
-    # The oriented normals of the last window + 1 rows; row i - window leaves the
+    # ring: the oriented normals of the last window + 1 rows; row i - window leaves the
     # vertical sum when row i enters, so both must still be held.
     slots = window + 1
-    ring = np.zeros((slots, w3), dtype=np.float32)
-    # Vertical sums with their zero borders. Float64 like OpenCV's box filter on float32:
-    # adding and removing rows leaves drift far below float32 resolution.
-    padded = np.zeros((w + window, 3), dtype=np.float64)
+    # padded: the vertical sums with their zero borders. Float64 like OpenCV's box filter
+    # on float32: adding and removing rows leaves drift far below float32 resolution.
     vsum = padded[before:before + w].reshape(-1)
-    box = np.empty((w, 3), dtype=np.float32)
     box_flat = box.reshape(-1)
-    # The raw pass masks a copy of the row: a pixel with depth but no raw normal keeps
-    # its point and its depth mask, and takes the averaged normal of its window.
-    row_points = np.empty(w3, dtype=np.float32)
-    row_valid = np.empty(w, dtype=np.bool_)
+    # The raw pass masks a copy of the row (row_points): a pixel with depth but no raw
+    # normal keeps its point and its depth mask, and takes the averaged normal of its
+    # window.
     for i in range(h + after):
         old = ring[(i - window) % slots]
         if i < h:

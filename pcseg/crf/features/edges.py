@@ -17,11 +17,14 @@ from pcseg.crf.features.thresholds import median_u8
 
 
 @kernel
-def _edge_strength_kernel(normals, valid, out):
+def _edge_strength_kernel(normals, valid, planes, horiz, horiz_n, vert, vert_n, out):
     """Mean ``1 - n_s . n_q`` over the valid 4-neighbours q of each valid pixel s.
 
     ``normals`` is (H, W, 3) float32 C-contiguous. Summed in float64 in the order left,
-    right, up, down.
+    right, up, down. Scratch from the caller: ``planes`` (2, 3, W) float32, ``horiz`` and
+    ``horiz_n`` (W + 1,) float64 zeros, ``vert`` and ``vert_n`` (2, W) float64. The
+    kernel calls no numpy allocation and no ``max``: each is compiled on its own on a
+    first run (issue 14).
     """
     h, w, _ = normals.shape
     nf = normals.reshape(h, 3 * w)
@@ -30,11 +33,6 @@ def _edge_strength_kernel(normals, valid, out):
     # products commute, so it is bit-identical either way). A missing or invalid
     # neighbour adds +0.0 and no count, which leaves the sum bit-identical to skipping
     # it and keeps the loops free of branches, so that they vectorise.
-    planes = np.empty((2, 3, w), dtype=np.float32)
-    horiz = np.zeros(w + 1)
-    horiz_n = np.zeros(w + 1)
-    vert = np.zeros((2, w))
-    vert_n = np.zeros((2, w))
     left, right, pair = horiz[:w], horiz[1:], horiz[1:w]
     left_n, right_n, pair_n = horiz_n[:w], horiz_n[1:], horiz_n[1:w]
     for r in range(h):
@@ -43,12 +41,15 @@ def _edge_strength_kernel(normals, valid, out):
         if r == 0:
             row = nf[0]
             for c in range(w):
-                cur[0, c], cur[1, c], cur[2, c] = row[3 * c], row[3 * c + 1], row[3 * c + 2]
+                cur[0, c] = row[3 * c]
+                cur[1, c] = row[3 * c + 1]
+                cur[2, c] = row[3 * c + 2]
         if r < h - 1:
             row = nf[r + 1]
             for c in range(w):
-                below[0, c], below[1, c], below[2, c] = (row[3 * c], row[3 * c + 1],
-                                                         row[3 * c + 2])
+                below[0, c] = row[3 * c]
+                below[1, c] = row[3 * c + 1]
+                below[2, c] = row[3 * c + 2]
         ax, ay, az = cur[0], cur[1], cur[2]
         bx, by, bz = cur[0][1:], cur[1][1:], cur[2][1:]
         va, vb = valid[r], valid[r][1:]
@@ -60,8 +61,9 @@ def _edge_strength_kernel(normals, valid, out):
         up, up_n = vert[(r + 1) % 2], vert_n[(r + 1) % 2]
         down, down_n = vert[r % 2], vert_n[r % 2]
         if r == 0:
-            up[:] = 0.0
-            up_n[:] = 0.0
+            for c in range(w):
+                up[c] = 0.0
+                up_n[c] = 0.0
         if r < h - 1:
             bx, by, bz = below[0], below[1], below[2]
             vb = valid[r + 1]
@@ -70,23 +72,27 @@ def _edge_strength_kernel(normals, valid, out):
                 down[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
                 down_n[c] = 1.0 if ok else 0.0
         else:
-            down[:] = 0.0
-            down_n[:] = 0.0
+            for c in range(w):
+                down[c] = 0.0
+                down_n[c] = 0.0
         o = out[r]
         for c in range(w):
             acc = left[c] + right[c] + up[c] + down[c]
             n = left_n[c] + right_n[c] + up_n[c] + down_n[c]
             # np.divide: `/` would add numba's zero-divisor branch. No neighbour: 0 / 1.
-            mean = np.divide(acc, max(n, 1.0))
+            mean = np.divide(acc, n if n > 1.0 else 1.0)
             # Clamped as min(max(mean, 0), 2) would, NaN included.
             mean = 0.0 if 0.0 > mean else mean
             o[c] = 2.0 if mean > 2.0 else mean
 
 
 def _normal_edge_strength_numba(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    out = np.empty(valid.shape, dtype=np.float32)
+    h, w = valid.shape
+    out = np.empty((h, w), dtype=np.float32)
     _edge_strength_kernel(np.ascontiguousarray(normals, np.float32),
-                          np.ascontiguousarray(valid, dtype=bool), out)
+                          np.ascontiguousarray(valid, dtype=bool),
+                          np.empty((2, 3, w), np.float32), np.zeros(w + 1), np.zeros(w + 1),
+                          np.empty((2, w)), np.empty((2, w)), out)
     return out
 
 

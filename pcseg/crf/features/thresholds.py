@@ -34,45 +34,23 @@ def otsu_threshold(values: np.ndarray) -> float:
 
 
 @kernel
-def _otsu_kernel(values, valid):
-    """Otsu threshold of ``values[valid]``, as :func:`otsu_threshold`
-    computes it: the values rescaled to 0..255 and rounded (half to even), then OpenCV's
-    ``THRESH_OTSU`` arithmetic on their histogram.
+def _otsu_kernel(values, valid, lo, span, hist4, bins):
+    """The bin of Otsu's threshold of ``values[valid]``, as :func:`otsu_threshold`
+    computes it: the values rescaled to 0..255 by ``(v - lo) / span`` and rounded (half to
+    even), then OpenCV's ``THRESH_OTSU`` arithmetic on their histogram.
 
-    ``values`` (H, W) float32, finite where valid; ``valid`` (H, W) bool.
+    ``values`` (H, W) float32, finite where valid; ``valid`` (H, W) bool, some pixel valid;
+    ``lo``, ``span`` the least valid value and the range (> 0), float64; ``hist4``
+    (4, 257) int64 zeros and ``bins`` (W,) int64 scratch.
+
+    Scratch comes from the caller and the kernel calls no numpy function and no
+    ``min``/``max``: each of those is compiled separately on a first run, which
+    cost more than the loops themselves (issue 14).
     """
     h, w = valid.shape
-    # Min and max over integer keys that sort like the (finite) float32 values: integer
-    # reductions vectorise, floating-point ones (NaN order) do not.
-    bits = values.view(np.int32)
-    sign_free = np.int32(0x7fffffff)
-    top, bottom = np.int32(0x7fffffff), np.int32(-0x80000000)
-    count = 0
-    lo_key, hi_key = top, bottom
-    for r in range(h):
-        br, mr = bits[r], valid[r]
-        for c in range(w):
-            b = br[c]
-            key = b ^ ((b >> 31) & sign_free)
-            ok = mr[c]
-            lo_key = min(lo_key, key if ok else top)
-            hi_key = max(hi_key, key if ok else bottom)
-            count += ok
-    if count == 0:
-        return 0.0
-    # The key map is its own inverse.
-    ends = np.array([lo_key, hi_key], dtype=np.int32)
-    ends ^= (ends >> 31) & sign_free
-    lo = np.float64(ends.view(np.float32)[0])
-    hi = np.float64(ends.view(np.float32)[1])
-    if hi <= lo:
-        return hi
-    span = hi - lo
     # Bins first (vectorised; invalid pixels go to a spare bin 256), then the counts
     # into four interleaved histograms: most values share a few bins, and a single
     # histogram would chain every increment on the previous one.
-    hist4 = np.zeros((4, 257), dtype=np.int64)
-    bins = np.empty(w, dtype=np.int64)
     for r in range(h):
         vr, mr = values[r], valid[r]
         for c in range(w):
@@ -80,7 +58,12 @@ def _otsu_kernel(values, valid):
             bins[c] = np.int64(b) if mr[c] else 256
         for c in range(w):
             hist4[c & 3, bins[c]] += 1
-    hist = hist4[0, :256] + hist4[1, :256] + hist4[2, :256] + hist4[3, :256]
+    for i in range(256):
+        hist4[0, i] += hist4[1, i] + hist4[2, i] + hist4[3, i]
+    hist = hist4[0]
+    count = 0
+    for i in range(256):
+        count += hist[i]
     # OpenCV's getThreshVal_Otsu_8u, operation for operation (ties keep the first bin).
     scale = np.divide(1.0, count)
     mu = 0.0
@@ -97,7 +80,8 @@ def _otsu_kernel(values, valid):
         mu1 *= q1
         q1 += p_i
         q2 = 1.0 - q1
-        if min(q1, q2) < flt_epsilon or max(q1, q2) > 1.0 - flt_epsilon:
+        smaller, larger = (q1, q2) if q1 < q2 else (q2, q1)
+        if smaller < flt_epsilon or larger > 1.0 - flt_epsilon:
             continue
         mu1 = np.divide(mu1 + i * p_i, q1)
         mu2 = np.divide(mu - q1 * mu1, q2)
@@ -105,16 +89,25 @@ def _otsu_kernel(values, valid):
         if sigma > max_sigma:
             max_sigma = sigma
             max_val = np.float64(i)
-    return lo + max_val / 255.0 * span
+    return max_val
 
 
 def _masked_otsu_threshold_numba(values: np.ndarray, mask: np.ndarray) -> float:
     values = np.asarray(values)
     # The kernel reads float32 (the edge strength); other types take the numpy path.
-    if values.dtype != np.float32:
+    if values.dtype != np.float32 or values.ndim != 2:
         return otsu_threshold(values[mask])
-    return float(_otsu_kernel(np.ascontiguousarray(values),
-                              np.ascontiguousarray(mask, dtype=bool)))
+    values = np.ascontiguousarray(values)
+    mask = np.ascontiguousarray(mask, dtype=bool)
+    # OpenCV's masked min and max are exact and as fast as a compiled loop; with no
+    # pixel masked they are both 0, which is also what an empty mask gives below.
+    lo, hi, _, _ = cv2.minMaxLoc(values, mask.view(np.uint8))
+    if hi <= lo:
+        return float(hi)
+    span = hi - lo
+    top = _otsu_kernel(values, mask, lo, span, np.zeros((4, 257), np.int64),
+                       np.empty(values.shape[1], np.int64))
+    return float(lo + top / 255.0 * span)
 
 
 @dispatch(_masked_otsu_threshold_numba)

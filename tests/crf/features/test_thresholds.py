@@ -26,3 +26,17 @@ def test_median_u8_equals_numpy_median():
         for hi in (2, 256):
             image = rng.integers(0, hi, shape).astype(np.uint8)
             assert median_u8(image) == np.median(image)
+
+
+def test_masked_otsu_on_edge_cases(backend):
+    # No pixel masked, one pixel, signed zeros as the least value, and float64 values
+    # (which the compiled path hands to the reference).
+    values = np.array([[0.0, -0.0, 0.5], [1.0, 0.25, 3.0]], dtype=np.float32)
+    assert masked_otsu_threshold(values, np.zeros(values.shape, bool)) == 0.0
+    one = np.zeros(values.shape, bool)
+    one[1, 2] = True
+    assert masked_otsu_threshold(values, one) == 3.0
+    for mask in (values >= 0, values < 2, np.ones(values.shape, bool)):
+        assert masked_otsu_threshold(values, mask) == otsu_threshold(values[mask])
+        wide = values.astype(np.float64)
+        assert masked_otsu_threshold(wide, mask) == otsu_threshold(wide[mask])
