@@ -179,9 +179,36 @@ class StructureModel:
         """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid), found
         in the same pass (see :attr:`pcseg.crf.energy.EnergyTerms.best`)."""
         best = np.empty(features.valid.shape, np.int32)
-        u = combined_unaries(features, self.geometric_unaries(features), self.color_mean,
-                             self.color_std, self.params, best)
+        geom = self.geometric_unaries(features)
+        u = combined_unaries(features, geom, self.color_mean, self.color_std, self.params,
+                             best)
+        self._skirting(features, geom, u, best)
         return u, best
+
+    def _skirting(self, features: Features, geom: np.ndarray, u: np.ndarray,
+                  best: np.ndarray) -> None:
+        """At the foot of the walls (less than ``params.skirting_m`` above the floor),
+        the wall labels' colour cost is bounded by ``params.floor_color_cap`` (in place,
+        on those few pixels only)."""
+        p = self.params
+        if p.skirting_m <= 0 or self.gravity.floor_plane is None or not self.walls:
+            return
+        k = u.shape[2]
+        height = self.gravity.height_m(features.points)
+        low = np.flatnonzero(features.valid & (height < np.float32(p.skirting_m)))
+        # Only points that a wall plane explains better than "other" (not the floor).
+        g = geom.reshape(-1, k)[low]
+        on_wall = g[:, FIRST_WALL:].min(axis=1) < np.float32(p.other_cost)
+        low, g = low[on_wall], g[on_wall]
+        if not len(low):
+            return
+        lab = features.lab.reshape(-1, 3)[low][None]
+        e = gaussian_cost(lab, self.color_mean, self.color_std)[0]
+        cap = color_caps(p, k)
+        cap[FIRST_WALL:] = np.minimum(cap[FIRST_WALL:], np.float32(p.floor_color_cap))
+        v = g + np.float32(p.color_weight) * np.minimum(e, e.min(axis=1, keepdims=True) + cap)
+        u.reshape(-1, k)[low] = v
+        best.reshape(-1)[low] = v.argmin(axis=1)
 
     def refit(self, features: Features, labels: np.ndarray) -> StructureModel:
         """The colour Gaussians re-estimated from a labeling ((H, W) int); geometry kept."""

@@ -64,6 +64,12 @@ class StructureParams:
         The same bound for the floor label: times ``color_weight`` it stays below
         ``other_cost``, so colour alone does not take a pixel on the floor plane off
         the floor.
+    skirting_m : float
+        Pixels less than this far above the floor plane have their wall labels' colour
+        term bounded by ``floor_color_cap`` too: the foot of a wall (a skirting board,
+        sockets, a shadow at the floor) differs in colour from the paint, and colour
+        alone must not take it off the wall plane. 0 disables. Chosen on synthetic rooms
+        8-23 (0.10, 0.15 and 0.20 m within 0.0003 of each other; NYU unchanged).
     ceiling_min_height_m : float
         Downward-facing surfaces at least this far above the camera count as ceiling.
     max_cost : float
@@ -89,6 +95,7 @@ class StructureParams:
     color_weight: float = 2.0
     color_cap: float = 12.0
     floor_color_cap: float = 2.0
+    skirting_m: float = 0.1
     ceiling_min_height_m: float = 0.3
     max_cost: float = 50.0
 

@@ -60,3 +60,26 @@ def test_carried_model_keeps_the_wall_limit_it_started_with():
         model = model.for_frame(features)
         assert len(model.walls) == 1 and model.max_walls == 1
     assert len(model.for_frame(features, max_walls=3).walls) > 1  # unless told otherwise
+
+
+def test_the_foot_of_a_wall_stays_wall_whatever_its_colour():
+    # Synthetic room 4 has a skirting board (white below beige paint): the wall plane fits
+    # it, and colour alone must not make it "other" (it is wall in the ground truth).
+    from dataclasses import replace
+
+    from pcseg import synth
+    from pcseg.structure import FIRST_WALL
+
+    sf = next(iter(synth.make_sequence(4, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    model, gravity = prepare_structure(sf.frame)
+    height = gravity.height_m(features.points)
+    foot = (sf.classes == 3) & features.valid & (height > 0.02) & (height < 0.1)
+    floor = (sf.classes == FLOOR) & features.valid
+    assert foot.sum() > 300
+    _, best = model.unaries_and_argmin(features)
+    assert (best[foot] >= FIRST_WALL).mean() > 0.9
+    assert (best[floor] == 0).mean() > 0.99  # the floor below is not taken by the walls
+    old = replace(model, params=replace(model.params, skirting_m=0.0), _cache={})
+    _, best = old.unaries_and_argmin(features)
+    assert (best[foot] >= FIRST_WALL).mean() < 0.5
