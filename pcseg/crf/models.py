@@ -322,6 +322,17 @@ def _moments(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray,
     return counts, sums, sq
 
 
+def _pooled_moments(lab: np.ndarray, normals: np.ndarray,
+                    mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Pixel count, mean (6,) and standard deviation (6,) of the (Lab, normal) features of
+    the ``mask`` pixels, from the per-label moments kernel: no (N, 6) copy of the pixels
+    (48 bytes a pixel in float64, the largest array of a big frame)."""
+    counts, sums, sq = _moments(lab, normals, np.where(mask, np.int32(0), np.int32(-1)), 1)
+    n = int(counts[0])
+    mean = sums[0] / max(n, 1)
+    return n, mean, np.sqrt(np.maximum(sq[0] / max(n, 1) - mean ** 2, 0.0))
+
+
 def fit(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray, n_labels: int,
         previous: ClassModel | None = None, names: list[str] | None = None,
         ids: list[int] | None = None) -> ClassModel:
@@ -353,8 +364,7 @@ def fit(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray, n_labels: int,
             mean[small, 3:] = previous.normal_mean[small]
             std[small, 3:] = previous.normal_std[small]
         else:
-            x = _stack(lab, normals, labels >= 0)
-            mean[small], std[small] = x.mean(axis=0), x.std(axis=0)
+            _, mean[small], std[small] = _pooled_moments(lab, normals, labels >= 0)
     std[:, :3] = np.maximum(std[:, :3], MIN_COLOR_STD)
     std[:, 3:] = np.maximum(std[:, 3:], MIN_NORMAL_STD)
     if previous is not None:
@@ -383,31 +393,37 @@ def kmeans_init(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray, n_label
     labels : (H, W) int32
         Nearest-centre labels of every valid pixel, -1 elsewhere.
     """
-    x = _stack(lab, normals, valid)
-    if x.shape[0] < n_labels:
-        raise InputError(f"{x.shape[0]} valid pixels cannot make {n_labels} segments")
-    mu = x.mean(axis=0)
-    # The standard deviation over chunks of pixels: x.std() would hold another (N, 6)
-    # float64 array (48 bytes a pixel) at the peak of a frame.
-    sq = np.zeros(x.shape[1], dtype=np.float64)
-    for s in range(0, len(x), 1 << 16):
-        sq += ((x[s:s + (1 << 16)] - mu) ** 2).sum(axis=0)
-    sd = np.maximum(np.sqrt(sq / len(x)), 1e-6)
-    z = x  # standardised in place: (x - mu) / sd without two more (N, 6) float64 copies
-    z -= mu
-    z /= sd
+    valid = np.asarray(valid, dtype=bool)
+    # The features are never stacked into one (N, 6) float64 array (48 bytes a pixel, the
+    # largest array of a 12 MP frame): the mean and deviation come from the moments
+    # kernel, the sample is gathered by index and the nearest centres are found a block of
+    # rows at a time, in raster order as before.
+    n, mu, sd = _pooled_moments(lab, normals, valid)
+    if n < n_labels:
+        raise InputError(f"{n} valid pixels cannot make {n_labels} segments")
+    sd = np.maximum(sd, 1e-6)
     rng = np.random.default_rng(seed)
-    sample = z[rng.choice(len(z), size=min(max_samples, len(z)), replace=False)]
+    pick = rng.choice(n, size=min(max_samples, n), replace=False)
+    where = np.flatnonzero(valid)[pick]
+    sample = (np.concatenate([lab.reshape(-1, 3)[where], normals.reshape(-1, 3)[where]],
+                             axis=1).astype(np.float64) - mu) / sd
     centres, _ = kmeans2(sample, n_labels, minit="++", seed=rng, iter=20)
-    # Nearest centres in chunks of pixels: the (N, K, 6) differences of a whole frame at
-    # once would be ~500 bytes a pixel (the same arithmetic, so the same labels).
-    nearest = np.empty(len(z), dtype=np.int32)
-    for s in range(0, len(z), 1 << 16):
-        zc = z[s:s + (1 << 16)]
-        nearest[s:s + len(zc)] = ((zc[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2) \
-            .argmin(axis=1)
     labels = np.full(valid.shape, -1, dtype=np.int32)
-    labels[valid] = nearest
+    # Blocks of about 16k pixels, one centre at a time (the (n, K, 6) differences of a
+    # whole frame at once would be ~500 bytes a pixel); the same sums of six squares and
+    # the first of equal distances, as argmin over the centres.
+    step = max(1, (1 << 14) // max(valid.shape[1], 1))
+    for r in range(0, valid.shape[0], step):
+        m = valid[r:r + step]
+        z = (_stack(lab[r:r + step], normals[r:r + step], m) - mu) / sd
+        best = np.zeros(len(z), dtype=np.int32)
+        least = ((z - centres[0]) ** 2).sum(axis=1)
+        for j in range(1, n_labels):
+            d = ((z - centres[j]) ** 2).sum(axis=1)
+            closer = d < least
+            best[closer] = j
+            least = np.where(closer, d, least)
+        labels[r:r + step][m] = best
     return fit(lab, normals, labels, n_labels), labels
 
 

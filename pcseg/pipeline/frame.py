@@ -230,8 +230,11 @@ def label_frame(frame: Frame, config: LabelConfig | None = None,
     levels = config.warm_levels if prev_labels is not None and config.warm_levels else \
         config.levels
     trace = []
-    result = None
+    result = terms = None
     for r in range(rounds):
+        # The last round's terms (about 40 bytes a pixel at K = 5) go before this round's
+        # are built, not after: otherwise both are held at the peak of a frame.
+        terms = None
         with timer("energy terms"):
             terms = build_terms(feats, model, config, prev_labels)
         with timer("solve"):

@@ -120,3 +120,29 @@ def test_temperature_divides_the_unaries_and_keeps_their_argmin(backend):
     for bad in (0.0, -2.0, float("nan"), float("inf")):
         with pytest.raises(InputError, match="unary temperature is"):
             models.unaries(model, lab, normals, valid, temperature=bad)
+
+
+def test_kmeans_start_holds_no_stacked_copy_of_the_features():
+    import tracemalloc
+
+    rng = np.random.default_rng(3)
+    h, w = 600, 800
+    lab = rng.normal(50, 20, (h, w, 3)).astype(np.float32)
+    normals = rng.normal(0, 1, (h, w, 3)).astype(np.float32)
+    valid = rng.random((h, w)) > 0.2
+    models.kmeans_init(lab, normals, valid, 4)  # compiled kernels, caches: not counted
+    tracemalloc.start()
+    try:
+        model, labels = models.kmeans_init(lab, normals, valid, 4)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # An (N, 6) float64 stack of the features alone is 48 bytes a valid pixel.
+    assert peak / valid.sum() < 30, peak / valid.sum()
+    assert (labels[valid] >= 0).all() and (labels[~valid] == -1).all()
+    # The pooled moments behind the standardisation are the plain mean and deviation.
+    n, mean, std = models._pooled_moments(lab, normals, valid)
+    x = np.concatenate([lab[valid], normals[valid]], axis=1).astype(np.float64)
+    assert n == valid.sum()
+    np.testing.assert_allclose(mean, x.mean(axis=0), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(std, x.std(axis=0), rtol=1e-9)
