@@ -194,21 +194,25 @@ class StructureModel:
         if p.skirting_m <= 0 or self.gravity.floor_plane is None or not self.walls:
             return
         k = u.shape[2]
-        height = self.gravity.height_m(features.points)
-        low = np.flatnonzero(features.valid & (height < np.float32(p.skirting_m)))
-        # Only points that a wall plane explains better than "other" (not the floor).
-        g = geom.reshape(-1, k)[low]
-        on_wall = g[:, FIRST_WALL:].min(axis=1) < np.float32(p.other_cost)
-        low, g = low[on_wall], g[on_wall]
-        if not len(low):
+        hit = self._cache.get("foot")
+        if hit is not None and hit[0] is features:  # geometry is fixed between refits
+            rows, cols = hit[1]
+        else:
+            height = self.gravity.height_m(features.points)
+            rows, cols = np.nonzero(features.valid & (height < np.float32(p.skirting_m)))
+            # Only points that a wall plane explains better than "other" (not the floor).
+            on_wall = geom[rows, cols, FIRST_WALL:].min(axis=1) < np.float32(p.other_cost)
+            rows, cols = rows[on_wall], cols[on_wall]
+            self._cache["foot"] = (features, (rows, cols))
+        if not len(rows):
             return
-        lab = features.lab.reshape(-1, 3)[low][None]
-        e = gaussian_cost(lab, self.color_mean, self.color_std)[0]
+        g = geom[rows, cols]
+        e = gaussian_cost(features.lab[rows, cols][None], self.color_mean, self.color_std)[0]
         cap = color_caps(p, k)
         cap[FIRST_WALL:] = np.minimum(cap[FIRST_WALL:], np.float32(p.floor_color_cap))
         v = g + np.float32(p.color_weight) * np.minimum(e, e.min(axis=1, keepdims=True) + cap)
-        u.reshape(-1, k)[low] = v
-        best.reshape(-1)[low] = v.argmin(axis=1)
+        u[rows, cols] = v
+        best[rows, cols] = v.argmin(axis=1)
 
     def refit(self, features: Features, labels: np.ndarray) -> StructureModel:
         """The colour Gaussians re-estimated from a labeling ((H, W) int); geometry kept."""
