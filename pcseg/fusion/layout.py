@@ -167,6 +167,22 @@ def _refine_direction(p, n, areas, vertical, d, rounds=2):
     return d
 
 
+def _square_to(d, reference, square_deg):
+    """``d`` turned to the nearest multiple of 90 degrees from ``reference`` when within
+    ``square_deg`` of it (rooms are built square; a direction refined on a wall seen only
+    in part can be 2 degrees off, which moves its plane by 7 cm at 2 m and leaves that
+    end of the wall out of it)."""
+    if square_deg <= 0:
+        return d
+    ang = math.atan2(d[1], d[0]) - math.atan2(reference[1], reference[0])
+    step = math.pi / 2
+    off = (ang + step / 2) % step - step / 2
+    if abs(off) >= math.radians(square_deg) or off == 0:
+        return d
+    c, s_ = math.cos(-off), math.sin(-off)
+    return np.array([c * d[0] - s_ * d[1], s_ * d[0] + c * d[1], 0.0])
+
+
 def _assign(p, n, nz, votes, plane_list, active, margin, aligned_deg, horizontal):
     """Nearest wall plane (index, |distance|) of each point among the ``active`` planes."""
     best = np.full(len(p), -1, np.int64)
@@ -191,7 +207,7 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
                min_wall_height_m: float = 0.5, ceiling_clearance_m: float = 0.3,
                floor_tolerance_m: float | None = None, behind_m: float = 0.3,
                behind_ratio: float = 1.0, aligned_deg: float = 35.0,
-               flat_other_confidence: float = 0.6) -> MapLayout:
+               flat_other_confidence: float = 0.6, square_deg: float = 2.5) -> MapLayout:
     """Floor, ceiling, walls and other of a fused map (see the module docstring).
 
     Parameters
@@ -225,6 +241,9 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     flat_other_confidence : float
         Points on a wall plane but more than 1.5 cm (0.6 voxel) in front of it, voted
         ``other`` with at least this share, stay ``other`` (pictures).
+    square_deg : float
+        A wall direction within this angle of square (a multiple of 90 degrees) to the
+        largest wall's direction is made square; 0 keeps the directions as refined.
 
     Returns
     -------
@@ -253,8 +272,9 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     walls: list[MapWall] = []
     dirs = _directions(n, areas, vertical & ~floor & ~ceiling, min_wall_area_m2)
     plane_list = []
-    for d in dirs:
-        d = _refine_direction(p, n, areas, vertical, d)
+    refined = [_refine_direction(p, n, areas, vertical, d) for d in dirs]
+    for d in refined:
+        d = _square_to(d, refined[0], square_deg)
         member = vertical & (n @ d > math.cos(math.radians(20)))
         s = p[member] @ d
         peaks = _peaks_1d(s, areas[member], 0.02, min_wall_area_m2 / 2)

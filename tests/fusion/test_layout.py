@@ -107,3 +107,18 @@ def test_wall_points_are_not_lost_to_small_planes_of_a_stray_direction():
     # noise puts more than 0.6 voxel in front of the plane, voted "other" here (pictures).
     assert (lab >= FIRST_WALL).mean() > 0.95
     assert len(np.unique(lab[lab >= FIRST_WALL])) == 1
+
+
+def test_wall_directions_near_square_are_made_square():
+    from pcseg.fusion.layout import _square_to
+    ref = np.array([0.0, 1.0, 0.0])
+
+    def heading(deg):
+        return np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0])
+
+    # 1.7 degrees off square (a wall seen only in part): squared, still a unit vector.
+    assert np.allclose(_square_to(heading(1.7), ref, 2.5), [1, 0, 0], atol=1e-9)
+    assert np.allclose(_square_to(heading(268.5), ref, 2.5), [0, -1, 0], atol=1e-9)
+    # A real diagonal wall, or squaring turned off, is left alone.
+    assert np.allclose(_square_to(heading(40), ref, 2.5), heading(40))
+    assert np.allclose(_square_to(heading(1.7), ref, 0), heading(1.7))
