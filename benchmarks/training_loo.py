@@ -40,10 +40,13 @@ over the four classes and the wall and floor IoU:
   rooms benchmarks/structure_accuracy.py reports).
 
 Every forest has the same hyperparameters (the options below, not tuned on the held-out
-frames). Prints both tables; ``--json`` writes the numbers.
+frames). ``--seeds 0,1,2`` repeats everything with other forest and sampling seeds and
+prints the mean and range over seeds: on three frames the forests' means move by 0.01-0.03
+from seed to seed, so smaller differences are noise. Prints the tables; ``--json`` writes
+the numbers.
 
     .venv/bin/python benchmarks/training_loo.py
-    .venv/bin/python benchmarks/training_loo.py --trees 40 --synth 6 --json out/training_loo.json
+    .venv/bin/python benchmarks/training_loo.py --seeds 0,1,2 --synth 6 --json out/loo.json
 """
 
 import argparse
@@ -221,34 +224,15 @@ def held_out(data, test, others, args, config):
     return out
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", default=str(DATA))
-    ap.add_argument("--trees", type=int, default=40)
-    ap.add_argument("--max-depth", type=int, default=16)
-    ap.add_argument("--min-leaf", type=int, default=20)
-    ap.add_argument("--pixels", type=int, default=20000, help="pixels sampled per frame")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--synth", type=int, default=6,
-                    help="synthetic rooms mixed into the structure forests' training (0: none)")
-    ap.add_argument("--json", help="write the numbers here")
-    ap.add_argument("-v", action="store_true")
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.v else logging.WARNING)
-    config = LabelConfig()
-    args.rooms = synth_rooms(args.synth)
-    names = list(FRAMES)
-    rows = {}
-    for test in names:
-        rows[test] = held_out(args.data, test, [n for n in names if n != test], args, config)
-    print(f"leave-one-frame-out over NYU frames {', '.join(names)} (train on the other two)")
+def report(rows, names):
+    """Print both tables for one seed's folds; return the mean over frames per method."""
     print(f"{'method':16s}" + "".join(f"{n + ' acc':>10s}{n + ' mIoU':>11s}" for n in names)
           + f"{'mean acc':>10s}{'mean mIoU':>11s}")
     summary = {}
     for m in METHODS:
         acc = [rows[n][m]["pixel_accuracy"] for n in names]
         miou = [rows[n][m]["mean_iou"] for n in names]
-        summary[m] = {"pixel_accuracy": float(np.mean(acc)), "mean_iou": float(np.mean(miou))}
+        summary[m] = {"accuracy": float(np.mean(acc)), "mean_iou": float(np.mean(miou))}
         print(f"{m:16s}" + "".join(f"{a:10.3f}{i:11.3f}" for a, i in zip(acc, miou))
               + f"{np.mean(acc):10.3f}{np.mean(miou):11.3f}")
     print("\nstructure task (floor / ceiling / wall / other), strict accuracy, mean / wall / "
@@ -259,22 +243,64 @@ def main(argv=None):
         if any(m not in rows[n]["s"] for n in names):
             continue
         rs = [rows[n]["s"][m] for n in names]
-        summary[m] = {"accuracy": float(np.mean([r["accuracy"] for r in rs])),
-                      "mean_iou": float(np.mean([r["mean_iou"] for r in rs]))}
+        summary["s:" + m] = {"accuracy": float(np.mean([r["accuracy"] for r in rs])),
+                             "mean_iou": float(np.mean([r["mean_iou"] for r in rs])),
+                             "frames": {n: r["accuracy"] for n, r in zip(names, rs)}}
         print(f"{m:26s}" + "".join(f"{r['accuracy']:10.3f}{r['mean_iou']:6.3f}"
                                    f"{r['iou'].get('wall', 0):6.3f}{r['iou'].get('floor', 0):6.3f}"
                                    for r in rs)
-              + f"{summary[m]['accuracy']:10.3f}{summary[m]['mean_iou']:6.3f}")
+              + f"{summary['s:' + m]['accuracy']:10.3f}{summary['s:' + m]['mean_iou']:6.3f}")
     for n in names:
         r = rows[n]
         print(f"{n}: trained on {'+'.join(r['train_frames'])} in {r['train_s']:.1f} s, "
               f"labeled in {r['label_s']:.1f} s; most frequent = {r['most_frequent_class']}, "
               f"structure 'other' -> {r['other_as']} (fair)")
+    return summary
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default=str(DATA))
+    ap.add_argument("--trees", type=int, default=40)
+    ap.add_argument("--max-depth", type=int, default=16)
+    ap.add_argument("--min-leaf", type=int, default=20)
+    ap.add_argument("--pixels", type=int, default=20000, help="pixels sampled per frame")
+    ap.add_argument("--seeds", default="0",
+                    help="comma-separated forest / sampling seeds; with several, the mean and "
+                         "range over seeds is printed last")
+    ap.add_argument("--synth", type=int, default=6,
+                    help="synthetic rooms mixed into the structure forests' training (0: none)")
+    ap.add_argument("--json", help="write the numbers here")
+    ap.add_argument("-v", action="store_true")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.v else logging.WARNING)
+    seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
+    config = LabelConfig()
+    args.rooms = synth_rooms(args.synth)
+    names = list(FRAMES)
+    per_seed = {}
+    for seed in seeds:
+        args.seed = seed
+        rows = {test: held_out(args.data, test, [n for n in names if n != test], args, config)
+                for test in names}
+        print(f"leave-one-frame-out over NYU frames {', '.join(names)} (train on the other "
+              f"two), seed {seed}")
+        per_seed[seed] = {"frames": rows, "mean": report(rows, names)}
+        print()
+    if len(seeds) > 1:
+        print(f"over seeds {args.seeds}: mean accuracy and mean IoU over the frames, "
+              "mean (min-max) over seeds")
+        for m in per_seed[seeds[0]]["mean"]:
+            vals = np.array([[per_seed[s]["mean"][m]["accuracy"], per_seed[s]["mean"][m]
+                              ["mean_iou"]] for s in seeds])
+            print(f"{m:28s} acc {vals[:, 0].mean():.3f} ({vals[:, 0].min():.3f}-"
+                  f"{vals[:, 0].max():.3f})  mIoU {vals[:, 1].mean():.3f} "
+                  f"({vals[:, 1].min():.3f}-{vals[:, 1].max():.3f})")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         settings = {k: v for k, v in vars(args).items() if k != "rooms"}
-        Path(args.json).write_text(json.dumps({"args": settings, "frames": rows,
-                                               "mean": summary}, indent=1) + "\n")
+        Path(args.json).write_text(json.dumps({"args": settings, "seeds": per_seed},
+                                              indent=1) + "\n")
     return 0
 
 
