@@ -45,9 +45,10 @@ __all__ = ["DEFAULT_FEATURES", "FOREST_KINDS", "LAYOUT_FEATURES", "forest_from_s
 DEFAULT_FEATURES = ("L", "L_mean", "L_std", "height_m", "normal_up", "depth_m", "row")
 #: :data:`DEFAULT_FEATURES` and the structure mode's layout evidence
 #: (:data:`pcseg.crf.features.geometry.STRUCTURE_FEATURES`, a wall search per frame at
-#: training and at labeling). Leave-one-frame-out on the NYU frames they help the
-#: floor / ceiling / wall / other task (mean IoU 0.635 -> 0.707, 0.737 with synthetic rooms
-#: mixed in) but not the 13 classes (accuracy 0.597 -> 0.573), so they are not the default.
+#: training and at labeling). Leave-one-frame-out on the NYU frames (means over seeds 0-2)
+#: they help the floor / ceiling / wall / other task in mean IoU (0.603 -> 0.696, 0.729 with
+#: synthetic rooms mixed in; accuracy 0.818 -> 0.816, 0.830) but not the 13 classes
+#: (accuracy 0.590 -> 0.584, mean IoU 0.267 both), so they are not the default.
 LAYOUT_FEATURES = DEFAULT_FEATURES + STRUCTURE_FEATURES
 #: Forest kinds of :func:`train_forest`: extremely randomised trees (random thresholds,
 #: smoother probabilities; the better of the two on held-out NYU frames) or a random forest.
