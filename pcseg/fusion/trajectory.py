@@ -313,7 +313,14 @@ class PoseTracker:
         # The predicted up as the prior keeps the estimate on the vertical axis of a
         # Manhattan room (any of its three axes fits the normals).
         prior = None if self.world_up is None else rot.T @ self.world_up
-        g = estimate_gravity(cloud, prior=prior, max_samples=_LEVEL_SAMPLES)
+        # The labeling reports each frame's gravity already: a second warning about the
+        # same frame would be noise.
+        glog = logging.getLogger("pcseg.cloud.gravity")
+        was_disabled, glog.disabled = glog.disabled, True
+        try:
+            g = estimate_gravity(cloud, prior=prior, max_samples=_LEVEL_SAMPLES)
+        finally:
+            glog.disabled = was_disabled
         horizontal = any(e in g.method.split("+") for e in ("floor", "ceiling", "horizontal"))
         if not (g.ok and horizontal and g.confidence >= self.level_min_confidence):
             return pose
