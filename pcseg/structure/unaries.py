@@ -11,10 +11,9 @@ Each is a numpy reference (the public function's body: the definition) and a com
 path (:mod:`pcseg.compiled`). The geometry and the colour sum share one kernel,
 :func:`_structure_kernel` (a flag picks what it computes), so that structure mode compiles
 one kernel for its unaries rather than several; it writes the (H, W, K) float32 result
-once, with no (H, W) or (H, W, K) temporaries. The compiled path computes in float64
-scalars where the reference uses float32 arrays: costs agree to about 1e-6 relative, so
-a pixel right at a threshold (a tilt of exactly ``ceiling_max_tilt_deg``) may fall on the
-other side.
+once, with no (H, W) or (H, W, K) temporaries. Both paths compute in float32; costs
+agree to about 1e-6 relative, so a pixel right at a threshold (a tilt of exactly
+``ceiling_max_tilt_deg``) may fall on the other side.
 """
 
 from __future__ import annotations
@@ -106,34 +105,31 @@ def _no_geometry(n_labels: int):
             np.zeros(3), np.zeros(10))
 
 
-_F = np.float32
-_HALF, _ZERO = _F(0.5), _F(0.0)
-
-
-@kernel(inline=True)
-def _acos_deg(x):
-    """arccos(x) in degrees for float32 x (clipped to [-1, 1]): Abramowitz and Stegun
-    4.4.46, |error| < 1.2e-6 degrees plus float32 rounding, as numpy's float32 arccos.
-    A libm acos call is not vectorized and cost most of the kernel's time."""
-    x = min(max(x, _F(-1.0)), _F(1.0))
-    t = abs(x)
-    p = (_F(1.5707963050) + t * (_F(-0.2145988016) + t * (_F(0.0889789874) + t * (
-        _F(-0.0501743046) + t * (_F(0.0308918810) + t * (_F(-0.0170881256) + t * (
-            _F(0.0066700901) + t * _F(-0.0012624911))))))))
-    a = np.sqrt(_F(1.0) - t) * p
-    if x < _ZERO:
-        a = _F(math.pi) - a
-    return a * _F(180.0 / math.pi)
+#: float32 constants the kernel reads from its ``scalars`` after the parameters: 0, 1/2, 1,
+#: pi, 180/pi, a large cost, and the arccos polynomial of Abramowitz and Stegun 4.4.46
+#: (|error| < 2e-8 rad): ``arccos(t) = sqrt(1 - t) * sum_i c_i t^i`` for 0 <= t <= 1.
+_CONSTANTS = (0.0, 0.5, 1.0, math.pi, 180.0 / math.pi, 3.0e38,
+              1.5707963050, -0.2145988016, 0.0889789874, -0.0501743046, 0.0308918810,
+              -0.0170881256, 0.0066700901, -0.0012624911)
+_N_PARAMS = 10
 
 
 @kernel
 def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, one_sided,
                       base, up, scalars, ceiling, mean, inv2var, const, color_cap,
-                      color_weight, do_geometry, do_color, out, best):
+                      color_weight, do_geometry, do_color, p, n, inv_n, inv_d, g, e, least, out,
+                      best):
     """Per valid pixel: the geometric costs (``do_geometry``; else read from ``geom``),
     plus ``color_weight`` times the capped Gaussian colour costs (``do_color``), into
     ``out[s, :]``; ``best[s]`` the first label of least cost. 0 and -1 on invalid pixels.
+
     Every float input is float32 and so is the arithmetic, as in the numpy reference.
+    The scratch rows (``p``, ``n`` (3, W), ``inv_n``, ``inv_d``, ``least`` (W,), ``g``,
+    ``e`` (K, W) float32) come from the caller, and the kernel calls no numpy function and
+    no ``min`` / ``max`` / ``abs`` (each is compiled on its own on a first run: about 0.6 s
+    of CPU less to compile); arccos is a polynomial (a libm acos call is not vectorized
+    and cost most of the kernel's time), within 1.2e-6 degrees plus float32 rounding, as
+    numpy's float32 arccos.
     """
     h, w = valid.shape
     k = out.shape[2]
@@ -141,17 +137,14 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
     sn0, sn1, sd0, sd1 = scalars[0], scalars[1], scalars[2], scalars[3]
     front, back, ceil_factor, max_tilt = scalars[4], scalars[5], scalars[6], scalars[7]
     low, cap = scalars[8], scalars[9]
-    one = _F(1.0)
+    zero, half, one, pi, deg, huge = (scalars[10], scalars[11], scalars[12], scalars[13],
+                                      scalars[14], scalars[15])
+    c0, c1, c2, c3 = scalars[16], scalars[17], scalars[18], scalars[19]
+    c4, c5, c6, c7 = scalars[20], scalars[21], scalars[22], scalars[23]
+    # p: the row's points (or Lab), n: normals, inv_n, inv_d: 1 / sigma_n, 1 / sigma_d,
+    # g: the K costs, e: the K colour costs, least: the least colour cost.
     # Row by row through planar buffers: each loop over a row's pixels is contiguous and
     # branch-free, so it compiles to SIMD (the interleaved (H, W, 3) layout prevents it).
-    p = np.empty((3, w), np.float32)
-    n = np.empty((3, w), np.float32)
-    inv_n = np.empty(w, np.float32)
-    inv_d = np.empty(w, np.float32)
-    g = np.empty((k, w), np.float32)
-    e = np.empty((k, w), np.float32)
-    least = np.empty(w, np.float32)
-    arg = np.empty(w, np.int32)
     for r in range(h):
         if do_geometry:
             for d in range(3):
@@ -166,25 +159,47 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 bj = base[j]
                 for q in range(w):
                     g[j, q] = bj
-            for i in range(n_planes):
-                a0, a1, a2, a3 = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
-                lbl = plane_label[i]
-                sided = one_sided[i]
+            for i in range(n_planes + 1):
+                # Planes, then the ceiling's tilt from down as the last pass.
+                ceiling_pass = i == n_planes
+                if ceiling_pass:
+                    a0, a1, a2, a3 = -up[0], -up[1], -up[2], zero
+                    row, sided = ceiling, False
+                    inv_f = one / ceil_factor
+                else:
+                    a0, a1, a2, a3 = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
+                    row, sided = plane_label[i], one_sided[i]
+                    inv_f = one
                 for q in range(w):
+                    x = n[0, q] * a0 + n[1, q] * a1 + n[2, q] * a2
+                    x = one if x > one else (-one if x < -one else x)
+                    t = -x if x < zero else x
+                    poly = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * (c5 + t * (
+                        c6 + t * c7))))))
+                    angle = math.sqrt(one - t) * poly
+                    angle = (pi - angle if x < zero else angle) * deg
+                    a = angle * inv_f * inv_n[q]
+                    angle_cost = half * a * a
+                    angle_cost = cap if angle_cost > cap else angle_cost
                     dist = p[0, q] * a0 + p[1, q] * a1 + p[2, q] * a2 + a3
-                    if sided:
-                        dist = max(dist - front, _ZERO) + min(dist + back, _ZERO)
-                    a = _acos_deg(n[0, q] * a0 + n[1, q] * a1 + n[2, q] * a2) * inv_n[q]
-                    t = dist * inv_d[q]
-                    g[lbl, q] = min(g[lbl, q], min(_HALF * a * a, cap) + min(_HALF * t * t, cap))
-            u0, u1, u2 = up[0], up[1], up[2]
-            inv_f = one / ceil_factor
-            for q in range(w):
-                tilt = _acos_deg(-(n[0, q] * u0 + n[1, q] * u1 + n[2, q] * u2))
-                a = tilt * inv_f * inv_n[q]
-                cost = cap if tilt > max_tilt else min(_HALF * a * a, cap)
-                below = max(low - (p[0, q] * u0 + p[1, q] * u1 + p[2, q] * u2), _ZERO) * inv_d[q]
-                g[ceiling, q] = cost + min(_HALF * below * below, cap)
+                    if ceiling_pass:
+                        # A one-sided cost below ceiling_min_height_m above the camera;
+                        # a surface tilted too far from facing down pays the cap.
+                        below = low + dist  # dist is minus the height above the camera
+                        dist = below if below > zero else zero
+                        if angle > max_tilt:
+                            angle_cost = cap
+                    elif sided:
+                        ahead, behind = dist - front, dist + back
+                        dist = (ahead if ahead > zero else zero) + \
+                            (behind if behind < zero else zero)
+                    de = dist * inv_d[q]
+                    dist_cost = half * de * de
+                    total = angle_cost + (cap if dist_cost > cap else dist_cost)
+                    # Stored on every pixel (a select, not a branch): a conditional
+                    # store is not vectorized.
+                    now = g[row, q]
+                    g[row, q] = total if ceiling_pass or total < now else now
         else:
             for j in range(k):
                 for q in range(w):
@@ -194,7 +209,7 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 for q in range(w):
                     p[d, q] = lab[r, q, d]
             for q in range(w):
-                least[q] = np.inf
+                least[q] = huge
             for j in range(k):
                 m0, m1, m2 = mean[j, 0], mean[j, 1], mean[j, 2]
                 i0, i1, i2 = inv2var[j, 0], inv2var[j, 1], inv2var[j, 2]
@@ -203,28 +218,26 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                     d0, d1, d2 = p[0, q] - m0, p[1, q] - m1, p[2, q] - m2
                     v = d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + cj
                     e[j, q] = v
-                    least[q] = min(least[q], v)
+                    lq = least[q]
+                    least[q] = v if v < lq else lq
             for j in range(k):
-                cw, cc = color_weight, color_cap[j]
+                cc = color_cap[j]
                 for q in range(w):
-                    g[j, q] += cw * min(e[j, q], least[q] + cc)
-        for q in range(w):
-            least[q] = g[0, q]
-            arg[q] = 0
-        for j in range(1, k):
-            for q in range(w):
-                v = g[j, q]
-                if v < least[q]:
-                    least[q] = v
-                    arg[q] = j
+                    v = e[j, q]
+                    capped = least[q] + cc
+                    g[j, q] += color_weight * (capped if v > capped else v)
         for q in range(w):
             if valid[r, q]:
+                b = 0
                 for j in range(k):
-                    out[r, q, j] = g[j, q]
-                best[r, q] = arg[q]
+                    v = g[j, q]
+                    out[r, q, j] = v
+                    if v < g[b, q]:
+                        b = j
+                best[r, q] = b
             else:
                 for j in range(k):
-                    out[r, q, j] = _ZERO
+                    out[r, q, j] = zero
                 best[r, q] = -1
 
 
@@ -251,10 +264,13 @@ def _call_kernel(features, geom, tables, n_labels, params, mean, std, do_geometr
                       np.zeros((1, 1, 1), np.float32) if geom is None else
                       np.ascontiguousarray(geom, np.float32),
                       planes.astype(f32), plane_label, one_sided, base.astype(f32),
-                      up.astype(f32), scalars.astype(f32), CEILING,
+                      up.astype(f32), np.concatenate([scalars, _CONSTANTS]).astype(f32),
+                      CEILING,
                       np.ascontiguousarray(mean, f32), inv2var, const,
                       color_caps(params, n_labels), f32(params.color_weight), do_geometry,
-                      do_color, out, best)
+                      do_color, np.empty((3, w), f32), np.empty((3, w), f32),
+                      np.empty(w, f32), np.empty(w, f32), np.empty((n_labels, w), f32),
+                      np.empty((n_labels, w), f32), np.empty(w, f32), out, best)
     return out
 
 
