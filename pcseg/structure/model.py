@@ -29,7 +29,9 @@ wall-j
     wall planes (a soffit, a stretch of wall standing proud) penalise both sides. This
     plane-level decision is the region evidence of the unary: a cupboard front parallel
     to a wall, in front of it, pays as far as it stands out; the CRF's colour terms and
-    smoothing then make the labels follow the image.
+    smoothing then make the labels follow the image. At the foot of a wall (less than
+    ``skirting_m`` above the floor: a skirting board, a shadow) the walls' colour cost is
+    bounded like the floor's (``floor_color_cap``).
 other
     A constant ``other_cost``: what a pixel pays when no structure explains it. Its
     colour Gaussian is at least as broad as the colours of the whole frame.
@@ -44,9 +46,9 @@ The per-pixel work (``G``, the capped colour costs, their sum and argmin, and th
 refit's sums) is :mod:`pcseg.structure.unaries`: one compiled pass each, with the numpy
 reference beside it.
 
-Limits: from one frame, a large piece of furniture with no wall visible behind it (a
-row of kitchen cabinets, a wardrobe filling the view) looks like a wall and is labeled
-as one; pictures, doors, blinds and radiators flush with a wall are labeled wall unless
+Limits: from one frame, a large piece of furniture with no wall visible behind it or
+beside it (a row of kitchen cabinets, a wardrobe filling the view) looks like a wall and
+is labeled as one; pictures, doors, blinds and radiators flush with a wall are labeled wall unless
 their colour sets them apart (NYU labels them other); NYU's filled-in depth (large
 holes inpainted, often the ceiling and the image borders) carries no usable normals, so
 such regions follow colour and smoothing.
