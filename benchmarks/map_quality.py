@@ -7,10 +7,11 @@ Runs, in one process (so that the timings compare):
     mapped in structure mode: the share of map vertices whose label's structure class is
     the ground truth's (nearest room triangle), the floor's height (z = 0 expected) and
     whether every ground-truth wall seen got a wall label of its own.
-``sevenscenes``, ``redwood``, ``redwood-odometry``
-    7-Scenes redkitchen with its poses, the Redwood living room with its trajectory and
-    the same frames through RGB-D odometry alone: the RMS distance of the floor and wall
-    vertices to their fitted planes, the walls' tilt from vertical, frames used.
+``sevenscenes``, ``redwood``, ``redwood-odometry``, ``sevenscenes-odometry``
+    7-Scenes redkitchen with its poses, the Redwood living room with its trajectory, the
+    same Redwood frames and the 7-Scenes frames through RGB-D odometry alone: the RMS
+    distance of the floor and wall vertices to their fitted planes, the walls' tilt from
+    vertical, frames used.
 
 ``scale``
     Memory against frames: one synthetic room (640x480, Kinect noise) with the camera
@@ -58,6 +59,7 @@ REAL = {
     "sevenscenes": (DATA / "sevenscenes_redkitchen", {}),
     "redwood": (DATA / "redwood_livingroom1" / "clean_micro211", {}),
     "redwood-odometry": (DATA / "redwood_livingroom1" / "clean_micro211", {"no_poses": True}),
+    "sevenscenes-odometry": (DATA / "sevenscenes_redkitchen", {"no_poses": True}),
 }
 RUNS = ("synthetic", *REAL, "scale")
 
