@@ -92,14 +92,11 @@ def test_combined_unaries_compiled_matches_reference(numba_backend, scene):
     assert spread[:, FLOOR].max() > params.floor_color_cap - 1e-3  # some floor caps bite
 
 
-@pytest.mark.parametrize("name", ["numpy", "numba"])
-def test_model_unaries_and_argmin(name, scene):
-    if name == "numba":
-        pytest.importorskip("numba")
+@pytest.mark.usefixtures("backend")
+def test_model_unaries_and_argmin(scene):
     features, model, _ = scene
-    with use_backend(name):
-        u, best = model.unaries_and_argmin(features)
-        assert np.array_equal(model.unaries(features), u)
+    u, best = model.unaries_and_argmin(features)
+    assert np.array_equal(model.unaries(features), u)
     valid = features.valid
     assert (best[~valid] == -1).all()
     assert (best[valid] == u[valid].argmin(axis=1)).all()
