@@ -155,7 +155,8 @@ def finish_map(capture: FusedCapture, structure: bool = False, weight_threshold:
         camera_top = max((p[2, 3] for p in poses), default=1.5)
         layout_normals = smooth_normals(normals, surface.triangles, normal_smoothing)
         layout = map_layout(points, layout_normals, areas, labels, confidence, camera_top,
-                            voxel_size_m=capture.grid.voxel_size_m, **(layout_options or {}))
+                            voxel_size_m=capture.grid.voxel_size_m,
+                            **{"floor_normals": normals, **(layout_options or {})})
         if max_walls is not None and len(layout.walls) > max_walls:
             extra = layout.labels >= FIRST_WALL + max_walls
             layout.labels[extra] = OTHER

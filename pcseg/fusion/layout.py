@@ -207,7 +207,8 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
                min_wall_height_m: float = 0.5, ceiling_clearance_m: float = 0.3,
                floor_tolerance_m: float | None = None, behind_m: float = 0.3,
                behind_ratio: float = 1.0, aligned_deg: float = 35.0,
-               flat_other_confidence: float = 0.6, square_deg: float = 2.5) -> MapLayout:
+               flat_other_confidence: float = 0.6, square_deg: float = 2.5,
+               floor_normals: np.ndarray | None = None) -> MapLayout:
     """Floor, ceiling, walls and other of a fused map (see the module docstring).
 
     Parameters
@@ -244,6 +245,9 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     square_deg : float
         A wall direction within this angle of square (a multiple of 90 degrees) to the
         largest wall's direction is made square; 0 keeps the directions as refined.
+    floor_normals : (N, 3) float, optional
+        Normals the floor is decided on (the TSDF's, when ``normals`` are smoothed);
+        default ``normals``.
 
     Returns
     -------
@@ -260,9 +264,12 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     labels = np.full(len(p), OTHER, np.int32)
 
     # The floor's rim in the mesh bends its normals: near enough to z = 0 it is floor.
-    floor = (np.abs(z) < tol) & ((nz > math.cos(math.radians(30)))
-                                 | ((votes == FLOOR) & (nz > 0.3))
-                                 | ((np.abs(z) < 0.4 * tol) & (nz > 0.3)))
+    # Decided on the unsmoothed normals where given: averaging bends the foot of a wall
+    # towards up too.
+    fz = nz if floor_normals is None else np.asarray(floor_normals, np.float64)[:, 2]
+    floor = (np.abs(z) < tol) & ((fz > math.cos(math.radians(30)))
+                                 | ((votes == FLOOR) & (fz > 0.3))
+                                 | ((np.abs(z) < 0.4 * tol) & (fz > 0.3)))
     ceiling_zone = z > camera_top_m + ceiling_clearance_m
     ceiling = ceiling_zone & ((nz < -math.cos(math.radians(25)))
                               | ((votes == CEILING) & (nz < -0.3)))
