@@ -27,6 +27,13 @@ Compiled kernels are cached on disk in a user-writable folder (:func:`cache_dir`
 not beside the sources, which an installed package may not be allowed to write. The
 first run compiles each kernel it calls once (and says so in one INFO log line); later
 runs load them from the cache.
+
+First-run cost: each numpy function or builtin a kernel calls (``np.empty``, ``np.zeros``,
+``.view``, ``min``/``max`` of a tuple...) is compiled as a function of its own, 0.05-0.3 s
+each, the first time any kernel of the process needs it, and on a 640x480 frame these cost
+more than the kernels' loops did. So kernels take their scratch arrays from the caller and
+write minima and maxima as conditional expressions; the Otsu kernel went from about 2.3 s
+to 0.5 s of compile that way, with the same results and speed (issue 14).
 """
 
 from __future__ import annotations
