@@ -6,9 +6,8 @@ patches whose planes :mod:`pcseg.structure.planes` fits.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from pcseg.output.checks import check_labels
 
@@ -33,19 +32,29 @@ def label_components(labels: np.ndarray, min_pixels: int = 0) -> np.ndarray:
     """
     labels = check_labels(labels)
     h, w = labels.shape
-    valid = labels >= 0
-    # int32 pixel indices: the edge lists are the largest arrays of a big frame.
-    index = np.arange(h * w, dtype=np.int32 if h * w < 2**31 else np.int64).reshape(h, w)
-    right = valid[:, :-1] & (labels[:, :-1] == labels[:, 1:])
-    down = valid[:-1] & (labels[:-1] == labels[1:])
-    src = np.concatenate([index[:, :-1][right], index[:-1][down]])
-    dst = np.concatenate([index[:, 1:][right], index[1:][down]])
-    graph = csr_matrix((np.ones(src.size, np.int8), (src, dst)), shape=(h * w, h * w))
-    n, comp = connected_components(graph, directed=False)
-    size = np.bincount(comp[valid.ravel()], minlength=n)
-    first = np.unique(comp, return_index=True)[1]  # each component's first pixel
+    # One OpenCV labeling per label value: a few frame-sized int32 maps at most, where a
+    # pixel graph (scipy) took about 90 bytes a pixel (1.1 GB on a 12 MP frame).
+    comp = np.full((h, w), -1, np.int32)
+    n = 0
+    mask = np.empty((h, w), np.uint8)
+    for value in np.unique(labels[labels >= 0]):
+        np.equal(labels, value, out=mask.view(bool))
+        count, ids = cv2.connectedComponents(mask, connectivity=4, ltype=cv2.CV_32S)
+        on = mask.view(bool)
+        comp[on] = ids[on] + (n - 1)  # OpenCV's 0 is the background
+        n += count - 1
+    if n == 0:
+        return comp
+    flat = comp.ravel()
+    on = flat >= 0
+    size = np.bincount(flat[on], minlength=n)
+    first = np.full(n, h * w, np.int64)
+    where = np.flatnonzero(on)
+    # Pixels in raster order: the last write per component wins, so write them reversed.
+    first[flat[where[::-1]]] = where[::-1]
     order = np.lexsort((first, -size))
     order = order[size[order] >= max(int(min_pixels), 1)]
-    rank = np.full(n, -1, np.int32)
+    rank = np.full(n + 1, -1, np.int32)
     rank[order] = np.arange(order.size, dtype=np.int32)
-    return rank[comp].reshape(h, w)
+    # comp == -1 indexes rank[-1] == rank[n], which stays -1.
+    return rank[comp]

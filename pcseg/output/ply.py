@@ -65,9 +65,13 @@ def _check_cloud_maps(points: object, colors: object, normals: object, labels: o
     return flat
 
 
-def _write_vertices(path: str | Path, flat: Mapping[str, np.ndarray], selected: np.ndarray,
-                    comments: Iterable[object]) -> None:
-    """Write the pixels ``selected`` (flat indices) of ``flat`` maps as a binary PLY."""
+#: Vertices per block written at a time: the vertex records of a 12 MP frame would take
+#: 700 MB at once, a block of this many takes 54 MB.
+_BLOCK_VERTICES = 1 << 20
+
+
+def _vertex_block(flat: Mapping[str, np.ndarray], selected: np.ndarray) -> np.ndarray:
+    """The PLY vertex records of the pixels ``selected`` (flat indices) of ``flat``."""
     vertex = np.empty(selected.size, PLY_DTYPE)
     for names, key in ((("x", "y", "z"), "points"), (("red", "green", "blue"), "colors"),
                        (("nx", "ny", "nz"), "normals")):
@@ -79,6 +83,12 @@ def _write_vertices(path: str | Path, flat: Mapping[str, np.ndarray], selected: 
     vertex["scalar_label"] = vertex["label"]
     vertex["scalar_region"] = vertex["region"]
     vertex["quality"] = vertex["label"]
+    return vertex
+
+
+def _write_vertices(path: str | Path, flat: Mapping[str, np.ndarray], selected: np.ndarray,
+                    comments: Iterable[object]) -> None:
+    """Write the pixels ``selected`` (flat indices) of ``flat`` maps as a binary PLY."""
     lines = ["ply", "format binary_little_endian 1.0"]
     lines += ["comment " + " ".join(str(c).split()) for c in comments]
     lines += [f"element vertex {selected.size}"]
@@ -87,7 +97,8 @@ def _write_vertices(path: str | Path, flat: Mapping[str, np.ndarray], selected: 
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(header)
-            vertex.tofile(f)  # the same bytes as tobytes(), without a copy of the cloud
+            for start in range(0, selected.size, _BLOCK_VERTICES):
+                _vertex_block(flat, selected[start:start + _BLOCK_VERTICES]).tofile(f)
 
 
 def write_ply(path: str | Path, points: np.ndarray, colors: np.ndarray, normals: np.ndarray,

@@ -36,6 +36,17 @@ def test_ply_dtype_is_the_file_layout():
         == PLY_PROPERTIES
 
 
+def test_write_ply_in_blocks_writes_the_same_bytes(tmp_path, blocks, monkeypatch):
+    points, colors, normals, valid = organized(blocks)
+    regions = label_components(blocks)
+    ply_out.write_ply(tmp_path / "whole.ply", points, colors, normals, blocks, regions, valid)
+    monkeypatch.setattr(ply_out, "_BLOCK_VERTICES", 7)  # many blocks, a short last one
+    ply_out.write_ply(tmp_path / "blocks.ply", points, colors, normals, blocks, regions,
+                      valid)
+    assert valid.sum() % 7
+    assert (tmp_path / "whole.ply").read_bytes() == (tmp_path / "blocks.ply").read_bytes()
+
+
 def test_write_ply_round_trip(tmp_path, blocks):
     points, colors, normals, valid = organized(blocks)
     regions = label_components(blocks)
