@@ -123,7 +123,7 @@ class ProcessRun:
 
 
 def run_process(argv: list[str], env: dict[str, str] | None = None,
-                timeout_s: float = 1800.0) -> ProcessRun:
+                timeout_s: float = 1800.0, cpus: set[int] | None = None) -> ProcessRun:
     """Run ``argv`` to its end; its wall time and its own peak RSS (``wait4``).
 
     Parameters
@@ -133,6 +133,9 @@ def run_process(argv: list[str], env: dict[str, str] | None = None,
         The environment (default: this process's).
     timeout_s : float
         Killed after this many seconds (returncode -9).
+    cpus : set of int, optional
+        The CPUs the process (and every thread it starts) may run on
+        (``sched_setaffinity``); default: as this process.
 
     Returns
     -------
@@ -140,7 +143,9 @@ def run_process(argv: list[str], env: dict[str, str] | None = None,
     """
     t0 = time.perf_counter()
     with tempfile.TemporaryFile() as err:
-        proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        pin = None if cpus is None else (lambda: os.sched_setaffinity(0, cpus))
+        proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=err,
+                                preexec_fn=pin)
         deadline = t0 + timeout_s
         while True:
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
@@ -178,7 +183,10 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     shared machine, the steadier figure). The first run is a short run with an empty
     kernel cache (``PCSEG_CACHE_DIR`` set to a new folder); its extra cost is its time
     minus the median warm short run. Offscreen rendering is off (``--no-render``): it
-    happens once per run and would only add to the start-up.
+    happens once per run and would only add to the start-up. Every run is pinned to
+    ``threads`` CPUs (``sched_setaffinity``), so that "one core" holds for the helper
+    threads too (the sequence's read-ahead and PNG writer): on one core they overlap
+    nothing, on more they would.
 
     Parameters
     ----------
@@ -187,7 +195,8 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     repeats : int
         Runs per median (>= 1).
     threads : int
-        OMP / OpenBLAS / MKL / numba threads of the runs (1 = one core).
+        OMP / OpenBLAS / MKL / numba threads of the runs, and the number of CPUs they are
+        pinned to (1 = one core).
     modes : tuple of ProcessMode
     source : Path, optional
         The sequence folder (default: 7-Scenes redkitchen beside the checkout, else the
@@ -196,7 +205,8 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     Returns
     -------
     dict
-        ``threads``, ``repeats``, ``source``, ``numba`` and ``modes``: by name,
+        ``threads``, ``cpus`` (those the runs were pinned to), ``repeats``, ``source``,
+        ``numba`` and ``modes``: by name,
         ``command`` (the long run's command line), ``frames``, ``short_frames``,
         ``per_frame_ms``, ``per_frame_cpu_ms``, ``short_s``, ``long_s`` (medians),
         ``first_run_s``, ``first_run_extra_s``, ``first_run_extra_cpu_s``, ``peak_rss_mb``
@@ -208,8 +218,9 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 "NUMBA_NUM_THREADS"):
         env[var] = str(threads)
     env.pop("NUMBA_CACHE_DIR", None)
-    out: dict[str, Any] = {"threads": threads, "repeats": repeats, "source": str(source),
-                           "numba": compiled.AVAILABLE, "modes": {}}
+    cpus = set(sorted(os.sched_getaffinity(0))[:threads])
+    out: dict[str, Any] = {"threads": threads, "cpus": sorted(cpus), "repeats": repeats,
+                           "source": str(source), "numba": compiled.AVAILABLE, "modes": {}}
     with tempfile.TemporaryDirectory(prefix="pcseg-bench-") as tmp:
         runs = 0
 
@@ -229,10 +240,10 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                      repeats, mode.short, n)
             ones, longs = [], []
             for _ in range(repeats):
-                ones.append(run_process(argv(mode, mode.short), env))
-                longs.append(run_process(argv(mode, n), env))
+                ones.append(run_process(argv(mode, mode.short), env, cpus=cpus))
+                longs.append(run_process(argv(mode, n), env, cpus=cpus))
             fresh = run_process(argv(mode, mode.short), {**env, "PCSEG_CACHE_DIR": str(
-                Path(tmp) / f"cache{runs}")})
+                Path(tmp) / f"cache{runs}")}, cpus=cpus)
             failed = [r for r in (*ones, *longs, fresh) if r.returncode != 0]
             if failed:
                 out["modes"][mode.name] = {"skipped": f"exit {failed[0].returncode}: "
@@ -255,6 +266,11 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     return out
 
 
+def _pinned(results: dict[str, Any]) -> str:
+    cpus = results.get("cpus")
+    return f" pinned to {len(cpus)} CPU(s)" if cpus else ""
+
+
 def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
     """The results of :func:`process_bench` as a markdown table (for the README).
 
@@ -271,7 +287,8 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
         A header line, the table, one line per skipped mode; no final newline.
     """
     lines = [f"Whole `pcseg` processes on {Path(results['source']).name}, "
-             f"{results['threads']} thread(s), medians of {results['repeats']} runs; per "
+             f"{results['threads']} thread(s){_pinned(results)}, medians of "
+             f"{results['repeats']} runs; per "
              "frame = (time for n frames - time for 1 frame) / (n - 1); CPU = user + system "
              "time of the process.", "",
              "| mode | ms / frame | CPU ms / frame | first run, empty cache (s) "

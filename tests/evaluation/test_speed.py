@@ -55,6 +55,17 @@ def test_run_process_times_the_child_and_its_own_peak_memory():
     assert failed.returncode == 0 and failed.stderr_tail == "boom"
 
 
+def test_run_process_pins_the_child_and_its_threads():
+    import os
+    import sys
+    cpu = max(os.sched_getaffinity(0))
+    code = ("import os, sys, threading; seen = []; "
+            "t = threading.Thread(target=lambda: seen.append(os.sched_getaffinity(0))); "
+            "t.start(); t.join(); sys.stderr.write(repr(sorted(seen[0])))")
+    run = speed.run_process([sys.executable, "-c", code], cpus={cpu})
+    assert run.returncode == 0 and run.stderr_tail == repr([cpu])
+
+
 def test_process_table_is_markdown_with_the_baseline_ratio_and_the_goal():
     row = {"command": "pcseg sequence x", "frames": 40, "short_s": 5.0, "long_s": 6.0,
            "first_run_s": 12.0, "first_run_extra_s": 7.0, "first_run_extra_cpu_s": 6.5,
