@@ -201,10 +201,10 @@ def _tied_best(unary, tie_labels, tie_weight, r, c, cost):
 
 
 @kernel
-def _tied_argmin_kernel(unary, valid, tie_labels, tie_weight, out):
-    """Per-pixel label of least unary with the ties folded in (-1 on invalid pixels)."""
+def _tied_argmin_kernel(unary, valid, tie_labels, tie_weight, out, cost):
+    """Per-pixel label of least unary with the ties folded in (-1 on invalid pixels);
+    ``cost`` (K,) float64 scratch."""
     h, w, k = unary.shape
-    cost = np.empty(k, dtype=np.float64)
     for r in range(h):
         for c in range(w):
             out[r, c] = _tied_best(unary, tie_labels, tie_weight, r, c, cost) if valid[r, c] \
@@ -213,7 +213,8 @@ def _tied_argmin_kernel(unary, valid, tie_labels, tie_weight, out):
 
 def _tied_argmin_numba(terms: EnergyTerms) -> np.ndarray:
     out = np.empty(terms.shape, dtype=np.int32)
-    _tied_argmin_kernel(terms.unary, terms.valid, *terms.tie_arrays(), out)
+    _tied_argmin_kernel(terms.unary, terms.valid, *terms.tie_arrays(), out,
+                        np.empty(terms.n_labels, np.float64))
     return out
 
 
@@ -234,12 +235,11 @@ def tied_argmin(terms: EnergyTerms) -> np.ndarray:
 
 
 @kernel
-def _start_labels_kernel(init, unary, valid, tie_labels, tie_weight, out):
+def _start_labels_kernel(init, unary, valid, tie_labels, tie_weight, out, cost):
     """Starting labels in one pass: ``init`` where it is a label (0..K-1), the label of
     least unary with the ties folded in on valid pixels where it is not, 0 on invalid
-    pixels."""
+    pixels; ``cost`` (K,) float64 scratch."""
     h, w, k = unary.shape
-    cost = np.empty(k, dtype=np.float64)
     for r in range(h):
         for c in range(w):
             lab = init[r, c]
@@ -256,7 +256,8 @@ def _start_labels_numba(terms: EnergyTerms, init: np.ndarray) -> np.ndarray:
     # are: the argmin of the whole frame is not needed.
     lab = np.empty(terms.shape, dtype=np.int32)
     _start_labels_kernel(np.ascontiguousarray(init, dtype=np.int32), terms.unary,
-                         terms.valid, *terms.tie_arrays(), lab)
+                         terms.valid, *terms.tie_arrays(), lab,
+                         np.empty(terms.n_labels, np.float64))
     return lab
 
 

@@ -190,16 +190,15 @@ def gaussian_cost(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarra
 
 
 @kernel
-def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best):
+def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, row):
     """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
     with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``best[s]``
-    receives the label of least unary (-1 on invalid pixels)."""
+    receives the label of least unary (-1 on invalid pixels). Scratch ``z`` (6, W) and
+    ``row`` (K, W) float32."""
     h, w, _ = x.shape
     k = mean.shape[0]
     # Row by row through planar buffers: the loop over a row's pixels is then contiguous
     # and compiles to SIMD, which the interleaved (H, W, 3) layout prevents.
-    z = np.empty((6, w), dtype=np.float32)
-    row = np.empty((k, w), dtype=np.float32)
     for r in range(h):
         for q in range(w):
             z[0, q], z[1, q], z[2, q] = x[r, q, 0], x[r, q, 1], x[r, q, 2]
@@ -239,7 +238,9 @@ def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
     _gaussian_unaries_kernel(np.ascontiguousarray(lab, dtype=np.float32),
                              np.ascontiguousarray(normals, dtype=np.float32), valid,
                              mean.astype(np.float32), inv, const, u,
-                             np.empty(valid.shape, np.int32) if best is None else best)
+                             np.empty(valid.shape, np.int32) if best is None else best,
+                             np.empty((6, valid.shape[1]), np.float32),
+                             np.empty((model.n_labels, valid.shape[1]), np.float32))
     return u
 
 

@@ -32,13 +32,14 @@ CLIQUE_MODES = ("warped", "same-pixel", "none")
 
 
 @kernel
-def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_m, tol_rel, out):
+def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_m, tol_rel, out,
+                         zbuf):
     """Project labeled points into another camera, keep the nearest per pixel, and keep it
-    only where its depth agrees with ``depth`` (see :func:`warp_labels`)."""
+    only where its depth agrees with ``depth`` (see :func:`warp_labels`). ``out`` (H2, W2)
+    int32 must hold -1 and ``zbuf`` (H2, W2) float64 inf on entry (from the caller: a
+    numpy call inside a kernel is compiled on its own, which the first run pays for)."""
     h, w = labels.shape
     h2, w2 = depth.shape
-    zbuf = np.full((h2, w2), np.inf)
-    out[:, :] = -1
     for r in range(h):
         for c in range(w):
             lab = labels[r, c]
@@ -58,7 +59,8 @@ def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_
     for v in range(h2):
         for u in range(w2):
             d = depth[v, u]
-            if out[v, u] >= 0 and not (d > 0 and abs(zbuf[v, u] - d) <= max(tol_m, tol_rel * d)):
+            tol = tol_m if tol_m > tol_rel * d else tol_rel * d
+            if out[v, u] >= 0 and not (d > 0 and abs(zbuf[v, u] - d) <= tol):
                 out[v, u] = -1
 
 
@@ -66,14 +68,15 @@ def _warp_labels_numba(labels: np.ndarray, points: np.ndarray, transform: np.nda
                        intrinsics: Intrinsics, depth_m: np.ndarray, depth_tol_m: float = 0.05,
                        depth_tol_rel: float = 0.03) -> np.ndarray:
     h2, w2 = depth_m.shape
-    out = np.empty((h2, w2), dtype=np.int32)
+    out = np.full((h2, w2), -1, dtype=np.int32)
     _warp_zbuffer_kernel(np.ascontiguousarray(labels, np.int32),
                          np.ascontiguousarray(points, np.float32),
                          np.ascontiguousarray(transform[:3, :3], np.float64),
                          np.ascontiguousarray(transform[:3, 3], np.float64),
                          float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
                          float(intrinsics.cy), np.ascontiguousarray(depth_m, np.float32),
-                         float(depth_tol_m), float(depth_tol_rel), out)
+                         float(depth_tol_m), float(depth_tol_rel), out,
+                         np.full((h2, w2), np.inf))
     return out
 
 

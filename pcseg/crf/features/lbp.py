@@ -24,10 +24,11 @@ def _lbp_kernel(gray, out):
     one, two, three, four = np.uint8(1), np.uint8(2), np.uint8(3), np.uint8(4)
     five, six, seven = np.uint8(5), np.uint8(6), np.uint8(7)
     for r in range(h):
-        up, mid, down = gray[max(r - 1, 0)], gray[r], gray[min(r + 1, h - 1)]
+        # Conditional expressions, not min/max: each builtin is compiled on its own.
+        up, mid, down = gray[r - 1 if r > 0 else 0], gray[r], gray[r + 1 if r < h - 1 else r]
         o = out[r]
         for c in (0, w - 1):
-            cm, cp = max(c - 1, 0), min(c + 1, w - 1)
+            cm, cp = (c - 1 if c > 0 else 0), (c + 1 if c < w - 1 else c)
             g = mid[c]
             o[c] = (np.uint8(up[cm] >= g) | (np.uint8(up[c] >= g) << one)
                     | (np.uint8(up[cp] >= g) << two) | (np.uint8(mid[cp] >= g) << three)

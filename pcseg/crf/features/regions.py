@@ -14,7 +14,7 @@ from pcseg.compiled import dispatch, kernel
 
 
 @kernel
-def _nearest_region_kernel(comp, nearest, valid, out, sizes):
+def _nearest_region_kernel(comp, nearest, valid, out, sizes, ids):
     """Region of every valid pixel from its nearest inner pixel, and region sizes.
 
     ``comp`` (H, W) int32: component ids (1..R) of the inner pixels, 0 elsewhere.
@@ -22,11 +22,11 @@ def _nearest_region_kernel(comp, nearest, valid, out, sizes):
     inner pixel (``cv2.distanceTransformWithLabels`` with ``DIST_LABEL_PIXEL`` on the
     non-inner mask). ``out`` (H, W) int32 receives ``comp - 1`` of that pixel, -1 where
     not valid; ``sizes`` (R,) int64 is incremented by the valid pixels of each region.
+    ``ids`` (H * W + 1,) int32 is scratch.
     """
     h, w = comp.shape
     # ids[k] = component of the k-th inner pixel. Written for every pixel and advanced
     # only past inner ones: no branch.
-    ids = np.empty(h * w + 1, dtype=np.int32)
     k = 0
     for r in range(h):
         cr = comp[r]
@@ -70,7 +70,8 @@ def _nearest_regions_numba(comp: np.ndarray, inner: np.ndarray, nearest: np.ndar
                            valid: np.ndarray, n: int) -> np.ndarray:
     regions = np.empty(valid.shape, dtype=np.int32)
     sizes = np.zeros(n - 1, dtype=np.int64)
-    _nearest_region_kernel(comp, nearest, valid, regions, sizes)
+    _nearest_region_kernel(comp, nearest, valid, regions, sizes,
+                           np.empty(valid.size + 1, np.int32))
     order = np.argsort(-sizes, kind="stable")
     rank = np.empty(order.size, dtype=np.int32)
     rank[order] = np.arange(order.size, dtype=np.int32)

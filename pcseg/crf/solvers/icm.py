@@ -51,7 +51,8 @@ def neighbour_costs(labels: np.ndarray, w_right: np.ndarray, w_down: np.ndarray,
 
 @kernel
 def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
-                       tie_weight, max_sweeps, tol, deltas, parts0, parts):
+                       tie_weight, max_sweeps, tol, deltas, parts0, parts, cost, dirty,
+                       row_dirty):
     """Checkerboard ICM in place; ``deltas[i]`` receives the energy decrease of sweep i.
 
     Every pixel of one checkerboard colour takes the label minimising
@@ -70,14 +71,13 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, t
     The first pass (:func:`_icm_start_kernel`) also computes the energy of the starting labels,
     and every move updates it. ``parts0`` and ``parts`` receive (unary, pairwise, one per
     tie) before and after. Stops after a sweep that gains ``tol * |E_0|`` or less;
-    returns the sweeps run.
+    returns the sweeps run. Scratch from the caller (no numpy call in a kernel: each is
+    compiled on its own, the first run pays for it): ``cost`` (K,) float64, ``dirty``
+    (H, W) bool, ``row_dirty`` (2, H) int64 zeros (dirty pixels per checkerboard colour
+    and row: rows with none are skipped whole).
     """
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
-    cost = np.empty(k, dtype=np.float64)
-    dirty = np.empty((h, w), dtype=np.bool_)
-    # Dirty pixels per checkerboard colour and row: rows with none are skipped whole.
-    row_dirty = np.zeros((2, h), dtype=np.int64)
     _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
                       tie_weight, dirty, row_dirty, parts0)
     for i in range(parts0.shape[0]):
@@ -224,7 +224,9 @@ def _icm_numba(terms: EnergyTerms, init: np.ndarray | None = None, max_sweeps: i
     # The kernel computes the energy and its parts as it sweeps (no separate passes).
     n = _icm_sweeps_kernel(terms.unary, terms.unary_argmin(), terms.w_right, terms.w_down,
                            terms.valid, movable, lab, tie_labels, tie_weight, max_sweeps, tol,
-                           deltas, parts0, parts)
+                           deltas, parts0, parts, np.empty(terms.n_labels, np.float64),
+                           np.empty(terms.shape, np.bool_),
+                           np.zeros((2, terms.shape[0]), np.int64))
     e0 = float(parts0.sum())
     trace = [(0, e)
              for e in (e0 - np.concatenate([[0.0], np.cumsum(deltas[:n])])).tolist()]
