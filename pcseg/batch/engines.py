@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import logging
+import os
 import signal
 import sys
 import threading
@@ -66,7 +67,7 @@ class LocalEngine:
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
-                                      initializer=worker_init)
+                                      initializer=worker_init, initargs=(os.getpid(),))
 
     def submit(self, spec: dict[str, Any]) -> None:
         with _sigint_blocked():  # the pool starts its processes here

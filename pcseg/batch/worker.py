@@ -158,9 +158,17 @@ def run_item(spec: dict[str, Any]) -> dict[str, Any]:
     return record
 
 
-def worker_init() -> None:
-    """Initializer of a pool worker: die with the batch, leave Ctrl-C to the batch."""
+def worker_init(batch_pid: int | None = None) -> None:
+    """Initializer of a pool worker: die with the batch, leave Ctrl-C to the batch.
+
+    A spawned worker starts a new interpreter before it gets here: a batch killed in that
+    time has already died, and the death signal asked for after it never comes, so a
+    worker whose parent is no longer ``batch_pid`` exits at once (else it would wait on
+    the pool's queue for ever, holding the batch's stderr open).
+    """
     die_with_parent()
+    if batch_pid is not None and os.getppid() != batch_pid:
+        os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 

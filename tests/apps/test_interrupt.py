@@ -91,7 +91,9 @@ def _kill_at_random_moments(tmp_path, command, args, check):
         if now != previous:  # a new run, which must be whole
             summary = json.loads(now["summary.json"])
             assert summary["pcseg_output"] == 1
-            if proc.returncode != 0:
+            if proc.returncode == -sig:  # stopped after its work: the complete run
+                assert summary["status"] == "complete", (sig, proc.returncode)
+            elif proc.returncode != 0:
                 assert summary["status"] == "interrupted", (sig, proc.returncode)
             check(set(now), summary)
             previous = now

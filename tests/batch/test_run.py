@@ -289,3 +289,16 @@ def test_ray_engine_existing_cluster(tmp_path, ray_cluster):
     # resumed on the local engine: the results are shared, nothing is redone
     proc = pcseg("batch", m, "--out", out, "--no-progress")
     assert proc.returncode == 0 and len(records(out)) == 2
+
+
+def test_a_pool_worker_whose_batch_died_while_it_started_exits():
+    # A spawned worker reaches its initializer only after a new interpreter has started;
+    # a batch killed in that time must not leave it waiting on the pool's queue.
+    code = ("import os, sys; from pcseg.batch.worker import worker_init; "
+            "worker_init(int(sys.argv[1])); print('running')")
+    orphan = subprocess.run([sys.executable, "-c", code, str(os.getpid() + 10 ** 6)],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert orphan.returncode == 1 and "running" not in orphan.stdout
+    child = subprocess.run([sys.executable, "-c", code, str(os.getpid())],
+                           capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert child.returncode == 0 and child.stdout.strip() == "running", child.stderr
