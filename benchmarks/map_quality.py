@@ -37,8 +37,6 @@ On a shared machine keep ``--max-frames`` small; timings are noisy then (compare
 import argparse
 import json
 import logging
-import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -51,6 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pcseg import synth  # noqa: E402
+from pcseg.evaluation.speed import run_process  # noqa: E402
 from pcseg.fusion import map_job, transform_points_back  # noqa: E402
 from pcseg.io import open_sequence  # noqa: E402
 
@@ -160,15 +159,6 @@ def run_one(name, folder, options, out, max_frames, voxel_m):
     return result, row
 
 
-def child_peak(cmd):
-    """Run a command; (exit status, peak RSS MiB, wall s) of that child alone."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return proc.returncode, usage.ru_maxrss / 1024.0, time.perf_counter() - t0
-
-
 def scale_rows(tmp, out, n_frames, seed, voxel_m):
     """Peak RSS of ``pcseg map`` on the same room and path at n_frames and n_frames/10."""
     room = synth.make_room(seed, shape="rect")
@@ -178,9 +168,10 @@ def scale_rows(tmp, out, n_frames, seed, voxel_m):
         synth.write_sequence(folder, synth.make_sequence(seed, n, room=room, fps=fps,
                                                          noise=True))
         dest = out / f"scale-{n}"
-        status, peak_mb, wall_s = child_peak(
-            [sys.executable, "-m", "pcseg", "map", str(folder), "--out", str(dest),
-             "--overwrite", "--no-progress", "-q", "--voxel-size", str(voxel_m)])
+        run = run_process([sys.executable, "-m", "pcseg", "map", str(folder), "--out",
+                           str(dest), "--overwrite", "--no-progress", "-q", "--voxel-size",
+                           str(voxel_m)])
+        status, peak_mb, wall_s = run.returncode, run.peak_rss_mb, run.seconds
         s = json.loads((dest / "summary.json").read_text()) if status == 0 else {}
         rows[f"scale-{n}"] = {"frames": n, "exit_status": status, "peak_rss_mb": peak_mb,
                               "wall_s": wall_s, "voxel_memory_mb": s.get("voxel_memory_mb"),

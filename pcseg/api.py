@@ -162,9 +162,8 @@ class LabelResult:
             What was written (the ``outputs`` of summary.json) and a ``render_error``
             when rendering failed.
         """
-        from pcseg.output.frame_files import check_ply_colors, save_frame
+        from pcseg.output.frame_files import save_frame
 
-        check_ply_colors(ply_colors)
         if min_region_points < 1:
             raise InputError(f"min_region_points is {min_region_points}; expected >= 1")
         return save_frame(Path(folder), self.frame, self.result, gravity=self.gravity,

@@ -33,13 +33,12 @@ from pcseg.fusion.trajectory import write_trajectory_json, write_tum_poses
 from pcseg.io import Intrinsics
 from pcseg.output.images import write_image
 from pcseg.output.palette import label_palette
+from pcseg.output.ply import PLY_COLORS
 
 log = logging.getLogger(__name__)
 
 __all__ = ["PLY_COLORS", "write_map_files", "vertex_colors"]
 
-#: Vertex colours of the PLY files: the fused photo, or pcseg's label palette.
-PLY_COLORS = ("photo", "labels")
 _STRUCTURE_CLASSES = ("floor", "ceiling")
 
 

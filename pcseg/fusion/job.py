@@ -71,9 +71,8 @@ def _resolve(options: Mapping[str, Any]) -> Any:
     o = opts.resolve("map", options)
     set_max_pixels(o.max_pixels)
     opts.check_labels_options(o)
-    from pcseg.errors import check_choice
-    from pcseg.fusion.files import PLY_COLORS
-    check_choice("--ply-colors", o.ply_colors, PLY_COLORS)
+    from pcseg.output.ply import check_ply_colors
+    check_ply_colors(o.ply_colors)
     return o
 
 

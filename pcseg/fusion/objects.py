@@ -23,6 +23,14 @@ def vertex_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return out
 
 
+def _edges(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (E,) int64 end vertices of each triangle's three edges (an edge shared by two
+    triangles appears twice)."""
+    t = np.asarray(triangles, np.int64).reshape(-1, 3)
+    return (np.concatenate([t[:, 0], t[:, 1], t[:, 2]]),
+            np.concatenate([t[:, 1], t[:, 2], t[:, 0]]))
+
+
 def smooth_normals(normals: np.ndarray, triangles: np.ndarray, rounds: int = 4) -> np.ndarray:
     """Vertex normals averaged over their mesh neighbours, ``rounds`` times.
 
@@ -47,11 +55,11 @@ def smooth_normals(normals: np.ndarray, triangles: np.ndarray, rounds: int = 4) 
     """
     n = np.asarray(normals, np.float64).reshape(-1, 3)
     out = n.copy()
-    t = np.asarray(triangles, np.int64).reshape(-1, 3)
-    if rounds <= 0 or not len(t):
+    a, b = _edges(triangles)
+    if rounds <= 0 or not len(a):
         return out.astype(np.float32)
-    a = np.concatenate([t[:, 0], t[:, 1], t[:, 2], np.arange(len(n))])
-    b = np.concatenate([t[:, 1], t[:, 2], t[:, 0], np.arange(len(n))])
+    a = np.concatenate([a, np.arange(len(n))])
+    b = np.concatenate([b, np.arange(len(n))])
     graph = coo_matrix((np.ones(len(a), np.float64), (a, b)), shape=(len(n), len(n))).tocsr()
     graph = graph + graph.T  # every edge both ways (the diagonal twice: a vertex's own weight)
     for _ in range(int(rounds)):
@@ -78,9 +86,7 @@ def mesh_components(labels: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """
     labels = np.asarray(labels)
     n = len(labels)
-    t = np.asarray(triangles, np.int64).reshape(-1, 3)
-    a = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
-    b = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    a, b = _edges(triangles)
     keep = (labels[a] == labels[b]) & (labels[a] >= 0)
     graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (a[keep], b[keep])), shape=(n, n))
     _, comp = connected_components(graph, directed=False)

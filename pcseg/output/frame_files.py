@@ -33,7 +33,7 @@ from pcseg.errors import InputError
 from pcseg.output.components import label_components
 from pcseg.output.images import write_labels_png, write_overlay
 from pcseg.output.palette import colorize, label_palette
-from pcseg.output.ply import write_ply, write_region_plys
+from pcseg.output.ply import check_ply_colors, write_ply, write_region_plys
 from pcseg.output.render import render_views, write_render
 from pcseg.output.run_folder import staged_folder, summary_head
 
@@ -45,23 +45,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PLY_COLORS", "check_ply_colors", "Pictures", "read_prev_labels",
-           "write_label_files", "write_camera_render", "write_pictures", "frame_summary",
-           "save_frame"]
-
-
-#: Vertex colours of cloud.ply and regions/*.ply (``--ply-colors``): the photo, or pcseg's
-#: label palette, so that any viewer shows the labeling.
-PLY_COLORS = ("photo", "labels")
-
-
-def check_ply_colors(ply_colors: object) -> str:
-    """``ply_colors`` if it is one of :data:`PLY_COLORS`; InputError naming the flag
-    otherwise."""
-    if ply_colors not in PLY_COLORS:
-        raise InputError(f"--ply-colors is {ply_colors!r}; expected one of "
-                         f"{', '.join(PLY_COLORS)}")
-    return str(ply_colors)
+__all__ = ["Pictures", "read_prev_labels", "write_label_files", "write_camera_render",
+           "write_pictures", "frame_summary", "save_frame"]
 
 
 def read_prev_labels(path: str | Path, shape: tuple[int, int], n_labels: int) -> np.ndarray:
@@ -130,7 +115,7 @@ def write_label_files(out: str | Path, frame: Frame, result: FrameResult,
     Raises
     ------
     InputError
-        When ``ply_colors`` is not one of :data:`PLY_COLORS`; nothing is written.
+        When ``ply_colors`` is not one of :data:`pcseg.output.ply.PLY_COLORS`; nothing is written.
     """
     check_ply_colors(ply_colors)
     out = Path(out)
@@ -359,7 +344,7 @@ def save_frame(out: str | Path, frame: Frame, result: FrameResult, *,
     InputError
         When ``out`` is a file, under a file, not writable, or a non-empty folder that is
         not a pcseg output (without ``overwrite``), or for a ``ply_colors`` not in
-        :data:`PLY_COLORS`; nothing is written.
+        :data:`pcseg.output.ply.PLY_COLORS`; nothing is written.
     """
     check_ply_colors(ply_colors)  # before the folder is staged
     with staged_folder(out, overwrite, staged) as folder:

@@ -22,14 +22,18 @@ from typing import Any
 import numpy as np
 
 from pcseg.atomic import atomic_path
-from pcseg.errors import InputError
+from pcseg.errors import InputError, check_choice
 from pcseg.output.checks import BOOL, FLOAT, INT, UINT8, check_array, check_labels
 from pcseg.output.components import label_components
 from pcseg.output.palette import label_name
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PLY_DTYPE", "write_ply", "write_region_plys"]
+__all__ = ["PLY_COLORS", "PLY_DTYPE", "check_ply_colors", "write_ply", "write_region_plys"]
+
+#: Vertex colours of every PLY pcseg writes (``--ply-colors``): the photo (a map's fused
+#: RGB), or pcseg's label palette, so that any viewer shows the labeling.
+PLY_COLORS = ("photo", "labels")
 
 # PLY vertex layout: (property name, numpy type, PLY type), in file order.
 _PLY_PROPERTIES = (
@@ -42,6 +46,12 @@ _PLY_PROPERTIES = (
     + [(n, "<f4", "float") for n in ("scalar_label", "scalar_region", "quality")]
 )
 PLY_DTYPE = np.dtype([(n, t) for n, t, _ in _PLY_PROPERTIES])
+
+
+def check_ply_colors(ply_colors: object) -> str:
+    """``ply_colors`` if it is one of :data:`PLY_COLORS`; InputError naming the flag and
+    the valid choices otherwise."""
+    return str(check_choice("--ply-colors", ply_colors, PLY_COLORS))
 
 
 def _check_cloud_maps(points: object, colors: object, normals: object, labels: object,

@@ -46,13 +46,8 @@ from pcseg.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, InputError, Inter
 from pcseg.io.headers import set_max_pixels
 from pcseg.output import colorize, labels_to_png_array, timeline_image, write_image
 from pcseg.output.background import BackgroundWriter
-from pcseg.output.frame_files import (
-    check_ply_colors,
-    read_prev_labels,
-    save_frame,
-    write_label_files,
-    write_pictures,
-)
+from pcseg.output.frame_files import read_prev_labels, save_frame, write_label_files, write_pictures
+from pcseg.output.ply import check_ply_colors
 from pcseg.output.run_folder import RunFolder, check_out, clean_leftovers, summary_head
 from pcseg.pipeline import options as opts
 from pcseg.pipeline.frame import label_frame

@@ -69,7 +69,13 @@ from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD, gaussian_cost
 from pcseg.errors import InputError
 from pcseg.structure.params import CLASS_IDS, FIRST_WALL, OTHER, StructureParams
-from pcseg.structure.unaries import color_caps, combined_unaries, geometric_costs, lab_moments
+from pcseg.structure.unaries import (
+    capped_color_costs,
+    color_caps,
+    combined_unaries,
+    geometric_costs,
+    lab_moments,
+)
 from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
 if TYPE_CHECKING:
@@ -166,13 +172,6 @@ class StructureModel:
         self._cache["geom"] = (features, u)
         return u
 
-    def color_unaries(self, features: Features) -> np.ndarray:
-        """(H, W, K) float32 Lab Gaussian costs, capped at ``params.color_cap`` above
-        each pixel's best label (the floor's at ``params.floor_color_cap``)."""
-        u = gaussian_cost(features.lab, self.color_mean, self.color_std)
-        best = u.min(axis=2, keepdims=True)
-        return np.minimum(u, best + color_caps(self.params, u.shape[2]))
-
     def unaries(self, features: Features) -> np.ndarray:
         """(H, W, K) float32 unaries of a frame's :class:`pcseg.crf.features.Features`."""
         return self.unaries_and_argmin(features)[0]
@@ -195,7 +194,6 @@ class StructureModel:
         p = self.params
         if p.skirting_m <= 0 or self.gravity.floor_plane is None or not self.walls:
             return
-        k = u.shape[2]
         hit = self._cache.get("foot")
         if hit is not None and hit[0] is features:  # geometry is fixed between refits
             rows, cols = hit[1]
@@ -208,11 +206,9 @@ class StructureModel:
             self._cache["foot"] = (features, (rows, cols))
         if not len(rows):
             return
-        g = geom[rows, cols]
         e = gaussian_cost(features.lab[rows, cols][None], self.color_mean, self.color_std)[0]
-        cap = color_caps(p, k)
-        cap[FIRST_WALL:] = np.minimum(cap[FIRST_WALL:], np.float32(p.floor_color_cap))
-        v = g + np.float32(p.color_weight) * np.minimum(e, e.min(axis=1, keepdims=True) + cap)
+        v = geom[rows, cols] + np.float32(p.color_weight) * capped_color_costs(
+            e, color_caps(p, u.shape[2], wall_foot=True))
         u[rows, cols] = v
         best[rows, cols] = v.argmin(axis=1)
 

@@ -41,13 +41,24 @@ def _angle_deg_map(normals, n):
     return np.degrees(np.arccos(c))
 
 
-def color_caps(params: StructureParams, n_labels: int) -> np.ndarray:
-    """(K,) float32 cap of each label's colour cost above the pixel's best label."""
+def color_caps(params: StructureParams, n_labels: int, wall_foot: bool = False) -> np.ndarray:
+    """(K,) float32 cap of each label's colour cost above the pixel's best label; with
+    ``wall_foot``, those of a pixel at the foot of a wall (``params.skirting_m``)."""
     cap = np.full(n_labels, params.color_cap, np.float32)
     # Nothing lies flush on a floor but floor (rugs are floor too): colour alone must not
-    # take a pixel on the floor plane off the floor (a shadow, a dark board).
-    cap[FLOOR] = min(params.floor_color_cap, params.color_cap)
+    # take a pixel on the floor plane off the floor (a shadow, a dark board). Nor off a
+    # wall at its foot (a skirting board, sockets, a shadow at the floor).
+    low = min(params.floor_color_cap, params.color_cap)
+    cap[FLOOR] = low
+    if wall_foot:
+        cap[FIRST_WALL:] = low
     return cap
+
+
+def capped_color_costs(costs: np.ndarray, caps: np.ndarray) -> np.ndarray:
+    """``min(D_k, min_j D_j + cap_k)``: colour costs ``costs`` (..., K) bounded ``caps``
+    (K,) above each pixel's least."""
+    return np.minimum(costs, costs.min(axis=-1, keepdims=True) + caps)
 
 
 def _geometry_tables(gravity: GravityEstimate, walls: Sequence[Wall],
@@ -386,9 +397,8 @@ def combined_unaries(features: Features, geometric: np.ndarray, color_mean: np.n
     -------
     (H, W, K) float32
     """
-    u = gaussian_cost(features.lab, color_mean, color_std)
-    least = u.min(axis=2, keepdims=True)
-    u = np.minimum(u, least + color_caps(params, u.shape[2]))
+    u = capped_color_costs(gaussian_cost(features.lab, color_mean, color_std),
+                           color_caps(params, geometric.shape[2]))
     u = geometric + np.float32(params.color_weight) * u
     u[~features.valid] = 0.0
     u = u.astype(np.float32, copy=False)

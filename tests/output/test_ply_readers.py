@@ -270,7 +270,7 @@ def test_cloud_ply_colors_photo_or_labels(nyu_small, tmp_path):
                                       want.reshape(-1, 3)[region["pixel_index"]])
     # The palette colours differ from the photo: the option does something.
     assert not np.array_equal(nyu_small.color[valid], colorize(labels)[valid])
-    with pytest.raises(InputError, match="--ply-colors is 'rainbow'; expected one of photo, "
+    with pytest.raises(InputError, match="unknown --ply-colors 'rainbow'; valid choices: photo, "
                                          "labels"):
         frame_files.write_label_files(tmp_path / "bad", nyu_small, result,
                                       ply_colors="rainbow")
