@@ -335,24 +335,10 @@ def _rotate_about(v, axis, angle_rad):
             + axis * (axis @ v) * (1 - math.cos(angle_rad)))
 
 
-def geometric_unaries(features: Features, gravity: GravityEstimate, walls: Sequence[Wall],
-                      params: StructureParams | None = None) -> np.ndarray:
-    """G(s, k) for the labels floor, ceiling, other, walls (see the module docstring).
-
-    Parameters
-    ----------
-    features : pcseg.crf.features.Features or pcseg.cloud.organized.OrganizedCloud
-        Its points, normals and valid mask.
-    gravity : pcseg.cloud.gravity.GravityEstimate
-    walls : sequence of pcseg.structure.walls.Wall
-    params : pcseg.structure.params.StructureParams, optional
-
-    Returns
-    -------
-    (H, W, 3 + len(walls)) float32
-        0 where invalid (computed by :func:`pcseg.structure.unaries.geometric_costs`).
-    """
-    return geometric_costs(features, gravity, walls, params)
+#: G(s, k) for the labels floor, ceiling, other, walls (formulas in the module docstring):
+#: :func:`pcseg.structure.unaries.geometric_costs`, under the name it had before it was
+#: compiled.
+geometric_unaries = geometric_costs
 
 
 def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
