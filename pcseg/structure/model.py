@@ -66,16 +66,10 @@ import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate, estimate_gravity
 from pcseg.cloud.planes import angle_deg
-from pcseg.crf.models import MIN_COLOR_STD, gaussian_cost
+from pcseg.crf.models import MIN_COLOR_STD
 from pcseg.errors import InputError
 from pcseg.structure.params import CLASS_IDS, FIRST_WALL, OTHER, StructureParams
-from pcseg.structure.unaries import (
-    capped_color_costs,
-    color_caps,
-    combined_unaries,
-    geometric_costs,
-    lab_moments,
-)
+from pcseg.structure.unaries import geometric_costs, lab_moments, structure_unaries
 from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
 if TYPE_CHECKING:
@@ -178,39 +172,18 @@ class StructureModel:
 
     def unaries_and_argmin(self, features: Features) -> tuple[np.ndarray, np.ndarray]:
         """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid), found
-        in the same pass (see :attr:`pcseg.crf.energy.EnergyTerms.best`)."""
-        best = np.empty(features.valid.shape, np.int32)
-        geom = self.geometric_unaries(features)
-        u = combined_unaries(features, geom, self.color_mean, self.color_std, self.params,
-                             best)
-        self._skirting(features, geom, u, best)
-        return u, best
+        in the same pass (see :attr:`pcseg.crf.energy.EnergyTerms.best`).
 
-    def _skirting(self, features: Features, geom: np.ndarray, u: np.ndarray,
-                  best: np.ndarray) -> None:
-        """At the foot of the walls (less than ``params.skirting_m`` above the floor),
-        the wall labels' colour cost is bounded by ``params.floor_color_cap`` (in place,
-        on those few pixels only)."""
-        p = self.params
-        if p.skirting_m <= 0 or self.gravity.floor_plane is None or not self.walls:
-            return
-        hit = self._cache.get("foot")
-        if hit is not None and hit[0] is features:  # geometry is fixed between refits
-            rows, cols = hit[1]
-        else:
-            height = self.gravity.height_m(features.points)
-            rows, cols = np.nonzero(features.valid & (height < np.float32(p.skirting_m)))
-            # Only points that a wall plane explains better than "other" (not the floor).
-            on_wall = geom[rows, cols, FIRST_WALL:].min(axis=1) < np.float32(p.other_cost)
-            rows, cols = rows[on_wall], cols[on_wall]
-            self._cache["foot"] = (features, (rows, cols))
-        if not len(rows):
-            return
-        e = gaussian_cost(features.lab[rows, cols][None], self.color_mean, self.color_std)[0]
-        v = geom[rows, cols] + np.float32(p.color_weight) * capped_color_costs(
-            e, color_caps(p, u.shape[2], wall_foot=True))
-        u[rows, cols] = v
-        best[rows, cols] = v.argmin(axis=1)
+        The geometric costs are read from the cache when this frame's are there (the
+        first frame's, from the model's fit); otherwise they are computed in the same
+        compiled pass as the colour costs and the skirting rule, and not stored.
+        """
+        best = np.empty(features.valid.shape, np.int32)
+        hit = self._cache.get("geom")
+        geom = hit[1] if hit is not None and hit[0] is features else None
+        u = structure_unaries(features, self.gravity, self.walls, self.color_mean,
+                              self.color_std, self.params, geom, best)
+        return u, best
 
     def refit(self, features: Features, labels: np.ndarray) -> StructureModel:
         """The colour Gaussians re-estimated from a labeling ((H, W) int); geometry kept."""

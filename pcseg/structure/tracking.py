@@ -6,7 +6,8 @@ one frame to the next they move only by the camera motion (from the poses or odo
 is a :class:`pcseg.structure.StructureModel` that, at each new frame
 (:meth:`TrackedStructureModel.track`), moves its geometry by the motion and checks that it
 still explains the frame: the mean over valid pixels of the least geometric cost
-(:func:`explained_cost`) must not grow by more than ``max_cost_growth`` over its value
+(:func:`explained_cost`, computed on a regular sample of the pixels only,
+:func:`sampled_cost`) must not grow by more than ``max_cost_growth`` over its value
 at the last refit. Otherwise (and when the motion failed, and every ``max_age`` frames,
 so that surfaces coming into view are picked up) it is refitted as
 :meth:`pcseg.structure.StructureModel.for_frame` does: gravity with the tracked up as the
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     from pcseg.crf.features import Features
     from pcseg.temporal import Motion
 
-__all__ = ["moved_plane", "moved_gravity", "moved_wall", "explained_cost",
+__all__ = ["moved_plane", "moved_gravity", "moved_wall", "explained_cost", "sampled_cost",
            "TrackedStructureModel", "tracked"]
 
 log = logging.getLogger(__name__)
@@ -114,6 +115,41 @@ def explained_cost(geometric: np.ndarray, valid: np.ndarray, step_px: int = 4) -
     return float(g.min(axis=2)[v].sum(dtype=np.float64) / n)
 
 
+class _Sample(NamedTuple):
+    """Points, normals and valid mask of a regular sample of a frame's pixels."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    valid: np.ndarray
+
+
+def sampled_cost(features: Features, gravity: GravityEstimate, walls: list[Wall],
+                 params, step_px: int = 4) -> float:
+    """:func:`explained_cost` of a geometry, computed on the sampled pixels alone.
+
+    The geometric costs are per pixel, so those of every ``step_px``-th pixel of every
+    ``step_px``-th row are the same whether the whole frame is computed or only them;
+    this costs 1 / step_px^2 of the frame's.
+
+    Parameters
+    ----------
+    features : pcseg.crf.features.Features
+    gravity : GravityEstimate
+    walls : list of Wall
+    params : pcseg.structure.params.StructureParams
+    step_px : int
+
+    Returns
+    -------
+    float
+        ``explained_cost(geometric_unaries(features, ...), features.valid, step_px)``.
+    """
+    sample = _Sample(*(np.ascontiguousarray(a[::step_px, ::step_px])
+                       for a in (features.points, features.normals, features.valid)))
+    geom = geometric_unaries(sample, gravity, walls, params)
+    return explained_cost(geom, sample.valid, step_px=1)
+
+
 @dataclass
 class TrackedStructureModel(StructureModel):
     """A :class:`pcseg.structure.StructureModel` that follows the camera through a sequence.
@@ -151,18 +187,17 @@ class TrackedStructureModel(StructureModel):
         Returns
         -------
         TrackedStructureModel
-            Its geometric unaries of ``features`` are cached (``label_frame`` uses them).
+            Moved, its geometric costs computed only on the check's sample of pixels
+            (``label_frame``'s unaries compute the frame's in the same pass as the
+            colour's); or refitted, with the frame's geometric costs cached.
         """
         if motion is not None and motion.ok and self.age < self.max_age:
             gravity = moved_gravity(self.gravity, motion.transform)
             walls = [moved_wall(w, motion.transform) for w in self.walls]
-            geom = geometric_unaries(features, gravity, walls, self.params)
-            cost = explained_cost(geom, features.valid)
+            cost = sampled_cost(features, gravity, walls, self.params)
             if cost <= self.reference_cost * (1.0 + self.max_cost_growth):
-                model = replace(self, gravity=gravity, walls=walls, age=self.age + 1,
-                                _cache={})
-                model._cache["geom"] = (features, geom)
-                return model
+                return replace(self, gravity=gravity, walls=walls, age=self.age + 1,
+                               _cache={})
             log.debug("structure no longer explains the frame (cost %.3f vs %.3f): refit",
                       cost, self.reference_cost)
         refitted = StructureModel.for_frame(self, features)

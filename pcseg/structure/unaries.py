@@ -4,7 +4,9 @@ costs, their sum and its argmin; and the per-label Lab moments that refit the co
 :func:`geometric_costs` is ``G(s, k)`` of :mod:`pcseg.structure.model` (floor, ceiling,
 other, walls; formulas in that module's docstring), :func:`combined_unaries` the unary
 ``U = G + color_weight * min(D_color, min_k D_color + cap_k)`` with 0 on invalid pixels,
-and :func:`lab_moments` the pixel count, Lab sum and sum of squares per label that
+:func:`structure_unaries` that unary with the skirting rule (what the model solves with:
+geometry, colour and the rule in one compiled pass, the geometry not stored), and
+:func:`lab_moments` the pixel count, Lab sum and sum of squares per label that
 :func:`pcseg.structure.model.fit_colors` turns into Gaussians.
 
 Each is a numpy reference (the public function's body: the definition) and a compiled
@@ -128,15 +130,22 @@ _N_PARAMS = 10
 @kernel
 def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, one_sided,
                       base, up, scalars, ceiling, mean, inv2var, const, color_cap,
-                      color_weight, do_geometry, do_color, p, n, inv_n, inv_d, g, e, least, out,
-                      best):
+                      color_weight, do_geometry, do_color, foot_plane, foot_cap, first_wall,
+                      do_foot, p, n, inv_n, inv_d, g, e, least, foot, out, best):
     """Per valid pixel: the geometric costs (``do_geometry``; else read from ``geom``),
     plus ``color_weight`` times the capped Gaussian colour costs (``do_color``), into
     ``out[s, :]``; ``best[s]`` the first label of least cost. 0 and -1 on invalid pixels.
 
+    With ``do_foot``, a pixel at the foot of a wall (its height above the floor plane
+    ``foot_plane[:4]`` below ``foot_plane[4]``, and a wall label ``>= first_wall`` of
+    geometric cost below ``foot_plane[5]``, the other cost) has its colour costs capped
+    by ``foot_cap`` instead of ``color_cap`` (the skirting rule of
+    :func:`structure_unaries`).
+
     Every float input is float32 and so is the arithmetic, as in the numpy reference.
     The scratch rows (``p``, ``n`` (3, W), ``inv_n``, ``inv_d``, ``least`` (W,), ``g``,
-    ``e`` (K, W) float32) come from the caller, and the kernel calls no numpy function and
+    ``e`` (K, W) float32, ``foot`` (W,) bool) come from the caller, and the kernel calls
+    no numpy function and
     no ``min`` / ``max`` / ``abs`` (each is compiled on its own on a first run: about 0.6 s
     of CPU less to compile); arccos is a polynomial (a libm acos call is not vectorized
     and cost most of the kernel's time), within 1.2e-6 degrees plus float32 rounding, as
@@ -152,6 +161,10 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                                       scalars[14], scalars[15])
     c0, c1, c2, c3 = scalars[16], scalars[17], scalars[18], scalars[19]
     c4, c5, c6, c7 = scalars[20], scalars[21], scalars[22], scalars[23]
+    f0, f1, f2, f3 = foot_plane[0], foot_plane[1], foot_plane[2], foot_plane[3]
+    skirt, other = foot_plane[4], foot_plane[5]
+    for q in range(w):
+        foot[q] = False
     # p: the row's points (or Lab), n: normals, inv_n, inv_d: 1 / sigma_n, 1 / sigma_d,
     # g: the K costs, e: the K colour costs, least: the least colour cost.
     # Row by row through planar buffers: each loop over a row's pixels is contiguous and
@@ -216,6 +229,16 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 for q in range(w):
                     g[j, q] = geom[r, q, j]
         if do_color:
+            if do_foot:
+                # Before the colour is added: the wall labels' geometric costs decide.
+                for q in range(w):
+                    height = points[r, q, 0] * f0 + points[r, q, 1] * f1 + \
+                        points[r, q, 2] * f2 + f3
+                    wall = huge
+                    for j in range(first_wall, k):
+                        v = g[j, q]
+                        wall = v if v < wall else wall
+                    foot[q] = valid[r, q] and height < skirt and wall < other
             for d in range(3):
                 for q in range(w):
                     p[d, q] = lab[r, q, d]
@@ -232,10 +255,10 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                     lq = least[q]
                     least[q] = v if v < lq else lq
             for j in range(k):
-                cc = color_cap[j]
+                cc, fc = color_cap[j], foot_cap[j]
                 for q in range(w):
                     v = e[j, q]
-                    capped = least[q] + cc
+                    capped = least[q] + (fc if foot[q] else cc)
                     g[j, q] += color_weight * (capped if v > capped else v)
         for q in range(w):
             if valid[r, q]:
@@ -252,13 +275,29 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                 best[r, q] = -1
 
 
+def _foot_tables(gravity, walls, params, n_labels):
+    """``(foot_plane, foot_cap, do_foot)`` of the skirting rule for the kernel: the floor
+    plane, ``skirting_m`` and ``other_cost`` as (6,) float32, the wall-foot caps, and
+    whether the rule applies (a floor plane, a wall, ``skirting_m > 0``)."""
+    do_foot = gravity is not None and gravity.floor_plane is not None and len(walls) > 0 \
+        and params.skirting_m > 0
+    plane = np.zeros(6, np.float32)
+    if do_foot:
+        plane[:4] = np.asarray(gravity.floor_plane, np.float64)[:4]
+        plane[4], plane[5] = params.skirting_m, params.other_cost
+    return plane, color_caps(params, n_labels, wall_foot=True), bool(do_foot)
+
+
 def _call_kernel(features, geom, tables, n_labels, params, mean, std, do_geometry,
-                 do_color, best):
+                 do_color, best, foot=None):
     points, normals, valid = cloud_arrays(features)
     h, w = valid.shape
     planes, plane_label, one_sided, base, up, scalars = tables
     if mean is None:
         mean, std = np.zeros((n_labels, 3)), np.ones((n_labels, 3))
+    if foot is None:
+        foot = (np.zeros(6, np.float32), color_caps(params, n_labels), False)
+    foot_plane, foot_cap, do_foot = foot
     f32 = np.float32
     std = np.asarray(std, np.float64)
     inv2var = (1.0 / (2.0 * std ** 2)).astype(f32)
@@ -279,9 +318,11 @@ def _call_kernel(features, geom, tables, n_labels, params, mean, std, do_geometr
                       CEILING,
                       np.ascontiguousarray(mean, f32), inv2var, const,
                       color_caps(params, n_labels), f32(params.color_weight), do_geometry,
-                      do_color, np.empty((3, w), f32), np.empty((3, w), f32),
+                      do_color, foot_plane, foot_cap, FIRST_WALL, do_foot,
+                      np.empty((3, w), f32), np.empty((3, w), f32),
                       np.empty(w, f32), np.empty(w, f32), np.empty((n_labels, w), f32),
-                      np.empty((n_labels, w), f32), np.empty(w, f32), out, best)
+                      np.empty((n_labels, w), f32), np.empty(w, f32), np.empty(w, bool),
+                      out, best)
     return out
 
 
@@ -404,6 +445,76 @@ def combined_unaries(features: Features, geometric: np.ndarray, color_mean: np.n
     u = u.astype(np.float32, copy=False)
     if best is not None:
         best[...] = np.where(features.valid, u.argmin(axis=2), -1)
+    return u
+
+
+def _structure_unaries_numba(features: Features, gravity: GravityEstimate,
+                             walls: Sequence[Wall], color_mean: np.ndarray,
+                             color_std: np.ndarray, params: StructureParams,
+                             geometric: np.ndarray | None = None,
+                             best: np.ndarray | None = None) -> np.ndarray:
+    k = FIRST_WALL + len(walls)
+    # One pass: the geometry (unless given), the capped colour costs, the skirting rule.
+    tables = _geometry_tables(gravity, walls, params) if geometric is None else \
+        _no_geometry(k)
+    return _call_kernel(features, geometric, tables, k, params, color_mean, color_std,
+                        geometric is None, True, best,
+                        _foot_tables(gravity, walls, params, k))
+
+
+@dispatch(_structure_unaries_numba)
+def structure_unaries(features: Features, gravity: GravityEstimate, walls: Sequence[Wall],
+                      color_mean: np.ndarray, color_std: np.ndarray, params: StructureParams,
+                      geometric: np.ndarray | None = None,
+                      best: np.ndarray | None = None) -> np.ndarray:
+    """The structure model's unaries: :func:`combined_unaries` of the geometric costs, with
+    the skirting rule.
+
+    At the foot of the walls (valid pixels less than ``params.skirting_m`` above the
+    floor plane that a wall plane explains better than "other", ``G(s, wall) <
+    other_cost`` for some wall) the wall labels' colour cost is bounded like the floor's
+    (``color_caps(params, K, wall_foot=True)``): a skirting board, sockets or a shadow at
+    the floor must not take the wall's foot off the wall.
+
+    Parameters
+    ----------
+    features : pcseg.crf.features.Features
+    gravity : pcseg.cloud.gravity.GravityEstimate
+    walls : sequence of pcseg.structure.walls.Wall
+    color_mean, color_std : (K, 3) float
+        Lab Gaussians per label, K = 3 + len(walls).
+    params : pcseg.structure.params.StructureParams
+    geometric : (H, W, K) float32, optional
+        :func:`geometric_costs` of ``features`` when already computed; else computed in
+        the same pass (the compiled path stores no (H, W, K) geometry).
+    best : (H, W) int32, optional
+        Receives the label of least unary (-1 on invalid pixels).
+
+    Returns
+    -------
+    (H, W, K) float32
+        0 on invalid pixels.
+    """
+    k = FIRST_WALL + len(walls)
+    geom = geometric_costs(features, gravity, walls, params) if geometric is None \
+        else geometric
+    if best is None:
+        best = np.empty(features.valid.shape, np.int32)
+    u = combined_unaries(features, geom, color_mean, color_std, params, best)
+    _, _, do_foot = _foot_tables(gravity, walls, params, k)
+    if not do_foot:
+        return u
+    height = gravity.height_m(features.points)
+    rows, cols = np.nonzero(features.valid & (height < np.float32(params.skirting_m)))
+    # Only points that a wall plane explains better than "other" (not the floor).
+    on_wall = geom[rows, cols, FIRST_WALL:].min(axis=1) < np.float32(params.other_cost)
+    rows, cols = rows[on_wall], cols[on_wall]
+    if len(rows):
+        e = gaussian_cost(features.lab[rows, cols][None], color_mean, color_std)[0]
+        v = geom[rows, cols] + np.float32(params.color_weight) * capped_color_costs(
+            e, color_caps(params, k, wall_foot=True))
+        u[rows, cols] = v
+        best[rows, cols] = v.argmin(axis=1)
     return u
 
 

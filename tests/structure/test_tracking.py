@@ -11,6 +11,7 @@ from pcseg.structure.tracking import (
     explained_cost,
     moved_gravity,
     moved_plane,
+    sampled_cost,
     tracked,
 )
 from pcseg.synth import box_room
@@ -72,6 +73,19 @@ def test_explained_cost_is_the_mean_least_cost_of_valid_pixels():
     big = np.ones((8, 8, 2), np.float32)
     big[::4, ::4] = 7.0
     assert explained_cost(big, np.ones((8, 8), bool)) == 7.0
+
+
+def test_sampled_cost_is_the_explained_cost_of_the_whole_frame():
+    from pcseg.structure import geometric_unaries
+    room = box_room(width=160, height=120, depth_noise=0.01, seed=2)
+    model, _ = prepare_structure(room.frame)
+    _, features, _ = frame_inputs(room.frame)
+    geom = geometric_unaries(features, model.gravity, model.walls, model.params)
+    for step in (1, 3, 4):
+        whole = explained_cost(geom, features.valid, step_px=step)
+        assert whole > 0
+        assert abs(sampled_cost(features, model.gravity, model.walls, model.params, step)
+                   - whole) <= 1e-6 * whole
 
 
 def _first(config):

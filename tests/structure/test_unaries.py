@@ -9,7 +9,13 @@ import pytest
 from pcseg.compiled import use_backend
 from pcseg.pipeline import frame_inputs
 from pcseg.structure import FIRST_WALL, FLOOR, OTHER, StructureParams, fit_colors, prepare_structure
-from pcseg.structure.unaries import color_caps, combined_unaries, geometric_costs, lab_moments
+from pcseg.structure.unaries import (
+    color_caps,
+    combined_unaries,
+    geometric_costs,
+    lab_moments,
+    structure_unaries,
+)
 from pcseg.structure.walls import Wall
 from pcseg.synth import box_room
 
@@ -90,6 +96,39 @@ def test_combined_unaries_compiled_matches_reference(numba_backend, scene):
     spread = color - color.min(axis=1, keepdims=True)
     assert (spread <= color_caps(params, geom.shape[2]) + 1e-3).all()
     assert spread[:, FLOOR].max() > params.floor_color_cap - 1e-3  # some floor caps bite
+
+
+def test_structure_unaries_compiled_matches_reference(numba_backend, scene):
+    """Geometry, colour and the skirting rule in one pass, against the reference (the
+    geometry given or computed in the pass)."""
+    features, model, walls = scene
+    params = replace(model.params, skirting_m=0.3)  # a band wide enough to hold pixels
+    k = FIRST_WALL + len(walls)
+    rng = np.random.default_rng(4)
+    mean = np.resize(model.color_mean, (k, 3)) + rng.normal(0, 8, (k, 3))
+    std = np.resize(model.color_std, (k, 3)) * rng.uniform(0.3, 1.5, (k, 3))
+    geom = geometric_costs(features, model.gravity, walls, params)
+
+    def run(given):
+        best = np.empty(features.valid.shape, np.int32)
+        u = structure_unaries(features, model.gravity, walls, mean, std, params,
+                              geom if given else None, best)
+        return u, best
+
+    (ref, ref_best), (fast, fast_best) = _both(lambda: run(True))
+    _, (inline, inline_best) = _both(lambda: run(False))
+    np.testing.assert_allclose(fast, ref, rtol=1e-5, atol=1e-3)
+    assert (fast_best == ref_best).mean() > 0.999
+    np.testing.assert_allclose(inline, fast, rtol=1e-5, atol=1e-3)
+    assert (inline_best == fast_best).mean() > 0.999
+    # The rule bites: some foot pixels cost less than without it, none more.
+    plain = combined_unaries(features, geom, mean, std, params)
+    valid = features.valid
+    assert (fast[valid] <= plain[valid] + 1e-3).all()
+    assert (fast[valid] < plain[valid] - 1e-3).any()
+    off = structure_unaries(features, model.gravity, walls, mean, std,
+                            replace(params, skirting_m=0.0), geom)
+    np.testing.assert_allclose(off, plain, rtol=1e-6, atol=1e-5)
 
 
 @pytest.mark.usefixtures("backend")
