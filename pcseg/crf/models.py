@@ -283,21 +283,59 @@ def _stack(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray) -> np.ndarra
 
 @kernel
 def _label_moments_kernel(lab, normals, labels, counts, sums, sq):
-    """Pixel count, sum and sum of squares of the 6 features (Lab, normal) per label."""
+    """Pixel count, sum and sum of squares of the 6 features (Lab, normal) per label.
+
+    Labels come in long runs, so the sums of the current run's label are held in locals
+    and written back when the label changes: each label's sums take the same additions
+    in the same (raster) order as with one ``sums[k, d] += ...`` per pixel, bit for bit,
+    without a load and a store per pixel and feature."""
     h, w = labels.shape
+    n_labels = counts.shape[0]
+    cur = -1
+    n = 0
+    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+    q0 = q1 = q2 = q3 = q4 = q5 = 0.0
     for r in range(h):
         for c in range(w):
             k = labels[r, c]
-            if k < 0 or k >= counts.shape[0]:
+            if k < 0 or k >= n_labels:
                 continue
-            counts[k] += 1
-            for d in range(3):
-                a = np.float64(lab[r, c, d])
-                b = np.float64(normals[r, c, d])
-                sums[k, d] += a
-                sq[k, d] += a * a
-                sums[k, 3 + d] += b
-                sq[k, 3 + d] += b * b
+            if k != cur:
+                if cur >= 0:
+                    counts[cur] = n
+                    sums[cur, 0], sums[cur, 1], sums[cur, 2] = s0, s1, s2
+                    sums[cur, 3], sums[cur, 4], sums[cur, 5] = s3, s4, s5
+                    sq[cur, 0], sq[cur, 1], sq[cur, 2] = q0, q1, q2
+                    sq[cur, 3], sq[cur, 4], sq[cur, 5] = q3, q4, q5
+                cur = k
+                n = counts[k]
+                s0, s1, s2 = sums[k, 0], sums[k, 1], sums[k, 2]
+                s3, s4, s5 = sums[k, 3], sums[k, 4], sums[k, 5]
+                q0, q1, q2 = sq[k, 0], sq[k, 1], sq[k, 2]
+                q3, q4, q5 = sq[k, 3], sq[k, 4], sq[k, 5]
+            n += 1
+            a0, a1, a2 = np.float64(lab[r, c, 0]), np.float64(lab[r, c, 1]), \
+                np.float64(lab[r, c, 2])
+            b0, b1, b2 = np.float64(normals[r, c, 0]), np.float64(normals[r, c, 1]), \
+                np.float64(normals[r, c, 2])
+            s0 += a0
+            s1 += a1
+            s2 += a2
+            s3 += b0
+            s4 += b1
+            s5 += b2
+            q0 += a0 * a0
+            q1 += a1 * a1
+            q2 += a2 * a2
+            q3 += b0 * b0
+            q4 += b1 * b1
+            q5 += b2 * b2
+    if cur >= 0:
+        counts[cur] = n
+        sums[cur, 0], sums[cur, 1], sums[cur, 2] = s0, s1, s2
+        sums[cur, 3], sums[cur, 4], sums[cur, 5] = s3, s4, s5
+        sq[cur, 0], sq[cur, 1], sq[cur, 2] = q0, q1, q2
+        sq[cur, 3], sq[cur, 4], sq[cur, 5] = q3, q4, q5
 
 
 def _moments_numba(lab: np.ndarray, normals: np.ndarray, labels: np.ndarray,

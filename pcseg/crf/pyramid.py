@@ -185,37 +185,50 @@ def upsample_labels(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 @kernel
-def _block_majority_kernel(labels, valid, n_labels, out):
-    """Majority valid label of each 2x2 block (lowest label on ties), -1 for empty blocks."""
+def _block_majority_kernel(labels, valid, n_labels, out, votes):
+    """Majority valid label of each 2x2 block (lowest label on ties), -1 for empty blocks;
+    ``votes`` (4,) int32 scratch."""
     h, w = labels.shape
     h2, w2 = out.shape
     for br in range(h2):
-        r0, r1 = 2 * br, min(2 * br + 1, h - 1)
+        r0, r1 = 2 * br, 2 * br + 1
         for bc in range(w2):
-            c0, c1 = 2 * bc, min(2 * bc + 1, w - 1)
-            # The four labels, -1 where invalid or out of range; a block cut by the
-            # image border repeats its pixels, so each must count once.
-            a = labels[r0, c0] if valid[r0, c0] and 0 <= labels[r0, c0] < n_labels else -1
-            b = labels[r0, c1] if c1 > c0 and valid[r0, c1] and 0 <= labels[r0, c1] < n_labels \
-                else -1
-            c = labels[r1, c0] if r1 > r0 and valid[r1, c0] and 0 <= labels[r1, c0] < n_labels \
-                else -1
-            d = labels[r1, c1] if (r1 > r0 and c1 > c0 and valid[r1, c1]
-                                   and 0 <= labels[r1, c1] < n_labels) else -1
+            c0, c1 = 2 * bc, 2 * bc + 1
+            a = labels[r0, c0]
+            # The common case, a full block of one label (warm starts are smooth).
+            if (r1 < h and c1 < w and 0 <= a < n_labels and labels[r0, c1] == a
+                    and labels[r1, c0] == a and labels[r1, c1] == a and valid[r0, c0]
+                    and valid[r0, c1] and valid[r1, c0] and valid[r1, c1]):
+                out[br, bc] = a
+                continue
+            # The block's labels, -1 where invalid, out of range or outside the image (a
+            # block cut by the image border has fewer pixels).
+            n = 0
+            for r in range(r0, r1 + 1):
+                for c in range(c0, c1 + 1):
+                    x = -1
+                    if r < h and c < w and valid[r, c] and 0 <= labels[r, c] < n_labels:
+                        x = labels[r, c]
+                    votes[n] = x
+                    n += 1
             best, best_count = -1, 0
-            for x in (a, b, c, d):
+            for i in range(4):
+                x = votes[i]
                 if x < 0:
                     continue
-                n = (a == x) + (b == x) + (c == x) + (d == x)
-                if n > best_count or (n == best_count and x < best):
-                    best, best_count = x, n
+                count = 0
+                for j in range(4):
+                    count += votes[j] == x
+                if count > best_count or (count == best_count and x < best):
+                    best, best_count = x, count
             out[br, bc] = best
 
 
 def _downsample_labels_numba(labels: np.ndarray, valid: np.ndarray,
                              n_labels: int) -> np.ndarray:
     out = np.empty(((labels.shape[0] + 1) // 2, (labels.shape[1] + 1) // 2), np.int32)
-    _block_majority_kernel(np.ascontiguousarray(labels, np.int32), valid, n_labels, out)
+    _block_majority_kernel(np.ascontiguousarray(labels, np.int32), valid, n_labels, out,
+                           np.empty(4, np.int32))
     return out
 
 

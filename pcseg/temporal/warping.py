@@ -36,10 +36,15 @@ def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_
                          zbuf):
     """Project labeled points into another camera, keep the nearest per pixel, and keep it
     only where its depth agrees with ``depth`` (see :func:`warp_labels`). ``out`` (H2, W2)
-    int32 must hold -1 and ``zbuf`` (H2, W2) float64 inf on entry (from the caller: a
-    numpy call inside a kernel is compiled on its own, which the first run pays for)."""
+    int32 receives the labels and ``zbuf`` (H2, W2) float64 is scratch, both filled here
+    (taken from the caller: a numpy call inside a kernel is compiled on its own, which the
+    first run pays for; ``np.full`` outside costs a pass of its own)."""
     h, w = labels.shape
     h2, w2 = depth.shape
+    for v in range(h2):
+        for u in range(w2):
+            out[v, u] = -1
+            zbuf[v, u] = np.inf
     for r in range(h):
         for c in range(w):
             lab = labels[r, c]
@@ -68,7 +73,7 @@ def _warp_labels_numba(labels: np.ndarray, points: np.ndarray, transform: np.nda
                        intrinsics: Intrinsics, depth_m: np.ndarray, depth_tol_m: float = 0.05,
                        depth_tol_rel: float = 0.03) -> np.ndarray:
     h2, w2 = depth_m.shape
-    out = np.full((h2, w2), -1, dtype=np.int32)
+    out = np.empty((h2, w2), dtype=np.int32)
     _warp_zbuffer_kernel(np.ascontiguousarray(labels, np.int32),
                          np.ascontiguousarray(points, np.float32),
                          np.ascontiguousarray(transform[:3, :3], np.float64),
@@ -76,7 +81,7 @@ def _warp_labels_numba(labels: np.ndarray, points: np.ndarray, transform: np.nda
                          float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
                          float(intrinsics.cy), np.ascontiguousarray(depth_m, np.float32),
                          float(depth_tol_m), float(depth_tol_rel), out,
-                         np.full((h2, w2), np.inf))
+                         np.empty((h2, w2), np.float64))
     return out
 
 

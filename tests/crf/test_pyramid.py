@@ -35,6 +35,22 @@ def test_block_majority_fast_and_reference_agree(numba_backend, shape):
         assert (fast == downsample_labels(lab, valid, 3)).all()
 
 
+@pytest.mark.parametrize("shape", [(13, 10), (12, 12)])
+def test_block_majority_of_blocky_labels_agrees(numba_backend, shape):
+    # Labels constant over 3x3 tiles (as a warm start is): most 2x2 blocks are uniform,
+    # the compiled kernel's shortcut; some hold an out-of-range label or invalid pixels.
+    rng = np.random.default_rng(8)
+    tiles = rng.integers(-1, 4, (shape[0] // 3 + 1, shape[1] // 3 + 1)).astype(np.int32)
+    lab = np.ascontiguousarray(np.repeat(np.repeat(tiles, 3, 0), 3, 1)[:shape[0], :shape[1]])
+    valid = rng.random(shape) > 0.1
+    fast = downsample_labels(lab, valid, 3)
+    with use_backend("numpy"):
+        ref = downsample_labels(lab, valid, 3)
+    assert (fast == ref).all()
+    assert not (fast == 3).any()  # out of range for 3 labels: never a majority
+    assert (fast >= 0).mean() > 0.5
+
+
 @pytest.mark.parametrize("shape", [(16, 12), (15, 11), (9, 14)])
 def test_coarse_energy_equals_fine_energy_of_block_constant_labeling(backend, shape):
     fine = random_terms(*shape, k=4, seed=shape[0])

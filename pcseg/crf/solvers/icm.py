@@ -14,6 +14,7 @@ import numpy as np
 from pcseg.compiled import dispatch, kernel
 from pcseg.crf.energy import EnergyTerms, energy, energy_parts, named_parts
 from pcseg.crf.solvers.result import SolveResult, final_labels, initial_labels
+from pcseg.errors import InputError
 
 
 def neighbour_costs(labels: np.ndarray, w_right: np.ndarray, w_down: np.ndarray,
@@ -50,9 +51,9 @@ def neighbour_costs(labels: np.ndarray, w_right: np.ndarray, w_down: np.ndarray,
 
 
 @kernel
-def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
-                       tie_weight, max_sweeps, tol, deltas, parts0, parts, cost, dirty,
-                       row_dirty):
+def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, init, labels,
+                       tie_labels, tie_weight, max_sweeps, tol, deltas, parts0, parts, cost,
+                       dirty, row_dirty, row_first):
     """Checkerboard ICM in place; ``deltas[i]`` receives the energy decrease of sweep i.
 
     Every pixel of one checkerboard colour takes the label minimising
@@ -68,18 +69,25 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, t
     its neighbours and its tie references all agree with its label, so no term can pay
     for a move. Neither makes a difference to the result.
 
-    The first pass (:func:`_icm_start_kernel`) also computes the energy of the starting labels,
-    and every move updates it. ``parts0`` and ``parts`` receive (unary, pairwise, one per
+    ``labels`` receives the result: the first pass (:func:`_icm_start_kernel`) fills it
+    from ``init`` (:func:`pcseg.crf.energy.start_labels`: the tied unary minimum in its
+    holes, 0 on invalid pixels) and computes the energy of these starting labels, every
+    move updates it, and the invalid pixels get -1 at the end
+    (:func:`~pcseg.crf.solvers.result.final_labels`): no pass over the frame of its own
+    for either. ``parts0`` and ``parts`` receive (unary, pairwise, one per
     tie) before and after. Stops after a sweep that gains ``tol * |E_0|`` or less;
     returns the sweeps run. Scratch from the caller (no numpy call in a kernel: each is
     compiled on its own, the first run pays for it): ``cost`` (K,) float64, ``dirty``
     (H, W) bool, ``row_dirty`` (2, H) int64 zeros (dirty pixels per checkerboard colour
-    and row: rows with none are skipped whole).
+    and row: rows with none are skipped whole, and a row's scan stops after its last dirty
+    pixel) and ``row_first`` (2, H) int64 (the column of the first dirty pixel, where the
+    scan starts; W for none). Only the other colour is marked dirty during a half-sweep, so
+    its own counts and first columns stay exact while it runs.
     """
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
-    _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
-                      tie_weight, dirty, row_dirty, parts0)
+    _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, init, labels,
+                      tie_labels, tie_weight, cost, dirty, row_dirty, row_first, parts0)
     for i in range(parts0.shape[0]):
         parts[i] = 0.0
     e0 = 0.0
@@ -94,13 +102,19 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, t
         for colour in range(2):
             other = 1 - colour
             for r in range(h):
-                if row_dirty[colour, r] == 0:
+                left = row_dirty[colour, r]
+                if left == 0:
                     continue
-                for c in range((r + colour) % 2, w, 2):
+                row_dirty[colour, r] = 0  # all visited below
+                first = row_first[colour, r]
+                row_first[colour, r] = w
+                for c in range(first, w, 2):
+                    if left == 0:
+                        break
                     if not dirty[r, c]:
                         continue
                     dirty[r, c] = False
-                    row_dirty[colour, r] -= 1
+                    left -= 1
                     cur = labels[r, c]
                     for j in range(k):
                         cost[j] = unary[r, c, j]
@@ -148,15 +162,23 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, t
                     if c > 0 and movable[r, c - 1] and not dirty[r, c - 1]:
                         dirty[r, c - 1] = True
                         row_dirty[other, r] += 1
+                        if c - 1 < row_first[other, r]:
+                            row_first[other, r] = c - 1
                     if c < w - 1 and movable[r, c + 1] and not dirty[r, c + 1]:
                         dirty[r, c + 1] = True
                         row_dirty[other, r] += 1
+                        if c + 1 < row_first[other, r]:
+                            row_first[other, r] = c + 1
                     if r > 0 and movable[r - 1, c] and not dirty[r - 1, c]:
                         dirty[r - 1, c] = True
                         row_dirty[other, r - 1] += 1
+                        if c < row_first[other, r - 1]:
+                            row_first[other, r - 1] = c
                     if r < h - 1 and movable[r + 1, c] and not dirty[r + 1, c]:
                         dirty[r + 1, c] = True
                         row_dirty[other, r + 1] += 1
+                        if c < row_first[other, r + 1]:
+                            row_first[other, r + 1] = c
         deltas[sweep] = gain
         if gain <= min_gain:
             break
@@ -164,16 +186,23 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, labels, t
     parts[1] = dp
     for i in range(parts0.shape[0]):
         parts[i] += parts0[i]
+    for r in range(h):
+        for c in range(w):
+            if not valid[r, c]:
+                labels[r, c] = -1
     return sweep + 1
 
 
 @kernel
-def _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, labels, tie_labels,
-                      tie_weight, dirty, row_dirty, parts0):
-    """The start of :func:`_icm_sweeps_kernel`, in one raster pass: the energy parts of
-    ``labels`` into ``parts0`` (unary, pairwise, one per tie), and ``dirty`` = movable
-    pixels that are not settled, counted per checkerboard colour and row in ``row_dirty``
-    (2, H)."""
+def _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, init, labels,
+                      tie_labels, tie_weight, cost, dirty, row_dirty, row_first, parts0):
+    """The start of :func:`_icm_sweeps_kernel`, in one raster pass: ``labels`` from
+    ``init`` (``init`` where it is a label 0..K-1, the tied unary minimum on valid pixels
+    where it is not, 0 on invalid pixels), the energy parts of these labels into
+    ``parts0`` (unary, pairwise, one per tie), and ``dirty`` = movable pixels that are not
+    settled, counted per checkerboard colour and row in ``row_dirty`` (2, H) with the column
+    of each row and colour's first in ``row_first`` (2, H; W for none). ``cost`` (K,)
+    float64 scratch."""
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
     for i in range(parts0.shape[0]):
@@ -181,6 +210,32 @@ def _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, labels, ti
     u0 = 0.0
     p0 = 0.0
     for r in range(h):
+        # The starting labels one row ahead: a pixel's settled test reads the row below.
+        row_first[0, r] = w
+        row_first[1, r] = w
+        first = 0 if r == 0 else r + 1
+        last = r + 2 if r + 1 < h else h
+        for rr in range(first, last):
+            for c in range(w):
+                lab = init[rr, c]
+                if not valid[rr, c]:
+                    labels[rr, c] = 0
+                elif 0 <= lab < k:
+                    labels[rr, c] = lab
+                else:
+                    # As pcseg.crf.energy._tied_best (kernels of other files are not
+                    # called: see pcseg.compiled).
+                    for j in range(k):
+                        cost[j] = unary[rr, c, j]
+                    for t in range(n_ties):
+                        ref = tie_labels[t, rr, c]
+                        if ref >= 0:
+                            cost[ref] -= tie_weight[t, rr, c]
+                    b = 0
+                    for j in range(1, k):
+                        if cost[j] < cost[b]:
+                            b = j
+                    labels[rr, c] = b
         for c in range(w):
             if not valid[r, c]:
                 dirty[r, c] = False
@@ -208,30 +263,40 @@ def _icm_start_kernel(unary, best_u, w_right, w_down, valid, movable, labels, ti
             d = movable[r, c] and not settled
             dirty[r, c] = d
             if d:
-                row_dirty[(r + c) % 2, r] += 1
+                colour = (r + c) % 2
+                row_dirty[colour, r] += 1
+                if row_first[colour, r] == w:
+                    row_first[colour, r] = c
     parts0[0] = u0
     parts0[1] = p0
 
 
 def _icm_numba(terms: EnergyTerms, init: np.ndarray | None = None, max_sweeps: int = 30,
                tol: float = 1e-6, free: np.ndarray | None = None) -> SolveResult:
-    lab = initial_labels(terms, init)
+    if init is None:
+        init = np.full(terms.shape, -1, np.int32)  # all holes: the tied unary minimum
+    elif init.shape != terms.shape:
+        raise InputError(f"initial labels have shape {init.shape}; expected {terms.shape}")
+    lab = np.empty(terms.shape, np.int32)
     tie_labels, tie_weight = terms.tie_arrays()
     deltas = np.zeros(max_sweeps, dtype=np.float64)
     parts0 = np.zeros(2 + len(terms.ties), dtype=np.float64)
     parts = np.zeros_like(parts0)
     movable = terms.valid if free is None else (terms.valid & free)
-    # The kernel computes the energy and its parts as it sweeps (no separate passes).
+    # The kernel fills the starting labels (initial_labels), computes the energy and its
+    # parts as it sweeps and puts -1 on invalid pixels (final_labels): no separate passes.
     n = _icm_sweeps_kernel(terms.unary, terms.unary_argmin(), terms.w_right, terms.w_down,
-                           terms.valid, movable, lab, tie_labels, tie_weight, max_sweeps, tol,
-                           deltas, parts0, parts, np.empty(terms.n_labels, np.float64),
+                           terms.valid, movable, np.ascontiguousarray(init, np.int32), lab,
+                           tie_labels, tie_weight, max_sweeps, tol, deltas, parts0, parts,
+                           np.empty(terms.n_labels, np.float64),
                            np.empty(terms.shape, np.bool_),
-                           np.zeros((2, terms.shape[0]), np.int64))
+                           np.zeros((2, terms.shape[0]), np.int64),
+                           np.empty((2, terms.shape[0]), np.int64))
     e0 = float(parts0.sum())
     trace = [(0, e)
              for e in (e0 - np.concatenate([[0.0], np.cumsum(deltas[:n])])).tolist()]
     named = named_parts(parts, terms.ties)
-    return SolveResult(final_labels(lab, terms), named["total"], named, trace=trace)
+    return SolveResult(lab, named["total"], named, trace=trace)
 
 
 @dispatch(_icm_numba)

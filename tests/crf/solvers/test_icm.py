@@ -50,3 +50,29 @@ def test_icm_fast_and_reference_agree_on_real_frame(numba_backend):
     assert fast.energy == pytest.approx(ref.energy, rel=1e-6)
     assert (fast.labels != ref.labels).mean() < 1e-3
     assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)
+
+
+@pytest.mark.parametrize("start", ["holes", "none", "one row"])
+def test_icm_starting_labels_and_invalid_pixels_agree(numba_backend, start):
+    """The compiled ICM fills the starting labels and marks the invalid pixels itself: the
+    same labels, energies and trace as the reference, which uses initial_labels and
+    final_labels."""
+    from pcseg.compiled import use_backend
+    from pcseg.crf.energy import LabelTie
+    from pcseg.crf.solvers import initial_labels
+    from tests.helpers import random_terms
+    shape = (1, 23) if start == "one row" else (13, 17)
+    terms = random_terms(*shape, 4, seed=5, invalid_frac=0.2)
+    rng = np.random.default_rng(6)
+    prev = rng.integers(-1, 4, shape).astype(np.int32)
+    terms = terms.with_ties([LabelTie(prev, 0.7, "inter-frame")])
+    # -2, -1, 4 and 5 are holes: the tied unary minimum fills them.
+    init = None if start == "none" else rng.integers(-2, 6, shape).astype(np.int32)
+    fast = icm(terms, init)
+    with use_backend("numpy"):
+        ref = icm(terms, init)
+        start_energy = energy(initial_labels(terms, init), terms)
+    assert (fast.labels == ref.labels).all()
+    assert (fast.labels[~terms.valid] == -1).all() and (fast.labels[terms.valid] >= 0).all()
+    assert fast.trace[0][1] == pytest.approx(start_energy, rel=1e-6)
+    assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)
