@@ -129,7 +129,9 @@ if AVAILABLE:
 
         def on_start(self, event: Any) -> None:
             func = getattr(event.data.get("dispatcher"), "py_func", None)
-            if self.said or not getattr(func, "__module__", "").startswith("pcseg"):
+            # `or ""`: a function made by exec() without a __name__ has __module__ None,
+            # and this listener sees every numba compile of the process, not only ours.
+            if self.said or not (getattr(func, "__module__", None) or "").startswith("pcseg"):
                 return
             with self.lock:
                 if self.said:

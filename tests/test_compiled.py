@@ -111,3 +111,15 @@ def test_a_fresh_cache_compiles_once_and_says_so_in_one_line(tmp_path):
     assert len(first) == 1 and "once" in first[0] and str(tmp_path / "cache") in first[0]
     assert list((tmp_path / "cache").rglob("*.nbi"))
     assert run() == []
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed or disabled")
+def test_a_users_numba_function_without_a_module_still_compiles():
+    # The first-compile listener sees every numba compile of the process: a function made
+    # by exec() without __name__ has __module__ None, which it must pass over.
+    import numba
+
+    namespace: dict = {}
+    exec("def double(x):\n    return 2 * x\n", namespace)
+    assert namespace["double"].__module__ is None
+    assert numba.njit(namespace["double"])(21) == 42

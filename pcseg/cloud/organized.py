@@ -112,10 +112,13 @@ def _cloud_from_maps_numba(points: np.ndarray, normals: np.ndarray, depth_m: np.
     valid = np.empty(depth_m.shape, dtype=bool)
     window = int(normal_smooth_px)
     w = depth_m.shape[1]
-    _smoothed_cloud_kernel(points, normals, depth_m, window, valid,
-                           np.zeros((window + 1, 3 * w), np.float32),
-                           np.zeros((w + window, 3), np.float64), np.empty((w, 3), np.float32),
-                           np.empty(3 * w, np.float32), np.empty(w, bool))
+    h = depth_m.shape[0]
+    padded = np.zeros((w + window, 3), np.float64)
+    box = np.empty((w, 3), np.float32)
+    _smoothed_cloud_kernel(points.reshape(h, 3 * w), normals.reshape(h, 3 * w), depth_m,
+                           window, valid, np.zeros((window + 1, 3 * w), np.float32), padded,
+                           padded[window // 2:window // 2 + w].reshape(-1), box,
+                           box.reshape(-1), np.empty(3 * w, np.float32), np.empty(w, bool))
     return OrganizedCloud(points, normals, valid)
 
 
@@ -172,16 +175,14 @@ def smooth_normals(normals: np.ndarray, window_px: int) -> np.ndarray:
 
 
 @kernel
-def _orient_normalize_kernel(points, normals, depth_valid, out_points, out_normals, out_valid):
+def _orient_normalize_kernel(p, n, depth_valid, op, on, out_valid):
     """Normalise normals, flip those facing away from the camera, zero invalid pixels.
 
-    ``points``, ``normals`` and the outputs are (H, W, 3) float32 C-contiguous.
+    Points ``p``, normals ``n`` and the outputs ``op``, ``on`` are (H, W, 3) float32
+    C-contiguous arrays as (H, 3W) rows, views the caller makes (``.reshape`` in a kernel
+    compiles numba's reshape on its own on a first run).
     """
     h, w = depth_valid.shape
-    p = points.reshape(h, 3 * w)
-    n = normals.reshape(h, 3 * w)
-    op = out_points.reshape(h, 3 * w)
-    on = out_normals.reshape(h, 3 * w)
     inf = np.float32(np.inf)
     zero = np.float32(0.0)
     one = np.float32(1.0)
@@ -212,9 +213,11 @@ def _orient_and_mask_numba(points: np.ndarray, normals: np.ndarray,
     out_p = np.empty(points.shape, np.float32)
     out_n = np.empty(points.shape, np.float32)
     out_v = np.empty(depth_valid.shape, bool)
-    _orient_normalize_kernel(np.ascontiguousarray(points, np.float32),
-                             np.ascontiguousarray(normals, np.float32),
-                             np.ascontiguousarray(depth_valid), out_p, out_n, out_v)
+    h, w = depth_valid.shape
+    _orient_normalize_kernel(np.ascontiguousarray(points, np.float32).reshape(h, 3 * w),
+                             np.ascontiguousarray(normals, np.float32).reshape(h, 3 * w),
+                             np.ascontiguousarray(depth_valid), out_p.reshape(h, 3 * w),
+                             out_n.reshape(h, 3 * w), out_v)
     return OrganizedCloud(out_p, out_n, out_v)
 
 
@@ -318,7 +321,7 @@ def _box_row_kernel(padded, window, out):
 
 
 @kernel
-def _smoothed_cloud_kernel(points, normals, depth, window, valid, ring, padded, box,
+def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, box_flat,
                            row_points, row_valid):
     """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``
     box, then orient, normalise and mask the sums; in place.
@@ -326,28 +329,26 @@ def _smoothed_cloud_kernel(points, normals, depth, window, valid, ring, padded, 
     Equals :func:`_orient_normalize_kernel` (mask ``depth > 0``), ``cv2.boxFilter(...,
     normalize=False, borderType=cv2.BORDER_CONSTANT)`` on its normals, then
     :func:`_orient_normalize_kernel` again (mask ``depth > 0`` again), in one pass over the
-    rows. ``points`` (H, W, 3)
-    float32 is zeroed where invalid; ``normals`` (H, W, 3) float32 holds the raw normals
-    and receives the smoothed unit normals; ``valid`` (H, W) bool receives the mask.
+    rows. The points ``p`` (H, W, 3) float32, as (H, 3W) rows, are zeroed where invalid;
+    the normals ``n``, likewise, hold the raw normals and receive the smoothed unit
+    normals; ``valid`` (H, W) bool receives the mask.
 
     Scratch from the caller (a numpy allocation in a kernel is compiled on its own on a
     first run, issue 14): ``ring`` (window + 1, 3W) float32 zeros, ``padded``
     (W + window, 3) float64 zeros, ``box`` (W, 3) float32, ``row_points`` (3W,) float32,
-    ``row_valid`` (W,) bool.
+    ``row_valid`` (W,) bool; ``vsum`` is ``padded[window // 2:window // 2 + W]`` and
+    ``box_flat`` is ``box``, both as flat views (the caller makes every view: ``.reshape``
+    in a kernel compiles numba's reshape on its own).
     """
     h, w = depth.shape
     w3 = 3 * w
     before = window // 2
     after = window - 1 - before
-    p = points.reshape(h, w3)
-    n = normals.reshape(h, w3)
     # ring: the oriented normals of the last window + 1 rows; row i - window leaves the
     # vertical sum when row i enters, so both must still be held.
     slots = window + 1
     # padded: the vertical sums with their zero borders. Float64 like OpenCV's box filter
     # on float32: adding and removing rows leaves drift far below float32 resolution.
-    vsum = padded[before:before + w].reshape(-1)
-    box_flat = box.reshape(-1)
     # The raw pass masks a copy of the row (row_points): a pixel with depth but no raw
     # normal keeps its point and its depth mask, and takes the averaged normal of its
     # window.

@@ -17,17 +17,17 @@ from pcseg.crf.features.thresholds import median_u8
 
 
 @kernel
-def _edge_strength_kernel(normals, valid, planes, horiz, horiz_n, vert, vert_n, out):
+def _edge_strength_kernel(nf, valid, planes, horiz, horiz_n, vert, vert_n, out):
     """Mean ``1 - n_s . n_q`` over the valid 4-neighbours q of each valid pixel s.
 
-    ``normals`` is (H, W, 3) float32 C-contiguous. Summed in float64 in the order left,
-    right, up, down. Scratch from the caller: ``planes`` (2, 3, W) float32, ``horiz`` and
-    ``horiz_n`` (W + 1,) float64 zeros, ``vert`` and ``vert_n`` (2, W) float64. The
-    kernel calls no numpy allocation and no ``max``: each is compiled on its own on a
-    first run (issue 14).
+    ``nf`` is the (H, W, 3) float32 normals as (H, 3W) rows, a view the caller makes
+    (``.reshape`` in a kernel compiles numba's reshape on its own on a first run). Summed
+    in float64 in the order left, right, up, down. Scratch from the caller: ``planes``
+    (2, 3, W) float32, ``horiz`` and ``horiz_n`` (W + 1,) float64 zeros, ``vert`` and
+    ``vert_n`` (2, W) float64. The kernel calls no numpy allocation and no ``max``: each
+    is compiled on its own on a first run (issue 14).
     """
-    h, w, _ = normals.shape
-    nf = normals.reshape(h, 3 * w)
+    h, w = valid.shape
     # Rows are split into x, y, z planes once (a strided load would be a gather in every
     # loop below). Each neighbour pair's term is computed once for both pixels (the
     # products commute, so it is bit-identical either way). A missing or invalid
@@ -89,7 +89,7 @@ def _edge_strength_kernel(normals, valid, planes, horiz, horiz_n, vert, vert_n, 
 def _normal_edge_strength_numba(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
     h, w = valid.shape
     out = np.empty((h, w), dtype=np.float32)
-    _edge_strength_kernel(np.ascontiguousarray(normals, np.float32),
+    _edge_strength_kernel(np.ascontiguousarray(normals, np.float32).reshape(h, 3 * w),
                           np.ascontiguousarray(valid, dtype=bool),
                           np.empty((2, 3, w), np.float32), np.zeros(w + 1), np.zeros(w + 1),
                           np.empty((2, w)), np.empty((2, w)), out)
