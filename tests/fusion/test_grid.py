@@ -65,3 +65,52 @@ def test_bad_parameters(kwargs):
     args = {"n_labels": 3, **kwargs}
     with pytest.raises(InputError):
         LabelGrid(**args)
+
+
+def _block_table(grid):
+    """{block coordinates: (tsdf, weight, color) of its voxels} of a grid."""
+    hashmap = grid.vbg.hashmap()
+    keys = hashmap.key_tensor().numpy()
+    r = grid.block_resolution ** 3
+    tsdf = grid.vbg.attribute("tsdf").numpy().reshape(-1, r)
+    weight = grid.vbg.attribute("weight").numpy().reshape(-1, r)
+    color = grid.vbg.attribute("color").numpy().reshape(-1, r, 3)
+    return {tuple(keys[i]): (tsdf[i], weight[i], color[i])
+            for i in hashmap.active_buf_indices().numpy()}
+
+
+def test_compiled_integration_is_open3d_s(numba_backend):
+    """The compiled TSDF update against Open3D's own integration (the reference), on a
+    noisy tilted scene seen from moving cameras, with the hash map growing."""
+    from pcseg.compiled import use_backend
+
+    rng = np.random.default_rng(5)
+    v, u = np.mgrid[0:120, 0:160]
+    depth = (1.2 + 0.004 * u + 0.002 * v + rng.normal(0, 0.003, (120, 160))).astype(np.float32)
+    depth[40:60, 30:50] = 0.7                # a box in front: depth edges
+    depth[::17, ::13] = 0.0                   # holes
+    color = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    tables = {}
+    for name in ("numpy", "numba"):
+        for frames in (1, 3):
+            grid = LabelGrid(2, voxel_size_m=0.03, initial_blocks=20)
+            with use_backend(name):
+                for shift in (0.0, 0.02, -0.03)[:frames]:
+                    pose = np.eye(4)
+                    pose[:3, 3] = [shift, -shift, 0.5 * shift]
+                    grid.integrate(depth, color, None, K, pose, depth_max_m=2.0)
+            tables[name, frames] = _block_table(grid)
+    for frames in (1, 3):
+        ref, fast = tables["numpy", frames], tables["numba", frames]
+        assert set(ref) == set(fast) and len(ref) > 20
+        seen = 0
+        for key, (tsdf, weight, rgb) in ref.items():
+            np.testing.assert_array_equal(fast[key][1], weight)
+            np.testing.assert_array_equal(fast[key][0], tsdf)
+            if frames == 1:
+                # Open3D leaves voxels seen in the image's first row or column partly
+                # uncoloured; the compiled path colours them from there.
+                colored = (rgb.max(axis=1) > 0) & (weight > 0)
+                np.testing.assert_allclose(fast[key][2][colored], rgb[colored], atol=0.01)
+            seen += int((weight > 0).sum())
+        assert seen > 5000
