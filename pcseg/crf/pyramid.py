@@ -71,14 +71,31 @@ def _coarsen_kernel(unary, valid, tie_labels, tie_weight, w_right, w_down, out_u
             # A tie adds its weight to every label but the reference: the block's total
             # tie weight once per label, and one subtraction per pixel.
             spread = 0.0
-            for r in range(r0, min(r0 + 2, h)):
-                for c in range(c0, min(c0 + 2, w)):
-                    if valid[r, c]:
-                        for t in range(n_ties):
-                            ref = tie_labels[t, r, c]
-                            if ref >= 0:
-                                spread += tie_weight[t, r, c]
-                                out_unary[br, bc, ref] -= tie_weight[t, r, c]
+            if (any_valid and n_ties == 1 and r0 + 1 < h and c0 + 1 < w
+                    and valid[r0, c0] and valid[r0, c0 + 1] and valid[r0 + 1, c0]
+                    and valid[r0 + 1, c0 + 1] and tie_labels[0, r0, c0] >= 0
+                    and tie_labels[0, r0, c0 + 1] == tie_labels[0, r0, c0]
+                    and tie_labels[0, r0 + 1, c0] == tie_labels[0, r0, c0]
+                    and tie_labels[0, r0 + 1, c0 + 1] == tie_labels[0, r0, c0]):
+                # The common case, a full block tied to one label: the same subtractions
+                # in the same order as below, on a local instead of through memory (four
+                # dependent stores and loads of one element otherwise).
+                ref = tie_labels[0, r0, c0]
+                x = out_unary[br, bc, ref]
+                for r in range(r0, r0 + 2):
+                    for c in range(c0, c0 + 2):
+                        spread += tie_weight[0, r, c]
+                        x -= tie_weight[0, r, c]
+                out_unary[br, bc, ref] = x
+            else:
+                for r in range(r0, min(r0 + 2, h)):
+                    for c in range(c0, min(c0 + 2, w)):
+                        if valid[r, c]:
+                            for t in range(n_ties):
+                                ref = tie_labels[t, r, c]
+                                if ref >= 0:
+                                    spread += tie_weight[t, r, c]
+                                    out_unary[br, bc, ref] -= tie_weight[t, r, c]
             if spread != 0.0:
                 for j in range(k):
                     out_unary[br, bc, j] += spread

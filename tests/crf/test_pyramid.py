@@ -25,6 +25,21 @@ def test_coarsen_and_argmin_fast_and_reference_agree(numba_backend, shape):
     assert (fast_a == ref_a).all()
 
 
+@pytest.mark.parametrize("shape", [(15, 12), (16, 16)])
+def test_coarsen_with_a_blocky_tie_agrees(numba_backend, shape):
+    # A tie constant over 4x4 tiles (as warped previous labels are): most blocks are tied
+    # to one label, the compiled kernel's shortcut.
+    t = random_terms(*shape, 4, seed=5)
+    tiles = np.random.default_rng(6).integers(-1, 4, (shape[0] // 4 + 1, shape[1] // 4 + 1))
+    prev = np.repeat(np.repeat(tiles, 4, 0), 4, 1)[:shape[0], :shape[1]].astype(np.int32)
+    t = t.with_ties([LabelTie(np.ascontiguousarray(prev), 2.5, "inter-frame")])
+    fast = coarsen(t)
+    with use_backend("numpy"):
+        ref = coarsen(t)
+    np.testing.assert_allclose(fast.unary, ref.unary, rtol=1e-5, atol=1e-5)
+    assert (fast.best == np.where(ref.valid, ref.unary.argmin(axis=2), -1)).all()
+
+
 @pytest.mark.parametrize("shape", [(13, 10), (12, 11), (13, 11)])
 def test_block_majority_fast_and_reference_agree(numba_backend, shape):
     rng = np.random.default_rng(7)
