@@ -37,6 +37,14 @@ EXAMPLES = """\
   pcseg train data_samples/nyu_0001 --labels-kind nyu13 --merge nyu13-to-structure \\
       --depth-scale 10000 --intrinsics data_samples/nyu_0001/intrinsics.json --out struct.npz
 
+  # the same as a prior of the structure mode (its -log p, weighted by 4, added to the
+  # structure mode's own unaries), then structure labels with it
+  pcseg train data_samples/nyu_0001 --labels-kind nyu13 --merge nyu13-to-structure \
+      --depth-scale 10000 --intrinsics data_samples/nyu_0001/intrinsics.json \
+      --structure-prior 4 --out prior.npz
+  pcseg label --color c.png --depth d.png --intrinsics cam.json --labels structure \
+      --model prior.npz --out out/s
+
   # a synthetic sequence written by pcseg.synth.write_sequence (mm depth, intrinsics.json)
   pcseg train out/synth3 --labels-kind synth --out synth.npz
 
@@ -76,6 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
                    + ", ".join(GEOMETRY_FEATURES))
     f.add_argument("--forest-kind", default="extra",
                    help="extra: extremely randomised trees; random: a random forest")
+    f.add_argument("--structure-prior", type=float, default=None, metavar="W",
+                   help="train a prior of the untrained structure mode (pcseg label --labels "
+                   "structure --model M): W * -log p is added to its unaries; needs structure "
+                   "labels (--merge nyu13-to-structure)")
+    f.add_argument("--structure-prior-cap", type=float, default=None, metavar="NATS",
+                   help="with --structure-prior: the most by which the structure mode's "
+                   "unaries may rule a label out, so that the forest can overrule them")
     g = p.add_argument_group("gaussians (--model-type gaussian)")
     g.add_argument("--components", type=int, default=3,
                    help="Gaussians per class (k-means clusters of its pixels)")
@@ -96,7 +111,9 @@ def run(args: argparse.Namespace) -> int:
         model, summary = training.train_forest(
             frames, args.labels_kind, label_map, trees=args.trees, max_depth=args.max_depth,
             min_samples_leaf=args.min_leaf, features=features, forest_kind=args.forest_kind,
-            pixels_per_frame=args.pixels_per_frame, min_pixels=args.min_pixels, seed=args.seed)
+            pixels_per_frame=args.pixels_per_frame, min_pixels=args.min_pixels, seed=args.seed,
+            structure_prior_weight=args.structure_prior,
+            structure_prior_cap=args.structure_prior_cap)
         what = f"a forest of {model.n_trees} trees"
     else:
         model, summary = training.train(frames, args.labels_kind, label_map, args.components,

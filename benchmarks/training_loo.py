@@ -91,11 +91,21 @@ FRAMES = {
 STRUCTURE_TO_NYU = {"floor": 5, "ceiling": 3, "wall": 12}
 METHODS = ("forest+crf", "forest", "gaussian+crf", "most-frequent", "structure",
            "structure-fair", "structure+forest", "layout-forest+crf", "layout-forest")
-S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-forest+synth+crf")
+S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-forest+synth+crf",
+             "structure+forest-prior", "structure+layout-forest-prior", "structure+prior")
+#: The structure-prior rows' forests (trained on the frames and the synthetic rooms).
+PRIOR_FEATURES = {"structure+forest-prior": DEFAULT_FEATURES,
+                  "structure+layout-forest-prior": LAYOUT_FEATURES}
+#: Prior weights w and caps (nats; None: none) of the structure unaries' spread tried
+#: inside each fold (w 0 without a cap: the structure mode alone).
+PRIOR_WEIGHTS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+PRIOR_CAPS = (None, 16.0, 8.0, 4.0)
+PRIOR_GRID = tuple((w, c) for c in PRIOR_CAPS for w in PRIOR_WEIGHTS if w > 0 or c is None)
 S_CLASSES = {1: "floor", 2: "ceiling", 3: "wall", 4: "other"}
 TO_STRUCTURE = read_label_map("nyu13-to-structure")
 SYNTH_TO_STRUCTURE = read_label_map("synth-to-structure")
 _CACHE = {}
+_MODES = {}
 
 
 def load(data, name):
@@ -151,7 +161,69 @@ def structure_classes(result, other_id):
     return lut[np.where(labels >= 0, labels, len(names))]
 
 
+def structure_mode(data, name, config):
+    """The untrained structure model of a frame and its inputs (cached: it is not trained)."""
+    key = (str(data), name)
+    if key not in _MODES:
+        _MODES[key] = mode_model(load(data, name).frame, config, "structure")
+    return _MODES[key]
+
+
+def prior_scores(data, name, forest, config, grid):
+    """Strict structure scores of a frame labeled with a forest prior at each (w, cap)."""
+    from pcseg.crf.forest import ForestPrior
+    lf = load(data, name)
+    mode = structure_mode(data, name, config)
+    prior = ForestPrior(mode.model, forest, 0.0)
+    out = {}
+    for w, cap in grid:
+        r = label_frame(lf.frame, config, model=prior.with_weight(w, cap), inputs=mode.inputs)
+        pred = r.model.structure_class(r.labels).astype(np.int32)
+        pred[r.labels < 0] = -1
+        out[w, cap] = structure_scores(pred, lf.labels, lf.frame.depth_m > 0)
+    return out
+
+
+def grid_key(g):
+    """'w/cap' of a (w, cap) pair (JSON keys)."""
+    return f"{g[0]:g}/{'none' if g[1] is None else f'{g[1]:g}'}"
+
+
+def prior_rows(data, test, others, args, config, kw):
+    """The structure mode with a forest prior, w chosen inside the fold.
+
+    For each feature set of :data:`PRIOR_FEATURES`: inner leave-one-out over the fold's
+    training frames (a forest on one of them and the synthetic rooms, the structure mode
+    with its prior scored on the other, at every (w, cap) of :data:`PRIOR_GRID`) picks
+    them by mean strict accuracy; the forest on both training frames and the synthetic
+    rooms then labels the held-out frame with them. ``structure+prior`` picks the feature
+    set too by the same inner score. The held-out frame's scores at every (w, cap) are
+    kept (``by_weight``) to show the curve; they choose nothing."""
+    rows, inner = {}, {}
+    for name, feats in PRIOR_FEATURES.items():
+        per = []
+        for a in others:
+            m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others if n != a]
+                                + args.rooms, "structure", features=feats, **kw)
+            per.append(prior_scores(data, a, m, config, PRIOR_GRID))
+        inner[name] = {g: float(np.mean([p[g]["accuracy"] for p in per])) for g in PRIOR_GRID}
+        g_best = max(PRIOR_GRID, key=lambda g: inner[name][g])  # the first of equals
+        m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others] + args.rooms,
+                            "structure", features=feats, **kw)
+        test_scores = prior_scores(data, test, m, config, PRIOR_GRID)
+        rows[name] = {**test_scores[g_best], "weight": g_best[0], "cap": g_best[1],
+                      "inner": {grid_key(g): v for g, v in inner[name].items()},
+                      "by_weight": {grid_key(g): v["accuracy"] for g, v in test_scores.items()}}
+    best = max(PRIOR_FEATURES, key=lambda n: inner[n][rows[n]["weight"], rows[n]["cap"]])
+    rows["structure+prior"] = {**rows[best], "features": best}
+    return rows
+
+
 def held_out(data, test, others, args, config):
+    kw = dict(trees=args.trees, max_depth=args.max_depth, min_samples_leaf=args.min_leaf,
+              pixels_per_frame=args.pixels, seed=args.seed)
+    if args.task == "structure":
+        return structure_task(data, test, others, args, config, kw)
     t0 = time.perf_counter()
     forest, _ = train_forest((load(data, n) for n in others), "nyu13", trees=args.trees,
                              max_depth=args.max_depth, min_samples_leaf=args.min_leaf,
@@ -192,8 +264,6 @@ def held_out(data, test, others, args, config):
     res_s = label_frame(lf.frame, config, model=mode.model, inputs=mode.inputs)
     out["structure"] = scores(structure_classes(res_s, -1), gt, has_depth)
     out["structure-fair"] = scores(structure_classes(res_s, fair), gt, has_depth)
-    kw = dict(trees=args.trees, max_depth=args.max_depth, min_samples_leaf=args.min_leaf,
-              pixels_per_frame=args.pixels, seed=args.seed)
     layout, _ = train_forest((load(data, n) for n in others), "nyu13", features=LAYOUT_FEATURES,
                              **kw)
     res_l = label_frame(lf.frame, config, model=layout, inputs=inputs)
@@ -214,6 +284,8 @@ def held_out(data, test, others, args, config):
         m, _ = train_forest(nyu_s + extra, "structure", features=feats, **kw)
         r = label_frame(lf.frame, config, model=m, inputs=inputs)
         out["s"][name] = structure_scores(class_ids(r.labels, m), gt, has_depth)
+    if args.rooms:
+        out["s"].update(prior_rows(data, test, others, args, config, kw))
     rest_cls = [i for i, c in enumerate(forest.ids) if c not in STRUCTURE_TO_NYU.values()]
     if rest_cls:
         best_rest = np.asarray(forest.ids, np.int32)[rest_cls][p[..., rest_cls].argmax(axis=2)]
@@ -224,20 +296,44 @@ def held_out(data, test, others, args, config):
     return out
 
 
+def structure_task(data, test, others, args, config, kw):
+    """Only the structure task's rows (``--task structure``)."""
+    lf = load(data, test)
+    gt, has_depth = lf.labels, lf.frame.depth_m > 0
+    mode = structure_mode(data, test, config)
+    res_s = label_frame(lf.frame, config, model=mode.model, inputs=mode.inputs)
+    s_pred = res_s.model.structure_class(res_s.labels).astype(np.int32)
+    s_pred[res_s.labels < 0] = -1
+    out = {"train_frames": list(others), "s": {"structure": structure_scores(s_pred, gt,
+                                                                            has_depth)}}
+    t0 = time.perf_counter()
+    if args.rooms:
+        m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others] + args.rooms,
+                            "structure", features=LAYOUT_FEATURES, **kw)
+        r = label_frame(lf.frame, config, model=m, inputs=mode.inputs)
+        out["s"]["s-layout-forest+synth+crf"] = structure_scores(class_ids(r.labels, m), gt,
+                                                                 has_depth)
+        out["s"].update(prior_rows(data, test, others, args, config, kw))
+    out["train_s"] = time.perf_counter() - t0
+    return out
+
+
 def report(rows, names):
     """Print both tables for one seed's folds; return the mean over frames per method."""
-    print(f"{'method':16s}" + "".join(f"{n + ' acc':>10s}{n + ' mIoU':>11s}" for n in names)
-          + f"{'mean acc':>10s}{'mean mIoU':>11s}")
     summary = {}
-    for m in METHODS:
-        acc = [rows[n][m]["pixel_accuracy"] for n in names]
-        miou = [rows[n][m]["mean_iou"] for n in names]
-        summary[m] = {"accuracy": float(np.mean(acc)), "mean_iou": float(np.mean(miou))}
-        print(f"{m:16s}" + "".join(f"{a:10.3f}{i:11.3f}" for a, i in zip(acc, miou))
-              + f"{np.mean(acc):10.3f}{np.mean(miou):11.3f}")
-    print("\nstructure task (floor / ceiling / wall / other), strict accuracy, mean / wall / "
+    if all(m in rows[n] for n in names for m in METHODS):
+        print(f"{'method':16s}" + "".join(f"{n + ' acc':>10s}{n + ' mIoU':>11s}" for n in names)
+              + f"{'mean acc':>10s}{'mean mIoU':>11s}")
+        for m in METHODS:
+            acc = [rows[n][m]["pixel_accuracy"] for n in names]
+            miou = [rows[n][m]["mean_iou"] for n in names]
+            summary[m] = {"accuracy": float(np.mean(acc)), "mean_iou": float(np.mean(miou))}
+            print(f"{m:16s}" + "".join(f"{a:10.3f}{i:11.3f}" for a, i in zip(acc, miou))
+                  + f"{np.mean(acc):10.3f}{np.mean(miou):11.3f}")
+        print()
+    print("structure task (floor / ceiling / wall / other), strict accuracy, mean / wall / "
           "floor IoU")
-    print(f"{'method':26s}" + "".join(f"{n + ' acc':>10s}{'mIoU':>6s}{'wall':>6s}{'floor':>6s}"
+    print(f"{'method':30s}" + "".join(f"{n + ' acc':>10s}{'mIoU':>6s}{'wall':>6s}{'floor':>6s}"
                                       for n in names) + f"{'mean acc':>10s}{'mIoU':>6s}")
     for m in S_METHODS:
         if any(m not in rows[n]["s"] for n in names):
@@ -246,15 +342,30 @@ def report(rows, names):
         summary["s:" + m] = {"accuracy": float(np.mean([r["accuracy"] for r in rs])),
                              "mean_iou": float(np.mean([r["mean_iou"] for r in rs])),
                              "frames": {n: r["accuracy"] for n, r in zip(names, rs)}}
-        print(f"{m:26s}" + "".join(f"{r['accuracy']:10.3f}{r['mean_iou']:6.3f}"
+        print(f"{m:30s}" + "".join(f"{r['accuracy']:10.3f}{r['mean_iou']:6.3f}"
                                    f"{r['iou'].get('wall', 0):6.3f}{r['iou'].get('floor', 0):6.3f}"
                                    for r in rs)
               + f"{summary['s:' + m]['accuracy']:10.3f}{summary['s:' + m]['mean_iou']:6.3f}")
+    for m in (*PRIOR_FEATURES, "structure+prior"):
+        if any(m not in rows[n]["s"] for n in names):
+            continue
+        print(f"{m}: w chosen in the folds " + ", ".join(
+            f"{n} w {rows[n]['s'][m]['weight']:g} cap {rows[n]['s'][m]['cap']}"
+            + (f" ({rows[n]['s'][m]['features']})"
+                                                    if "features" in rows[n]["s"][m] else "")
+            for n in names))
+        if m in PRIOR_FEATURES:
+            for n in names:
+                r = rows[n]["s"][m]
+                print(f"  {n}: acc by w/cap, inner | held-out (not used): " + " ".join(
+                    f"{grid_key(g)}:{r['inner'][grid_key(g)]:.3f}|"
+                    f"{r['by_weight'][grid_key(g)]:.3f}" for g in PRIOR_GRID))
     for n in names:
         r = rows[n]
-        print(f"{n}: trained on {'+'.join(r['train_frames'])} in {r['train_s']:.1f} s, "
-              f"labeled in {r['label_s']:.1f} s; most frequent = {r['most_frequent_class']}, "
-              f"structure 'other' -> {r['other_as']} (fair)")
+        if "label_s" in r:
+            print(f"{n}: trained on {'+'.join(r['train_frames'])} in {r['train_s']:.1f} s, "
+                  f"labeled in {r['label_s']:.1f} s; most frequent = "
+                  f"{r['most_frequent_class']}, structure 'other' -> {r['other_as']} (fair)")
     return summary
 
 
@@ -270,6 +381,9 @@ def main(argv=None):
                          "range over seeds is printed last")
     ap.add_argument("--synth", type=int, default=6,
                     help="synthetic rooms mixed into the structure forests' training (0: none)")
+    ap.add_argument("--task", choices=("all", "structure"), default="all",
+                    help="structure: only the structure task's rows (the untrained mode, the "
+                         "layout forest with synthetic rooms and the structure priors)")
     ap.add_argument("--json", help="write the numbers here")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args(argv)

@@ -390,8 +390,10 @@ def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "s
     else:
         frames = source
     stop = None if max_frames is None else start + max_frames
-    make_model = structure_model_maker(config, max_walls) if labels == "structure" else None
-    steps = run_sequence(islice(iter(frames), start, stop), config, clique, model=model,
+    make_model = structure_model_maker(config, max_walls, prior=model) \
+        if labels == "structure" else None
+    steps = run_sequence(islice(iter(frames), start, stop), config, clique,
+                         model=None if make_model else model,
                          later_rounds=later_rounds, use_poses=use_poses, make_model=make_model)
     used = {"labels": labels, "clique": clique, "depth_max_m": depth_max_m}
     return (_step_result(step, start, used, config) for step in steps)

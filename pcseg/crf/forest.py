@@ -23,6 +23,12 @@ log-probabilities: a pixel's best two labels differ by log(p1 / p2), at most
 -log p_min (6.9 nats for the default p_min = 1e-3), which is the scale the CRF's Potts
 terms can overrule where the forest is unsure.
 
+A forest of the ``structure`` label kind can instead be a prior of the untrained
+structure mode (:class:`ForestPrior`, ``pcseg label --labels structure --model M``): its
+``-log p`` terms, weighted by the file's ``settings.structure_prior_weight``, are added
+to the structure mode's own unaries (a product of experts), whose spread
+``settings.structure_prior_cap`` bounds.
+
 Model files are ``.npz`` archives (:func:`save_forest`) of the tree arrays and one
 ``meta`` string, JSON::
 
@@ -68,7 +74,7 @@ if TYPE_CHECKING:
     from pcseg.crf.models import ClassModel
 
 __all__ = ["FOREST_FORMAT", "FOREST_VERSION", "MAX_CLASSES", "MAX_NODES", "MAX_TREES",
-           "ForestModel", "forest_probabilities", "is_forest_file", "load_forest",
+           "ForestModel", "ForestPrior", "forest_probabilities", "is_forest_file", "load_forest",
            "load_label_model", "save_forest"]
 
 FOREST_FORMAT = "pcseg-forest-model"
@@ -110,7 +116,9 @@ class ForestModel:
         :data:`GEOMETRY_FEATURES`).
     settings : dict
         ``context_fraction``, ``camera_height_m``, ``min_probability`` (p_min),
-        ``unary_weight`` (w) and ``max_walls`` (of the structure features).
+        ``unary_weight`` (w), ``max_walls`` (of the structure features) and, for a
+        structure-mode prior (:class:`ForestPrior`), ``structure_prior_weight`` and
+        ``structure_prior_cap``.
     extra : dict
         Entries of the model file kept as they are (``label_kind``, ``training``).
     """
@@ -148,6 +156,16 @@ class ForestModel:
         w = self.settings["unary_weight"]
         if not (isinstance(w, (int, float)) and 0 < w <= 100):
             raise InputError(f"forest model unary_weight is {w!r}; expected 0 < w <= 100")
+        w = self.settings.get("structure_prior_weight")
+        if w is not None and not (isinstance(w, (int, float)) and not isinstance(w, bool)
+                                  and 0 <= w <= 100):
+            raise InputError(f"forest model structure_prior_weight is {w!r}; expected null "
+                             "(not a structure prior) or 0 <= w <= 100")
+        c = self.settings.get("structure_prior_cap")
+        if c is not None and not (isinstance(c, (int, float)) and not isinstance(c, bool)
+                                  and 0 < c <= 1000):
+            raise InputError(f"forest model structure_prior_cap is {c!r}; expected null "
+                             "(no cap) or 0 < cap <= 1000 nats")
         k = self.value.shape[1]
         self.names = [str(n) for n in self.names] or [f"class {i}" for i in range(k)]
         self.ids = [int(i) for i in self.ids] if len(self.ids) else list(range(k))
@@ -187,6 +205,13 @@ class ForestModel:
         return next(v for v, f in FEATURE_SETS.items() if f == self.feature_names)
 
     @property
+    def structure_prior_weight(self) -> float | None:
+        """The weight w of this model as a structure-mode prior (:class:`ForestPrior`), or
+        None for a model that labels on its own."""
+        w = self.settings.get("structure_prior_weight")
+        return None if w is None else float(w)
+
+    @property
     def uses_structure(self) -> bool:
         """Whether any split reads a structure feature (the frame's wall search is needed)."""
         first = GEOMETRY_FEATURES.index(STRUCTURE_FEATURES[0])
@@ -222,6 +247,146 @@ class ForestModel:
                 "features": list(self.feature_names),
                 "classes": [{"id": int(i), "name": n} for i, n in zip(self.ids, self.names)],
                 "settings": dict(self.settings), **self.extra}
+
+
+class ForestPrior:
+    """A label model's unaries plus a forest's weighted class log-probabilities.
+
+    A product of experts: the unary of label k at pixel s is
+
+        U(s, k) = min(U_base(s, k), min_j U_base(s, j) + cap) + w * -log max(p_c(k)(s), p_min)
+
+    with ``U_base`` the base model's unary (the untrained structure mode's geometry and
+    colour), ``c(k)`` the class id of label k and ``p_c`` the forest's probability of that
+    class (:meth:`ForestModel.probabilities`): every ``wall-N`` label of the structure
+    mode gets the forest's ``wall`` probability, so the labels keep the structure mode's
+    wall split. A label whose class the forest does not know pays ``-w log p_min``. The
+    base model's layout evidence is strong on walls and floor; the forest adds what NYU
+    calls ``other`` that geometry cannot see (pictures and doors flush with a wall).
+    The base model's unaries are energies with hard bounds (the structure mode's
+    ``max_cost`` for a ceiling that does not face down, 40 nats above ``other`` on NYU's
+    filled-in ceilings), not log-probabilities: ``cap`` (None: no cap) bounds by how much
+    the base model may rule a label out, so that the forest can overrule it there.
+
+    The forest is fixed; :meth:`refit` re-estimates the base model (the structure mode's
+    colour Gaussians), so the rounds of :func:`pcseg.pipeline.label_frame` run as they do
+    without the prior. Other attributes (``walls``, ``gravity``, ``structure_class``) are
+    the base model's; its ``track`` and ``for_frame`` (a sequence's next frame) return
+    the carried base model with the same prior.
+
+    Parameters
+    ----------
+    base : LabelModel
+        For example a :class:`pcseg.structure.StructureModel`.
+    forest : ForestModel
+        Its class ids name the base model's classes (``structure`` label kind for the
+        structure mode: 1 floor, 2 ceiling, 3 wall, 4 other).
+    weight : float
+        w >= 0 (0: the base model alone); default the forest's
+        :attr:`ForestModel.structure_prior_weight`.
+    cap : float, optional
+        Nats, > 0; default the forest's ``settings["structure_prior_cap"]`` (None: none).
+
+    Raises
+    ------
+    InputError
+        A weight outside 0..100, or a forest that shares no class id with the base model.
+    """
+
+    def __init__(self, base: Any, forest: ForestModel, weight: float | None = None,
+                 cap: float | None | str = "model", _cache: dict | None = None) -> None:
+        weight = forest.structure_prior_weight if weight is None else weight
+        if weight is None or not (isinstance(weight, (int, float)) and 0 <= weight <= 100):
+            raise InputError(f"prior weight is {weight!r}; expected 0 <= w <= 100 (a forest "
+                             "trained as a structure prior stores its own)")
+        cap = forest.settings.get("structure_prior_cap") if cap == "model" else cap
+        if cap is not None and not (isinstance(cap, (int, float)) and 0 < cap <= 1000):
+            raise InputError(f"prior cap is {cap!r}; expected None or 0 < cap <= 1000 nats")
+        self.cap = None if cap is None else float(cap)
+        ids = [int(i) for i in base.ids]
+        if not set(ids) & set(forest.ids):
+            raise InputError(f"forest classes {forest.ids} ({forest.names}) share no id with "
+                             f"the labels {ids} ({list(base.names)}); expected a forest of "
+                             "the same label kind (structure: 1 floor, 2 ceiling, 3 wall, "
+                             "4 other)")
+        self.base = base
+        self.forest = forest
+        self.weight = float(weight)
+        # -1: the forest lacks the class (its probability is 0, so p_min)
+        self._columns = np.array([forest.ids.index(i) if i in forest.ids else -1 for i in ids],
+                                 np.int64)
+        self._cache = {} if _cache is None else _cache
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "base":  # not yet set (during construction or unpickling)
+            raise AttributeError(name)
+        attr = getattr(self.base, name)
+        if name in ("track", "for_frame"):
+            # A sequence carries the base model to the next frame: the prior goes along
+            # (with a new cache, for the new frame's features).
+            def carried(*args: Any, **kwargs: Any) -> ForestPrior:
+                return ForestPrior(attr(*args, **kwargs), self.forest, self.weight, self.cap)
+            return carried
+        return attr
+
+    @property
+    def n_labels(self) -> int:
+        return self.base.n_labels
+
+    @property
+    def names(self) -> list[str]:
+        return self.base.names
+
+    @property
+    def ids(self) -> list[int]:
+        return self.base.ids
+
+    @property
+    def supervised(self) -> bool:
+        return self.base.supervised
+
+    def prior_costs(self, features: Features) -> np.ndarray:
+        """(H, W, K) float32 ``-log max(p_c(k), p_min)`` per base label (0 on invalid
+        pixels), unweighted; computed once per features object (the rounds and the
+        weights of one frame share it)."""
+        hit = self._cache.get("prior")
+        if hit is not None and hit[0] is features:
+            return hit[1]
+        p = self.forest.probabilities(features)
+        p_min = np.float32(self.forest.settings["min_probability"])
+        # One more column of 0 probability for the classes the forest lacks.
+        p = np.concatenate([p, np.zeros(p.shape[:2] + (1,), np.float32)], axis=2)
+        cost = -np.log(np.maximum(p[..., self._columns], p_min))
+        cost[~features.valid] = 0.0
+        self._cache["prior"] = (features, cost)
+        return cost
+
+    def with_weight(self, weight: float, cap: float | None | str = "same") -> ForestPrior:
+        """The same prior at another weight (and cap; sharing the forest's per-frame costs)."""
+        return ForestPrior(self.base, self.forest, weight, self.cap if cap == "same" else cap,
+                           self._cache)
+
+    def unaries(self, features: Features) -> np.ndarray:
+        """(H, W, K) float32 unaries ``U_base + w * prior_costs``."""
+        return self.unaries_and_argmin(features)[0]
+
+    def unaries_and_argmin(self, features: Features) -> tuple[np.ndarray, np.ndarray]:
+        """The unaries and their per-pixel argmin ((H, W) int32, -1 where invalid)."""
+        if hasattr(self.base, "unaries_and_argmin"):
+            u = self.base.unaries_and_argmin(features)[0]
+        else:
+            u = self.base.unaries(features)
+        if self.cap is not None:
+            u = np.minimum(u, u.min(axis=2, keepdims=True) + np.float32(self.cap))
+        if self.weight > 0:
+            u = u + np.float32(self.weight) * self.prior_costs(features)
+        best = np.where(features.valid, u.argmin(axis=2), -1).astype(np.int32)
+        return u, best
+
+    def refit(self, features: Features, labels: np.ndarray) -> ForestPrior:
+        """The base model re-estimated from a labeling; the forest and weight kept."""
+        return ForestPrior(self.base.refit(features, labels), self.forest, self.weight,
+                           self.cap, self._cache)
 
 
 def _check_arrays(m: ForestModel, where: str) -> None:

@@ -90,8 +90,9 @@ def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
     if len(listed) < 2:
         raise InputError(f"{o.input}: {len(listed)} frame(s) to map (sequence has {len(seq)} "
                          f"frames, --start {o.start}); expected at least 2")
-    make_model = structure_model_maker(config, o.max_walls) if o.labels == "structure" \
-        else None
+    make_model = structure_model_maker(config, o.max_walls, prior=model) \
+        if o.labels == "structure" else None
+    model = None if make_model else model  # a structure prior goes with make_model
     progress = None
     if not o.no_progress:
         from tqdm import tqdm

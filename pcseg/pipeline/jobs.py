@@ -243,9 +243,9 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
     if len(listed) == 0:
         raise InputError(f"{o.input}: no frame to label (sequence has {len(seq)} frames, "
                          f"--start {o.start})")
-    make_model = structure_model_maker(config, o.max_walls) if o.labels == "structure" \
-        else None
-    steps = label_sequence(listed, config, o.clique, model=model,
+    make_model = structure_model_maker(config, o.max_walls, prior=model) \
+        if o.labels == "structure" else None
+    steps = label_sequence(listed, config, o.clique, model=None if make_model else model,
                            later_rounds=o.later_rounds, use_poses=not o.no_poses,
                            make_model=make_model)
     run = _SequenceRun(o, config, seq, listed, folder.open())

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from pcseg.cloud.gravity import GravityEstimate
     from pcseg.io import Frame
 
-__all__ = ["ModeModel", "mode_model", "structure_model_maker"]
+__all__ = ["ModeModel", "mode_model", "structure_model_maker", "with_structure_prior"]
 
 
 class ModeModel(NamedTuple):
@@ -50,7 +50,8 @@ def mode_model(frame: Frame, config: LabelConfig, labels: str = "segments",
     labels : {"segments", "structure"}
         Checked by the caller (:func:`pcseg.pipeline.options.check_labels_options`).
     model : LabelModel, optional
-        A trained model (segments mode); None for k-means segments.
+        A trained model (segments mode); None for k-means segments. In structure mode, a
+        forest trained as a structure prior (:func:`with_structure_prior`), or None.
     max_walls : int
         Most wall directions in structure mode.
 
@@ -67,13 +68,46 @@ def mode_model(frame: Frame, config: LabelConfig, labels: str = "segments",
     if labels == "structure":
         from pcseg.structure import prepare_structure
         t0 = time.perf_counter()
+        prior = model
         model, gravity = prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)
+        if prior is not None:
+            model = with_structure_prior(model, prior)
         ms["gravity+structure model"] = (time.perf_counter() - t0) * 1e3
     return ModeModel(model, gravity, inputs, ms)
 
 
-def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = True
-                          ) -> Callable[[Frame, FrameInputs], LabelModel]:
+def with_structure_prior(model: LabelModel, prior: object) -> LabelModel:
+    """The structure model with a trained forest's prior added to its unaries.
+
+    Parameters
+    ----------
+    model : pcseg.structure.StructureModel
+    prior : pcseg.crf.forest.ForestModel
+        Trained as a structure prior (``pcseg train --structure-prior W``): its
+        ``structure_prior_weight`` is the weight of its ``-log p`` terms.
+
+    Returns
+    -------
+    pcseg.crf.forest.ForestPrior
+
+    Raises
+    ------
+    InputError
+        Any other model.
+    """
+    from pcseg.crf.forest import ForestModel, ForestPrior
+    from pcseg.errors import InputError
+    if not isinstance(prior, ForestModel) or prior.structure_prior_weight is None:
+        what = (f"a forest of {prior.extra.get('label_kind', '?')} classes without a "
+                "structure_prior_weight" if isinstance(prior, ForestModel)
+                else f"a {type(prior).__name__}")
+        raise InputError(f"--labels structure takes a --model only as a structure prior (a "
+                         f"forest from pcseg train --structure-prior W); this model is {what}")
+    return ForestPrior(model, prior)
+
+
+def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = True,
+                          prior: object = None) -> Callable[[Frame, FrameInputs], LabelModel]:
     """``make_model`` for :func:`pcseg.pipeline.label_sequence`: the structure model of the
     first frame's gravity.
 
@@ -97,6 +131,7 @@ def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = Tru
 
     def make_model(frame: Frame, inputs: FrameInputs) -> LabelModel:
         model = prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
-        return tracked(model, inputs.features) if track else model
+        model = tracked(model, inputs.features) if track else model
+        return model if prior is None else with_structure_prior(model, prior)
 
     return make_model

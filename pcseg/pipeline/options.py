@@ -280,7 +280,8 @@ OPTIONS: tuple[Option, ...] = (
            choices=_solvers),
     Option("segments", int, _CONFIG["segments"], help="unsupervised segments K", group="model",
            minimum=1, maximum=64),
-    Option("model", str, help="class model JSON (from pcseg train) instead of segments",
+    Option("model", str, help="class model (from pcseg train) instead of segments; with "
+           "--labels structure, a structure prior (pcseg train --structure-prior W)",
            group="model"),
     Option("levels", int, _CONFIG["levels"], help="pyramid levels (1 = single scale)",
            group="model", minimum=1, maximum=8),
@@ -461,9 +462,14 @@ def check_labels_options(options: Any) -> None:
     """
     from pcseg.errors import check_choice
     check_choice("--labels mode", options.labels, LABEL_MODES)
-    if options.labels == "structure" and options.model:
-        raise InputError("--model and --labels structure exclude each other; the structure "
-                         "labels come from gravity and the frame's planes")
+    from os import PathLike
+    if options.labels == "structure" and options.model and \
+            isinstance(options.model, (str, PathLike)):
+        from pcseg.crf.forest import is_forest_file
+        if not is_forest_file(options.model):  # a structure prior is a forest (.npz)
+            raise InputError(f"--model {options.model} and --labels structure exclude each "
+                             "other unless the model is a structure prior (a forest from "
+                             "pcseg train --structure-prior W); this is not a forest file")
     if options.max_walls < 1:
         raise InputError(f"--max-walls is {options.max_walls}; expected >= 1")
 

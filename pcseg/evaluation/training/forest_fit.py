@@ -147,6 +147,8 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
                  context_fraction: float = 0.025,
                  camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M,
                  min_probability: float = 1e-3, max_walls: int = 4, seed: int = 0,
+                 structure_prior_weight: float | None = None,
+                 structure_prior_cap: float | None = None,
                  ) -> tuple[ForestModel, TrainingSummary]:
     """Fit a random forest over colour and gravity-aware geometry from labeled frames.
 
@@ -182,6 +184,14 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         labeling searches for as many); the structure mode's default.
     seed : int
         Seeds the sampling and the forest.
+    structure_prior_weight : float, optional
+        Make the model a prior of the untrained structure mode with this weight w
+        (:class:`pcseg.crf.forest.ForestPrior`, ``pcseg label --labels structure --model``):
+        its ``-log p`` times w is added to the structure mode's unaries. Needs labels of
+        the ``structure`` (or ``synth``) kind, after ``label_map``.
+    structure_prior_cap : float, optional
+        With ``structure_prior_weight``: the most nats by which the structure mode's
+        unaries may rule a label out (None: no cap; see :class:`pcseg.crf.forest.ForestPrior`).
 
     Returns
     -------
@@ -200,6 +210,20 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
     cols = [GEOMETRY_FEATURES.index(f) for f in features]
     structure = any(f in STRUCTURE_FEATURES for f in features)
     out_kind, out_names = output_classes(kind, label_map)
+    if structure_prior_weight is not None:
+        if out_kind not in ("structure", "synth"):
+            raise InputError(f"a structure prior is trained on structure labels (floor / "
+                             f"ceiling / wall / other); these are {out_kind} labels (map them "
+                             "with nyu13-to-structure or nyu40-to-structure)")
+        w = structure_prior_weight
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not 0 <= w <= 100:
+            raise InputError(f"structure_prior_weight is {w!r}; expected 0 <= w <= 100")
+    c = structure_prior_cap
+    if c is not None and (structure_prior_weight is None or isinstance(c, bool)
+                          or not isinstance(c, (int, float)) or not 0 < c <= 1000):
+        raise InputError(f"structure_prior_cap is {c!r} (structure_prior_weight "
+                         f"{structure_prior_weight!r}); expected 0 < cap <= 1000 nats, with a "
+                         "weight")
     for name, v, lo in (("trees", trees, 1), ("max_depth", max_depth, 1),
                         ("min_samples_leaf", min_samples_leaf, 1),
                         ("pixels_per_frame", pixels_per_frame, 100), ("min_pixels", min_pixels, 1)):
@@ -212,6 +236,9 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
     settings = {"context_fraction": float(context_fraction),
                 "camera_height_m": float(camera_height_m),
                 "min_probability": float(min_probability), "max_walls": int(max_walls)}
+    if structure_prior_weight is not None:
+        settings["structure_prior_weight"] = float(structure_prior_weight)
+        settings["structure_prior_cap"] = None if c is None else float(c)
     summary = TrainingSummary(settings={"model": "forest", "bilateral_kernel_px":
                                         bilateral_kernel_px, "normal_smooth_px":
                                         normal_smooth_px, "trees": trees, "max_depth": max_depth,
