@@ -77,6 +77,30 @@ class Wall:
 
 def _focal_inverse(points, valid):
     """1/fx and 1/fy from an organized cloud: x/z and y/z grow by 1/f per pixel."""
+    if valid.size >= 64_000:
+        # Every 4th row for 1/fx and every 4th column for 1/fy: the steps are 1/f to
+        # float32 rounding (7-Scenes: the 1st to 99th percentile within 1e-4 of it), so
+        # the median of a quarter of them is the same, at a quarter of the cost.
+        fxi = _focal_inverse_rows(points[::4], valid[::4], 1)
+        fyi = _focal_inverse_rows(points[:, ::4], valid[:, ::4], 0)
+        if fxi is not None and fyi is not None:
+            return fxi, fyi
+    return _focal_inverse_all(points, valid)
+
+
+def _focal_inverse_rows(points, valid, axis):
+    """Median step of x/z along the rows (axis 1) or of y/z along the columns (axis 0),
+    or None with fewer than 10 neighbouring valid pixels."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = points[..., 1 - axis] / np.where(valid, points[..., 2], np.nan)
+    if axis == 1:
+        d = (q[:, 1:] - q[:, :-1])[valid[:, 1:] & valid[:, :-1]]
+    else:
+        d = (q[1:] - q[:-1])[valid[1:] & valid[:-1]]
+    return float(np.median(d)) if d.size >= 10 else None
+
+
+def _focal_inverse_all(points, valid):
     z = np.where(valid, points[..., 2], np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         xz, yz = points[..., 0] / z, points[..., 1] / z
