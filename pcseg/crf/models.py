@@ -190,11 +190,11 @@ def gaussian_cost(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarra
 
 
 @kernel
-def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, row):
+def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, row, least):
     """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
     with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``best[s]``
-    receives the label of least unary (-1 on invalid pixels). Scratch ``z`` (6, W) and
-    ``row`` (K, W) float32."""
+    receives the label of least unary (the first of equal ones; -1 on invalid pixels).
+    Scratch ``z`` (6, W), ``row`` (K, W) and ``least`` (W,) float32."""
     h, w, _ = x.shape
     k = mean.shape[0]
     # Row by row through planar buffers: the loop over a row's pixels is then contiguous
@@ -209,23 +209,29 @@ def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, ro
             i0, i1, i2 = inv2var[j, 0], inv2var[j, 1], inv2var[j, 2]
             i3, i4, i5 = inv2var[j, 3], inv2var[j, 4], inv2var[j, 5]
             cj = const[j]
+            # The running minimum over the labels along the row, in the same contiguous
+            # loop: a per-pixel argmin over the (K, W) rows afterwards branches on every
+            # label of every pixel and cost more than the unaries themselves.
             for q in range(w):
                 d0, d1, d2 = z[0, q] - m0, z[1, q] - m1, z[2, q] - m2
                 d3, d4, d5 = z[3, q] - m3, z[4, q] - m4, z[5, q] - m5
-                row[j, q] = (cj + d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + d3 * d3 * i3
-                             + d4 * d4 * i4 + d5 * d5 * i5)
+                v = (cj + d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + d3 * d3 * i3
+                     + d4 * d4 * i4 + d5 * d5 * i5)
+                row[j, q] = v
+                if j == 0:
+                    least[q] = v
+                    best[r, q] = 0
+                elif v < least[q]:
+                    least[q] = v
+                    best[r, q] = j
         for q in range(w):
             if not valid[r, q]:
                 for j in range(k):
                     out[r, q, j] = 0.0
                 best[r, q] = -1
-                continue
-            b = 0
-            for j in range(k):
-                out[r, q, j] = row[j, q]
-                if row[j, q] < row[b, q]:
-                    b = j
-            best[r, q] = b
+            else:
+                for j in range(k):
+                    out[r, q, j] = row[j, q]
 
 
 def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
@@ -240,7 +246,8 @@ def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
                              mean.astype(np.float32), inv, const, u,
                              np.empty(valid.shape, np.int32) if best is None else best,
                              np.empty((6, valid.shape[1]), np.float32),
-                             np.empty((model.n_labels, valid.shape[1]), np.float32))
+                             np.empty((model.n_labels, valid.shape[1]), np.float32),
+                             np.empty(valid.shape[1], np.float32))
     return u
 
 
