@@ -76,26 +76,31 @@ def potts_weights(regions: np.ndarray, lbp_right: np.ndarray, lbp_down: np.ndarr
 def _region_potts_kernel(regions, codes, valid, beta, eps, use_regions, use_lbp, popcount,
                          w_right, w_down):
     """Eq. 8 edge weights straight from region ids and LBP codes (see
-    :func:`potts_weights`)."""
+    :func:`potts_weights`). The two directions are written out: a loop over them as a
+    tuple compiled to more code and ran slower."""
     h, w = valid.shape
     for r in range(h):
         for c in range(w):
-            for dr, dc in ((0, 1), (1, 0)):
-                rr, cc = r + dr, c + dc
-                if rr >= h or cc >= w:
-                    continue
+            if c + 1 < w:
                 wt = 0.0
-                if valid[r, c] and valid[rr, cc]:
-                    if use_regions and regions[r, c] != regions[rr, cc]:
+                if valid[r, c] and valid[r, c + 1]:
+                    if use_regions and regions[r, c] != regions[r, c + 1]:
                         wt = beta * eps
                     elif use_lbp:
-                        wt = beta * (1.0 - popcount[codes[r, c] ^ codes[rr, cc]] / 8.0)
+                        wt = beta * (1.0 - popcount[codes[r, c] ^ codes[r, c + 1]] / 8.0)
                     else:
                         wt = beta
-                if dr == 0:
-                    w_right[r, c] = wt
-                else:
-                    w_down[r, c] = wt
+                w_right[r, c] = wt
+            if r + 1 < h:
+                wt = 0.0
+                if valid[r, c] and valid[r + 1, c]:
+                    if use_regions and regions[r, c] != regions[r + 1, c]:
+                        wt = beta * eps
+                    elif use_lbp:
+                        wt = beta * (1.0 - popcount[codes[r, c] ^ codes[r + 1, c]] / 8.0)
+                    else:
+                        wt = beta
+                w_down[r, c] = wt
 
 
 def _region_potts_numba(regions: np.ndarray, codes: np.ndarray, valid: np.ndarray,
