@@ -286,7 +286,9 @@ def _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker
                 prev.labels, prev.points, motion.transform, frame.intrinsics, frame.depth_m)
             fl = flicker(labels, warped)
         valid = result.cloud.valid
-        tied = float(((ref >= 0) & valid).sum() / max(valid.sum(), 1)) if ref is not None else 0.0
+        # count_nonzero: a bool .sum() adds int64s, five times slower on a 640x480 frame.
+        tied = (np.count_nonzero((ref >= 0) & valid) / max(np.count_nonzero(valid), 1)
+                if ref is not None else 0.0)
         model = result.model if result.model.supervised else \
             result.model.refit(result.features, labels)
         ms = (time.perf_counter() - t0) * 1e3
