@@ -226,8 +226,10 @@ def up_from_normals(normals: np.ndarray, prior: ArrayLike, prior_weight: float =
         n_used = int(par.sum() + perp.sum())
         if n_used == 0:
             break
-        a, b = normals[par], normals[perp]
-        m = a.T @ a - b.T @ b
+        # sum over parallel n n^T minus over perpendicular ones, as one weighted product
+        # (no copies of the two subsets: 60 000 normals, 8 tolerances)
+        wgt = par.astype(np.float64) - perp
+        m = (normals * wgt[:, None]).T @ normals
         vals = np.linalg.eigvalsh(m)
         m_prior = m + prior_weight * n_used * np.outer(p, p)
         w, v = np.linalg.eigh(m_prior)
