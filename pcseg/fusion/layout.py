@@ -15,8 +15,13 @@ walls
     gets its own label ``wall-1..N`` (by area), for the whole capture. Vertical surface
     in front of a wall (cabinet fronts, bookcases, furniture sides) is ``other``; points
     just behind a wall plane (a window recess, a door frame) stay wall. A plane with more
-    map surface well behind it than on it (a free-standing cabinet) does not bound the
-    room and is ``other``. The layout is decided on neighbour-averaged normals
+    map surface well behind it than on it (a free-standing cabinet), or with the floor
+    going on beyond it, does not bound the room and is ``other``. The outermost plane is
+    a wall even when only a small patch of it is seen (above a row of cabinets), if the
+    frames voted it a wall; then the cabinet fronts in front of it are ``other``. Beside
+    a wall and in front of its plane (an L-shaped room's inner wall, or a cabinet where
+    the wall behind it is hidden: alike up to the cameras' height) the frames' votes
+    decide. The layout is decided on neighbour-averaged normals
     (:func:`pcseg.fusion.labeled_map.finish_map`): far walls are fused from noisy depth.
 other
     Everything else. Where geometry does not decide (on a wall plane, within the margin),
@@ -183,6 +188,11 @@ def _square_to(d, reference, square_deg):
     return np.array([c * d[0] - s_ * d[1], s_ * d[0] + c * d[1], 0.0])
 
 
+def _overlap(a, b):
+    """Length of the overlap of two ranges (negative: the gap between them)."""
+    return min(a[1], b[1]) - max(a[0], b[0])
+
+
 def _assign(p, n, nz, votes, plane_list, active, margin, aligned_deg, horizontal):
     """Nearest wall plane (index, |distance|) of each point among the ``active`` planes."""
     best = np.full(len(p), -1, np.int64)
@@ -208,7 +218,9 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
                floor_tolerance_m: float | None = None, behind_m: float = 0.3,
                behind_ratio: float = 1.0, aligned_deg: float = 35.0,
                flat_other_confidence: float = 0.6, square_deg: float = 2.5,
-               floor_normals: np.ndarray | None = None) -> MapLayout:
+               floor_normals: np.ndarray | None = None, small_wall_area_m2: float = 0.05,
+               beside_wall_votes: float = 0.5, floor_beyond_m2: float = 0.01,
+               min_direction_area_m2: float = 0.1) -> MapLayout:
     """Floor, ceiling, walls and other of a fused map (see the module docstring).
 
     Parameters
@@ -248,6 +260,24 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     floor_normals : (N, 3) float, optional
         Normals the floor is decided on (the TSDF's, when ``normals`` are smoothed);
         default ``normals``.
+    small_wall_area_m2 : float
+        The outermost plane of a direction is a wall from this area on (rather than
+        ``min_wall_area_m2``, and whatever its height) when the frames voted it a wall
+        (share ``beside_wall_votes``): a wall hidden behind a row of cabinets is seen
+        only above them. It is not when a larger wall plane in front of it covers its
+        extent (it is then a recess of that wall).
+    beside_wall_votes : float
+        A plane of the same direction in front of a wall but beside it (their extents do
+        not overlap) is a wall only where at least this share of its area was voted wall
+        by the frames: seen up to the cameras' height, an L-shaped room's inner wall and a
+        cabinet standing beside (or in front of the hidden part of) a wall look alike.
+    floor_beyond_m2 : float
+        A direction's outermost plane with more floor than this seen over ``behind_m``
+        beyond it, anywhere along it, does not bound the room: not a wall (the floor of a
+        room lies on the inner side of its outermost wall of every direction).
+    min_direction_area_m2 : float
+        Least vertical surface (m^2, within 7.5 degrees of heading) that makes a wall
+        direction: a wall seen in a 0.3 m^2 patch beside a cabinet needs its direction.
 
     Returns
     -------
@@ -277,8 +307,9 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
 
     # ---- wall planes: per direction, the outermost well-supported plane(s)
     walls: list[MapWall] = []
-    dirs = _directions(n, areas, vertical & ~floor & ~ceiling, min_wall_area_m2)
+    dirs = _directions(n, areas, vertical & ~floor & ~ceiling, min_direction_area_m2)
     plane_list = []
+    plane_min_area: list[float] = []
     refined = [_refine_direction(p, n, areas, vertical, d) for d in dirs]
     for d in refined:
         d = _square_to(d, refined[0], square_deg)
@@ -286,16 +317,27 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
         s = p[member] @ d
         peaks = _peaks_1d(s, areas[member], 0.02, min_wall_area_m2 / 2)
         axis = np.cross([0.0, 0.0, 1.0], d)
-        chosen = []
-        for offset, _ in sorted(peaks):
+        # Small peaks too: the outermost plane may be a wall seen only in part.
+        small_peaks = _peaks_1d(s, areas[member], 0.02, small_wall_area_m2 / 2) \
+            if small_wall_area_m2 < min_wall_area_m2 else peaks
+        chosen = []  # (offset, extent, small)
+        first = True
+        for offset, _ in sorted(small_peaks):
+            outermost, first = first, False
             on = member & (np.abs(p @ d - offset) < margin)
-            if areas[on].sum() < min_wall_area_m2:
+            small = areas[on].sum() < min_wall_area_m2
+            if small and not (outermost and areas[on].sum() >= small_wall_area_m2):
                 continue
             # The histogram bin's centre, refined to the points' median offset.
             offset = float(np.median(p[on] @ d))
             on = member & (np.abs(p @ d - offset) < margin)
             zs = z[on]
-            if np.percentile(zs, 98) - np.percentile(zs, 2) < min_wall_height_m:
+            wall_votes = areas[on & (votes >= FIRST_WALL)].sum() / max(areas[on].sum(), 1e-12)
+            if not small and np.percentile(zs, 98) - np.percentile(zs, 2) < min_wall_height_m:
+                small = outermost and areas[on].sum() >= small_wall_area_m2
+                if not small:
+                    continue
+            if small and wall_votes < beside_wall_votes:
                 continue
             t = p[on] @ axis
             extent = np.percentile(t, [1, 99])
@@ -306,14 +348,31 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
             behind = (p @ d < offset - behind_m) & (t_all > extent[0]) & (t_all < extent[1])
             if areas[behind].sum() > behind_ratio * areas[on].sum():
                 continue
-            # A plane in front of a chosen one, over its extent, is furniture.
-            if any(offset > o + margin and
-                   min(extent[1], e[1]) - max(extent[0], e[0]) > 0.2 * (extent[1] - extent[0])
-                   for o, e in chosen):
+            ahead = [c for c in chosen if offset > c[0] + margin]
+            # Nor does the room's floor: floor seen beyond the plane of a direction's
+            # outermost wall would be outside the room (a cabinet front whose wall was
+            # never seen, with the floor beside it going on to the wall).
+            if not ahead and areas[floor & (p @ d < offset - behind_m)].sum() \
+                    > floor_beyond_m2:
                 continue
-            chosen.append((offset, extent))
-        for offset, extent in chosen:
+            # A plane in front of a chosen one, over its extent, is furniture. In front of
+            # a wall but beside it (an L-shaped room's inner wall, or a cabinet where the
+            # wall behind it is hidden) or of a wall seen only in part, the frames' votes
+            # decide: up to the cameras' height the map cannot tell the two apart.
+            if any(not sm and _overlap(extent, e) > 0.2 * (extent[1] - extent[0])
+                   for _, e, sm in ahead):
+                continue
+            if ahead and wall_votes < beside_wall_votes:
+                continue
+            # A wall in front of a small outermost plane and over it: that one was a
+            # recess of this wall (a window's reveal; its points join this wall, being
+            # just behind it), not a wall of its own.
+            chosen = [(o, e, sm) for o, e, sm in chosen if not (
+                sm and offset > o + margin and _overlap(extent, e) > 0.2 * (e[1] - e[0]))]
+            chosen.append((offset, extent, small))
+        for offset, extent, small in chosen:
             plane_list.append((d, float(offset), extent, axis))
+            plane_min_area.append(small_wall_area_m2 if small else min_wall_area_m2)
 
     # ---- assign: each vertical point to the wall plane it lies on (or just behind).
     # A plane that ends up with too little surface is dropped and its points assigned
@@ -330,12 +389,12 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
         on_wall = (best >= 0) & ~flat_other
         areas_by_plane = np.bincount(best[on_wall], weights=areas[on_wall],
                                      minlength=len(plane_list))
-        kept = [j for j in active if areas_by_plane[j] >= min_wall_area_m2]
+        kept = [j for j in active if areas_by_plane[j] >= plane_min_area[j]]
         if len(kept) == len(active):
             break
         active = kept
     order = [j for j in np.argsort(-areas_by_plane)
-             if j in active and areas_by_plane[j] >= min_wall_area_m2]
+             if j in active and areas_by_plane[j] >= plane_min_area[j]]
     for rank, j in enumerate(order):
         d, offset, extent, _ = plane_list[j]
         walls.append(MapWall(f"wall-{rank + 1}", d, offset, float(areas_by_plane[j]),

@@ -122,3 +122,107 @@ def test_wall_directions_near_square_are_made_square():
     # A real diagonal wall, or squaring turned off, is left alone.
     assert np.allclose(_square_to(heading(40), ref, 2.5), heading(40))
     assert np.allclose(_square_to(heading(1.7), ref, 0), heading(1.7))
+
+
+def _layout_of(parts, votes_by_part, camera_top_m=1.6):
+    """map_layout of named point grids, each voted one label by the frames."""
+    names = list(parts)
+    pts = np.concatenate([parts[k][0] for k in names])
+    nrm = np.concatenate([parts[k][1] for k in names])
+    which = np.concatenate([np.full(len(parts[k][0]), i) for i, k in enumerate(names)])
+    votes = np.concatenate([np.full(len(parts[k][0]), votes_by_part.get(k, OTHER))
+                            for k in names])
+    layout = map_layout(pts, nrm, np.full(len(pts), 0.03 ** 2), votes, np.ones(len(pts)),
+                        camera_top_m=camera_top_m, voxel_size_m=0.03)
+    return {k: layout.labels[which == i] for i, k in enumerate(names)}, layout
+
+
+def _walls_room():
+    """The test room's floor and three walls (no north wall), up to the cameras' view."""
+    return {
+        "floor": _grid((-2, -1.5), (2, 1.5), 2, 0.0, (0, 0, 1)),
+        "west": _grid((-1.5, 0), (1.5, 1.4), 0, -2.0, (1, 0, 0)),
+        "east": _grid((-1.5, 0), (1.5, 1.4), 0, 2.0, (-1, 0, 0)),
+        "south": _grid((-2, 0), (2, 1.4), 1, -1.5, (0, 1, 0)),
+    }
+
+
+WALL_VOTES = {"west": FIRST_WALL, "east": FIRST_WALL, "south": FIRST_WALL}
+
+
+def test_a_wall_seen_only_above_a_row_of_cabinets_is_a_wall_and_they_are_other():
+    # The north wall (y = 1.5) stands behind a row of cabinets 0.5 m deep and 1 m tall
+    # along it; the cameras (pitched down) see it only in a 0.4 x 0.3 m patch above them:
+    # smaller and lower than a wall plane needs to be. The cabinet fronts are the
+    # outermost large plane of that direction; the floor under them is hidden.
+    parts = _walls_room()
+    f_pts, f_nrm = parts["floor"]
+    parts["floor"] = (f_pts[f_pts[:, 1] < 1.0], f_nrm[f_pts[:, 1] < 1.0])
+    parts["patch"] = _grid((0.2, 1.0), (0.6, 1.3), 1, 1.5, (0, -1, 0))
+    parts["cabinets"] = _grid((-1.8, 0.0), (1.8, 1.0), 1, 1.0, (0, -1, 0))
+    parts["tops"] = _grid((-1.8, 1.0), (1.8, 1.5), 2, 1.0, (0, 0, 1))
+    lab, layout = _layout_of(parts, {**WALL_VOTES, "patch": FIRST_WALL})
+    assert (lab["cabinets"] == OTHER).all()
+    assert (lab["patch"] >= FIRST_WALL).all() and len(np.unique(lab["patch"])) == 1
+    owners = {k: int(np.bincount(lab[k]).argmax()) for k in ("west", "east", "south", "patch")}
+    assert all(v >= FIRST_WALL for v in owners.values())
+    assert len(set(owners.values())) == 4 and len(layout.walls) == 4
+    north = layout.walls[owners["patch"] - FIRST_WALL]
+    assert np.allclose(north.normal, [0, -1, 0], atol=1e-6) and abs(north.offset_m + 1.5) < 0.02
+    # Voted "other" by the frames, the patch is not enough for a wall: the cabinet
+    # fronts then stay as they were without it (the outermost plane of the direction).
+    lab, layout = _layout_of(parts, WALL_VOTES)
+    assert (lab["patch"] < FIRST_WALL).all()
+
+
+def test_a_plane_beside_a_wall_and_in_front_of_it_is_what_the_frames_voted():
+    # An L-shaped corner: the south wall runs at y = -1.5 for x < 0 and at y = -1.0 for
+    # x > 0, with a step wall at x = 0 between them. Up to the cameras' height the inner
+    # segment looks like a cabinet standing beside the wall; the votes decide.
+    parts = _walls_room()
+    f_pts, f_nrm = parts["floor"]
+    room = (f_pts[:, 0] < 0) | (f_pts[:, 1] > -1.0)
+    parts["floor"] = (f_pts[room], f_nrm[room])
+    parts["south"] = _grid((-2, 0), (0, 1.4), 1, -1.5, (0, 1, 0))
+    parts["inner"] = _grid((0, 0), (2, 1.4), 1, -1.0, (0, 1, 0))
+    parts["step"] = _grid((-1.5, 0), (-1.0, 1.4), 0, 0.0, (-1, 0, 0))
+    e_pts, e_nrm = parts["east"]
+    parts["east"] = (e_pts[e_pts[:, 1] > -1.0], e_nrm[e_pts[:, 1] > -1.0])
+    lab, layout = _layout_of(parts, {**WALL_VOTES, "inner": FIRST_WALL, "step": FIRST_WALL})
+    owners = [int(np.bincount(lab[k]).argmax()) for k in ("south", "inner", "step", "east")]
+    assert all(k >= FIRST_WALL for k in owners) and len(set(owners)) == 4
+    # The same plane voted "other" (a cabinet beside the wall): other.
+    lab, _ = _layout_of(parts, {**WALL_VOTES, "step": FIRST_WALL})
+    assert (lab["inner"] == OTHER).all()
+    assert (lab["south"] >= FIRST_WALL).all()
+
+
+def test_a_small_recess_behind_a_wall_is_part_of_that_wall():
+    # A window reveal 0.2 m deep in the south wall: the outermost plane of its direction,
+    # small and voted wall, but the wall in front covers it; it does not take the wall's
+    # place or get a label of its own.
+    parts = _walls_room()
+    s_pts, s_nrm = parts["south"]
+    hole = (np.abs(s_pts[:, 0]) < 0.3) & (s_pts[:, 2] > 0.9) & (s_pts[:, 2] < 1.3)
+    parts["south"] = (s_pts[~hole], s_nrm[~hole])
+    parts["reveal"] = _grid((-0.3, 0.9), (0.3, 1.3), 1, -1.7, (0, 1, 0))
+    lab, layout = _layout_of(parts, {**WALL_VOTES, "reveal": FIRST_WALL})
+    assert len(layout.walls) == 3
+    south = np.unique(lab["south"])
+    assert len(south) == 1 and south[0] >= FIRST_WALL
+    assert (lab["reveal"] == south[0]).all()
+
+
+def test_a_front_with_the_floor_going_on_beyond_it_is_not_a_wall():
+    # No south wall was seen; a cabinet front at y = -1.0 (x < 0) is the outermost plane
+    # of its direction, voted wall by the frames, but the floor beside it reaches
+    # y = -1.5: the room goes on beyond it.
+    parts = _walls_room()
+    del parts["south"]
+    f_pts, f_nrm = parts["floor"]
+    seen = (f_pts[:, 0] > 0) | (f_pts[:, 1] > -1.0)
+    parts["floor"] = (f_pts[seen], f_nrm[seen])
+    parts["front"] = _grid((-1.5, 0), (0, 1.0), 1, -1.0, (0, 1, 0))
+    lab, layout = _layout_of(parts, {**WALL_VOTES, "front": FIRST_WALL})
+    assert (lab["front"] == OTHER).all()
+    assert len(layout.walls) == 2
