@@ -17,6 +17,8 @@ on the other frames and scored on the held-out one, beside baselines on the same
   non-structure class of the training frames (the best a single class can do for it);
 - ``structure+forest``: the same labeling with each ``other`` pixel given the forest's most
   probable class that is not floor, ceiling or wall (a fusion of the two, not a pcseg mode);
+- ``structure+prior+forest``: the same with the labels of ``structure+forest-prior`` below
+  (the structure mode with its forest prior) instead of the untrained structure mode's;
 - ``layout-forest+crf`` / ``layout-forest``: a forest over the same features plus the
   structure mode's layout evidence (:data:`pcseg.crf.features.geometry.STRUCTURE_FEATURES`:
   its geometric floor / ceiling / wall costs and the offset in front of the nearest layout
@@ -37,7 +39,17 @@ over the four classes and the wall and floor IoU:
 - ``s-layout-forest+crf``: the same with the structure features;
 - ``s-layout-forest+synth+crf``: the same, trained also on ``--synth`` furnished rooms of
   :mod:`pcseg.synth` (320x240, Kinect-like noise, exact classes; seeds 1000.., never the
-  rooms benchmarks/structure_accuracy.py reports).
+  rooms benchmarks/structure_accuracy.py reports);
+- ``structure+forest-prior`` / ``structure+layout-forest-prior``: the untrained structure
+  mode with a structure forest (without / with the layout features, trained on the two
+  frames and ``--prior-synth`` rooms) as its prior (:class:`pcseg.crf.forest.ForestPrior`:
+  its unaries, their spread capped, plus w times the forest's ``-log p``), w and the cap
+  chosen inside the fold by an inner leave-one-out over its two training frames
+  (:func:`prior_rows`; the held-out frame's scores at every (w, cap) are printed beside,
+  choosing nothing); ``structure+prior`` chooses between the two forests the same way.
+
+``--task structure`` runs only the structure mode, ``s-layout-forest+synth+crf`` and the
+priors (about a third of the time).
 
 Every forest has the same hyperparameters (the options below, not tuned on the held-out
 frames). ``--seeds 0,1,2`` repeats everything with other forest and sampling seeds and
@@ -47,6 +59,7 @@ the numbers.
 
     .venv/bin/python benchmarks/training_loo.py
     .venv/bin/python benchmarks/training_loo.py --seeds 0,1,2 --synth 6 --json out/loo.json
+    .venv/bin/python benchmarks/training_loo.py --task structure --seeds 0,1,2
 """
 
 import argparse
@@ -90,7 +103,8 @@ FRAMES = {
 }
 STRUCTURE_TO_NYU = {"floor": 5, "ceiling": 3, "wall": 12}
 METHODS = ("forest+crf", "forest", "gaussian+crf", "most-frequent", "structure",
-           "structure-fair", "structure+forest", "layout-forest+crf", "layout-forest")
+           "structure-fair", "structure+forest", "structure+prior+forest", "layout-forest+crf",
+           "layout-forest")
 S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-forest+synth+crf",
              "structure+forest-prior", "structure+layout-forest-prior", "structure+prior")
 #: The structure-prior rows' forests (trained on the frames and the synthetic rooms).
@@ -181,6 +195,7 @@ def prior_scores(data, name, forest, config, grid):
         pred = r.model.structure_class(r.labels).astype(np.int32)
         pred[r.labels < 0] = -1
         out[w, cap] = structure_scores(pred, lf.labels, lf.frame.depth_m > 0)
+        out[w, cap]["_pred"] = pred  # structure classes; dropped before the JSON
     return out
 
 
@@ -204,18 +219,25 @@ def prior_rows(data, test, others, args, config, kw):
         per = []
         for a in others:
             m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others if n != a]
-                                + args.rooms, "structure", features=feats, **kw)
+                                + args.prior_rooms, "structure", features=feats, **kw)
             per.append(prior_scores(data, a, m, config, PRIOR_GRID))
         inner[name] = {g: float(np.mean([p[g]["accuracy"] for p in per])) for g in PRIOR_GRID}
         g_best = max(PRIOR_GRID, key=lambda g: inner[name][g])  # the first of equals
-        m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others] + args.rooms,
-                            "structure", features=feats, **kw)
+        m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others]
+                            + args.prior_rooms, "structure", features=feats, **kw)
         test_scores = prior_scores(data, test, m, config, PRIOR_GRID)
         rows[name] = {**test_scores[g_best], "weight": g_best[0], "cap": g_best[1],
                       "inner": {grid_key(g): v for g, v in inner[name].items()},
                       "by_weight": {grid_key(g): v["accuracy"] for g, v in test_scores.items()}}
     best = max(PRIOR_FEATURES, key=lambda n: inner[n][rows[n]["weight"], rows[n]["cap"]])
     rows["structure+prior"] = {**rows[best], "features": best}
+    return rows
+
+
+def drop_preds(rows):
+    """The rows without their label images (for the JSON)."""
+    if isinstance(rows, dict):
+        return {k: drop_preds(v) for k, v in rows.items() if k != "_pred"}
     return rows
 
 
@@ -284,8 +306,7 @@ def held_out(data, test, others, args, config):
         m, _ = train_forest(nyu_s + extra, "structure", features=feats, **kw)
         r = label_frame(lf.frame, config, model=m, inputs=inputs)
         out["s"][name] = structure_scores(class_ids(r.labels, m), gt, has_depth)
-    if args.rooms:
-        out["s"].update(prior_rows(data, test, others, args, config, kw))
+    out["s"].update(prior_rows(data, test, others, args, config, kw))
     rest_cls = [i for i, c in enumerate(forest.ids) if c not in STRUCTURE_TO_NYU.values()]
     if rest_cls:
         best_rest = np.asarray(forest.ids, np.int32)[rest_cls][p[..., rest_cls].argmax(axis=2)]
@@ -293,6 +314,13 @@ def held_out(data, test, others, args, config):
         best_rest = np.full(gt.shape, fair, np.int32)
     hybrid = structure_classes(res_s, -2)
     out["structure+forest"] = scores(np.where(hybrid == -2, best_rest, hybrid), gt, has_depth)
+    # The same with the structure labels of the structure mode with its forest prior (w and
+    # cap chosen in the fold): floor / ceiling / wall from it, other from the 13-class forest.
+    sp = out["s"]["structure+forest-prior"]["_pred"]
+    lut = np.array([-1, STRUCTURE_TO_NYU["floor"], STRUCTURE_TO_NYU["ceiling"],
+                    STRUCTURE_TO_NYU["wall"], -2], np.int32)
+    hp = np.where(sp >= 0, lut[np.maximum(sp, 0)], -1)
+    out["structure+prior+forest"] = scores(np.where(hp == -2, best_rest, hp), gt, has_depth)
     return out
 
 
@@ -313,7 +341,7 @@ def structure_task(data, test, others, args, config, kw):
         r = label_frame(lf.frame, config, model=m, inputs=mode.inputs)
         out["s"]["s-layout-forest+synth+crf"] = structure_scores(class_ids(r.labels, m), gt,
                                                                  has_depth)
-        out["s"].update(prior_rows(data, test, others, args, config, kw))
+    out["s"].update(prior_rows(data, test, others, args, config, kw))
     out["train_s"] = time.perf_counter() - t0
     return out
 
@@ -381,6 +409,8 @@ def main(argv=None):
                          "range over seeds is printed last")
     ap.add_argument("--synth", type=int, default=6,
                     help="synthetic rooms mixed into the structure forests' training (0: none)")
+    ap.add_argument("--prior-synth", type=int, default=None,
+                    help="synthetic rooms in the structure priors' forests (default --synth)")
     ap.add_argument("--task", choices=("all", "structure"), default="all",
                     help="structure: only the structure task's rows (the untrained mode, the "
                          "layout forest with synthetic rooms and the structure priors)")
@@ -391,6 +421,7 @@ def main(argv=None):
     seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
     config = LabelConfig()
     args.rooms = synth_rooms(args.synth)
+    args.prior_rooms = args.rooms if args.prior_synth is None else synth_rooms(args.prior_synth)
     names = list(FRAMES)
     per_seed = {}
     for seed in seeds:
@@ -412,8 +443,8 @@ def main(argv=None):
                   f"({vals[:, 1].min():.3f}-{vals[:, 1].max():.3f})")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        settings = {k: v for k, v in vars(args).items() if k != "rooms"}
-        Path(args.json).write_text(json.dumps({"args": settings, "seeds": per_seed},
+        settings = {k: v for k, v in vars(args).items() if k not in ("rooms", "prior_rooms")}
+        Path(args.json).write_text(json.dumps({"args": settings, "seeds": drop_preds(per_seed)},
                                               indent=1) + "\n")
     return 0
 

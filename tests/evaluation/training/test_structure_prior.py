@@ -138,3 +138,16 @@ def test_a_sequence_carries_the_prior_from_frame_to_frame(prior_forest):
         assert isinstance(m, ForestPrior) and m.forest is prior_forest and m.cap == 20.0
         assert hasattr(m.base, "track")             # the tracked structure model inside
         assert {"floor", "wall-1"} <= set(step.result.label_counts())
+
+
+def test_labels_structure_takes_only_a_forest_file(prior_forest, tmp_path):
+    from types import SimpleNamespace
+
+    from pcseg.pipeline.options import check_labels_options
+    path = tmp_path / "prior.npz"
+    save_forest(path, prior_forest)
+    check_labels_options(SimpleNamespace(labels="structure", model=str(path), max_walls=4))
+    gauss = tmp_path / "g.json"
+    gauss.write_text("{}")
+    with pytest.raises(InputError, match="exclude each other unless the model is a structure"):
+        check_labels_options(SimpleNamespace(labels="structure", model=str(gauss), max_walls=4))
