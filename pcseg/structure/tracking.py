@@ -109,10 +109,15 @@ def explained_cost(geometric: np.ndarray, valid: np.ndarray, step_px: int = 4) -
         Mean over the sampled valid pixels of ``min_k G(s, k)`` (0 without any).
     """
     g, v = geometric[::step_px, ::step_px], valid[::step_px, ::step_px]
-    n = int(v.sum())
+    n = int(np.count_nonzero(v))
     if n == 0:
         return 0.0
-    return float(g.min(axis=2)[v].sum(dtype=np.float64) / n)
+    # The least cost label by label (numpy's min over a short last axis is slow per
+    # pixel: 0.8 ms of the 1.3 ms a tracked frame's check took).
+    least = g[..., 0].copy()
+    for k in range(1, g.shape[2]):
+        np.minimum(least, g[..., k], out=least)
+    return float(least[v].sum(dtype=np.float64) / n)
 
 
 class _Sample(NamedTuple):
