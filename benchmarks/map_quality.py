@@ -29,7 +29,12 @@ colour) as the reference cost of fusion. Writes ``OUT/map_quality.json`` and
     .venv/bin/python benchmarks/map_quality.py                      # all runs but scale
     .venv/bin/python benchmarks/map_quality.py --max-frames 30 --runs synthetic sevenscenes
     .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 7 21 22 23
+    .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 11 12 13 14 {40..49}
+    .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 31 32 33 {50..59}
     .venv/bin/python benchmarks/map_quality.py --runs scale --scale-frames 1000   # ~30 min
+
+The layout's thresholds were chosen on rooms 11-14 and 40-49 and reported on 31-33 and
+50-59 (bash expands ``{40..49}``).
 
 On a shared machine keep ``--max-frames`` small; timings are noisy then (compare ratios).
 """
