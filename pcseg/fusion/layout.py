@@ -193,21 +193,32 @@ def _overlap(a, b):
     return min(a[1], b[1]) - max(a[0], b[0])
 
 
-def _assign(p, n, nz, votes, plane_list, active, margin, aligned_deg, horizontal):
-    """Nearest wall plane (index, |distance|) of each point among the ``active`` planes."""
-    best = np.full(len(p), -1, np.int64)
-    best_e = np.full(len(p), np.inf)
-    for j in active:
-        d, offset, extent, axis = plane_list[j]
+def _plane_candidates(p, n, nz, votes, plane_list, margin, aligned_deg, horizontal):
+    """Per wall plane, the points that may join it (indices) and their |distance| to it:
+    computed once, as the assignment is repeated while small planes are dropped."""
+    voted_wall = (votes >= FIRST_WALL) & (np.abs(nz) < 0.5) & ~horizontal
+    cos_aligned = math.cos(math.radians(aligned_deg))
+    out = []
+    for d, offset, extent, axis in plane_list:
         e = p @ d - offset
         t = p @ axis
         inside = (t > extent[0] - margin) & (t < extent[1] + margin)
-        aligned = (n @ d > math.cos(math.radians(aligned_deg))) | \
-            ((votes >= FIRST_WALL) & (np.abs(nz) < 0.5))
-        cand = inside & aligned & (e < margin) & (e > -0.3) & ~horizontal
-        better = cand & (np.abs(e) < best_e)
-        best[better] = j
-        best_e[better] = np.abs(e[better])
+        aligned = ((n @ d > cos_aligned) & ~horizontal) | voted_wall
+        idx = np.flatnonzero(inside & aligned & (e < margin) & (e > -0.3))
+        out.append((idx, np.abs(e[idx])))
+    return out
+
+
+def _assign(n_points, candidates, active):
+    """Nearest wall plane (index, |distance|) of each point among the ``active`` planes
+    (ties to the first)."""
+    best = np.full(n_points, -1, np.int64)
+    best_e = np.full(n_points, np.inf)
+    for j in active:
+        idx, dist = candidates[j]
+        better = dist < best_e[idx]
+        best[idx[better]] = j
+        best_e[idx[better]] = dist[better]
     return best, best_e
 
 
@@ -313,46 +324,51 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     refined = [_refine_direction(p, n, areas, vertical, d) for d in dirs]
     for d in refined:
         d = _square_to(d, refined[0], square_deg)
-        member = vertical & (n @ d > math.cos(math.radians(20)))
-        s = p[member] @ d
-        peaks = _peaks_1d(s, areas[member], 0.02, min_wall_area_m2 / 2)
+        member = np.flatnonzero(vertical & (n @ d > math.cos(math.radians(20))))
         axis = np.cross([0.0, 0.0, 1.0], d)
-        # Small peaks too: the outermost plane may be a wall seen only in part.
-        small_peaks = _peaks_1d(s, areas[member], 0.02, small_wall_area_m2 / 2) \
-            if small_wall_area_m2 < min_wall_area_m2 else peaks
+        # Projections once per direction (a map has 10^5..10^6 points and a direction a
+        # dozen candidate planes); m_* are those of the direction's members.
+        pd, t_all = p @ d, p @ axis
+        m_pd, m_t, m_z, m_area = pd[member], t_all[member], z[member], areas[member]
+        m_wall = votes[member] >= FIRST_WALL
+        peaks = sorted(_peaks_1d(m_pd, m_area, 0.02, min_wall_area_m2 / 2))
+        # Only the outermost plane may be a wall seen in a small patch: take the
+        # outermost small peak too when it lies beyond every larger one.
+        if small_wall_area_m2 < min_wall_area_m2:
+            small_peaks = sorted(_peaks_1d(m_pd, m_area, 0.02, small_wall_area_m2 / 2))
+            if small_peaks and (not peaks or small_peaks[0][0] < peaks[0][0]):
+                peaks = small_peaks[:1] + peaks
         chosen = []  # (offset, extent, small)
-        first = True
-        for offset, _ in sorted(small_peaks):
-            outermost, first = first, False
-            on = member & (np.abs(p @ d - offset) < margin)
-            small = areas[on].sum() < min_wall_area_m2
-            if small and not (outermost and areas[on].sum() >= small_wall_area_m2):
+        for k, (offset, _) in enumerate(peaks):
+            outermost = k == 0
+            on = np.abs(m_pd - offset) < margin
+            small = m_area[on].sum() < min_wall_area_m2
+            if small and not (outermost and m_area[on].sum() >= small_wall_area_m2):
                 continue
             # The histogram bin's centre, refined to the points' median offset.
-            offset = float(np.median(p[on] @ d))
-            on = member & (np.abs(p @ d - offset) < margin)
-            zs = z[on]
-            wall_votes = areas[on & (votes >= FIRST_WALL)].sum() / max(areas[on].sum(), 1e-12)
+            offset = float(np.median(m_pd[on]))
+            on = np.abs(m_pd - offset) < margin
+            on_area = m_area[on].sum()
+            zs = m_z[on]
+            wall_votes = m_area[on & m_wall].sum() / max(on_area, 1e-12)
             if not small and np.percentile(zs, 98) - np.percentile(zs, 2) < min_wall_height_m:
-                small = outermost and areas[on].sum() >= small_wall_area_m2
+                small = outermost and on_area >= small_wall_area_m2
                 if not small:
                     continue
             if small and wall_votes < beside_wall_votes:
                 continue
-            t = p[on] @ axis
-            extent = np.percentile(t, [1, 99])
+            extent = np.percentile(m_t[on], [1, 99])
             # A wall bounds the room: the map does not go on behind it. Surface seen
             # well behind a plane over its extent (a free-standing cabinet's front with
             # the room's wall and floor beyond it) makes it furniture.
-            t_all = p @ axis
-            behind = (p @ d < offset - behind_m) & (t_all > extent[0]) & (t_all < extent[1])
-            if areas[behind].sum() > behind_ratio * areas[on].sum():
+            behind = (pd < offset - behind_m) & (t_all > extent[0]) & (t_all < extent[1])
+            if areas[behind].sum() > behind_ratio * on_area:
                 continue
             ahead = [c for c in chosen if offset > c[0] + margin]
             # Nor does the room's floor: floor seen beyond the plane of a direction's
             # outermost wall would be outside the room (a cabinet front whose wall was
             # never seen, with the floor beside it going on to the wall).
-            if not ahead and areas[floor & (p @ d < offset - behind_m)].sum() \
+            if not ahead and areas[floor & (pd < offset - behind_m)].sum() \
                     > floor_beyond_m2:
                 continue
             # A plane in front of a chosen one, over its extent, is furniture. In front of
@@ -380,9 +396,10 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     # of small planes that cut across the wall and took its points, nearest first, out
     # of the real wall (they became "other").
     active = list(range(len(plane_list)))
+    candidates = _plane_candidates(p, n, nz, votes, plane_list, margin, aligned_deg,
+                                   floor | ceiling)
     for _ in range(4):
-        best, best_e = _assign(p, n, nz, votes, plane_list, active, margin, aligned_deg,
-                               floor | ceiling)
+        best, best_e = _assign(len(p), candidates, active)
         # Flat objects on a wall (pictures) that the frames call "other" stay "other".
         flat_other = (votes == OTHER) & (conf >= flat_other_confidence) & \
             (best_e > max(0.015, 0.6 * voxel_size_m))
