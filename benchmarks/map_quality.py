@@ -3,7 +3,8 @@
 Runs, in one process (so that the timings compare):
 
 ``synthetic``
-    A synthetic capture (:mod:`pcseg.synth`, rectangular room, true poses, Kinect noise)
+    A synthetic capture (:mod:`pcseg.synth`, rectangular room or with ``--synthetic-shape
+    polygon`` one with corners cut, true poses, Kinect noise)
     mapped in structure mode: the share of map vertices whose label's structure class is
     the ground truth's (nearest room triangle), the floor's height (z = 0 expected) and
     whether every ground-truth wall seen got a wall label of its own.
@@ -103,8 +104,8 @@ def open3d_reference_ms(folder, summary, voxel_m, depth_max_m, max_frames):
     return float(np.median(times)) if times else None
 
 
-def synthetic_capture(folder, n_frames, seed, width):
-    room = synth.make_room(seed, shape="rect")
+def synthetic_capture(folder, n_frames, seed, width, shape="rect"):
+    room = synth.make_room(seed, shape=shape)
     frames = synth.make_sequence(seed, n_frames, width=width, height=width * 3 // 4,
                                  fps=3.0, room=room, noise=True)
     synth.write_sequence(folder, frames)
@@ -222,6 +223,8 @@ def main():
     ap.add_argument("--voxel-size", type=float, default=0.02)
     ap.add_argument("--synthetic-frames", type=int, default=40)
     ap.add_argument("--synthetic-width", type=int, default=320)
+    ap.add_argument("--synthetic-shape", choices=("rect", "polygon"), default="rect",
+                    help="synthetic rooms' footprint (polygon: one or two corners cut)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[7],
                     help="synthetic rooms (several: rows synthetic-SEED)")
     ap.add_argument("--scale-frames", type=int, default=1000)
@@ -238,7 +241,8 @@ def main():
                 for seed in args.seeds:
                     key = name if len(args.seeds) == 1 else f"{name}-{seed}"
                     folder = Path(tmp) / key
-                    room = synthetic_capture(folder, n, seed, args.synthetic_width)
+                    room = synthetic_capture(folder, n, seed, args.synthetic_width,
+                                             args.synthetic_shape)
                     result, row = run_one(key, folder, {}, args.out, None, args.voxel_size)
                     row.update(synthetic_scores(result, room))
                     rows[key] = row
