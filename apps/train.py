@@ -37,11 +37,11 @@ EXAMPLES = """\
   pcseg train data_samples/nyu_0001 --labels-kind nyu13 --merge nyu13-to-structure \\
       --depth-scale 10000 --intrinsics data_samples/nyu_0001/intrinsics.json --out struct.npz
 
-  # the same as a prior of the structure mode (its -log p, weighted by 4, added to the
+  # the same as a prior of the structure mode (its -log p, weighted by 1, added to the
   # structure mode's own unaries), then structure labels with it
   pcseg train data_samples/nyu_0001 --labels-kind nyu13 --merge nyu13-to-structure \
       --depth-scale 10000 --intrinsics data_samples/nyu_0001/intrinsics.json \
-      --structure-prior 4 --out prior.npz
+      --structure-prior 1 --out prior.npz
   pcseg label --color c.png --depth d.png --intrinsics cam.json --labels structure \
       --model prior.npz --out out/s
 

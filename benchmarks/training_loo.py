@@ -19,6 +19,7 @@ on the other frames and scored on the held-out one, beside baselines on the same
   probable class that is not floor, ceiling or wall (a fusion of the two, not a pcseg mode);
 - ``structure+prior+forest``: the same with the labels of ``structure+forest-prior`` below
   (the structure mode with its forest prior) instead of the untrained structure mode's;
+  ``structure+prior-fair``: those labels with ``other`` mapped as for ``structure-fair``;
 - ``layout-forest+crf`` / ``layout-forest``: a forest over the same features plus the
   structure mode's layout evidence (:data:`pcseg.crf.features.geometry.STRUCTURE_FEATURES`:
   its geometric floor / ceiling / wall costs and the offset in front of the nearest layout
@@ -103,8 +104,8 @@ FRAMES = {
 }
 STRUCTURE_TO_NYU = {"floor": 5, "ceiling": 3, "wall": 12}
 METHODS = ("forest+crf", "forest", "gaussian+crf", "most-frequent", "structure",
-           "structure-fair", "structure+forest", "structure+prior+forest", "layout-forest+crf",
-           "layout-forest")
+           "structure-fair", "structure+forest", "structure+prior+forest",
+           "structure+prior-fair", "layout-forest+crf", "layout-forest")
 S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-forest+synth+crf",
              "structure+forest-prior", "structure+layout-forest-prior", "structure+prior")
 #: The structure-prior rows' forests (trained on the frames and the synthetic rooms).
@@ -321,6 +322,7 @@ def held_out(data, test, others, args, config):
                     STRUCTURE_TO_NYU["wall"], -2], np.int32)
     hp = np.where(sp >= 0, lut[np.maximum(sp, 0)], -1)
     out["structure+prior+forest"] = scores(np.where(hp == -2, best_rest, hp), gt, has_depth)
+    out["structure+prior-fair"] = scores(np.where(hp == -2, fair, hp), gt, has_depth)
     return out
 
 
@@ -350,13 +352,13 @@ def report(rows, names):
     """Print both tables for one seed's folds; return the mean over frames per method."""
     summary = {}
     if all(m in rows[n] for n in names for m in METHODS):
-        print(f"{'method':16s}" + "".join(f"{n + ' acc':>10s}{n + ' mIoU':>11s}" for n in names)
+        print(f"{'method':24s}" + "".join(f"{n + ' acc':>10s}{n + ' mIoU':>11s}" for n in names)
               + f"{'mean acc':>10s}{'mean mIoU':>11s}")
         for m in METHODS:
             acc = [rows[n][m]["pixel_accuracy"] for n in names]
             miou = [rows[n][m]["mean_iou"] for n in names]
             summary[m] = {"accuracy": float(np.mean(acc)), "mean_iou": float(np.mean(miou))}
-            print(f"{m:16s}" + "".join(f"{a:10.3f}{i:11.3f}" for a, i in zip(acc, miou))
+            print(f"{m:24s}" + "".join(f"{a:10.3f}{i:11.3f}" for a, i in zip(acc, miou))
                   + f"{np.mean(acc):10.3f}{np.mean(miou):11.3f}")
         print()
     print("structure task (floor / ceiling / wall / other), strict accuracy, mean / wall / "
