@@ -6,12 +6,12 @@ the definition) and a compiled path that calls a numba kernel. :func:`dispatch` 
 the two into one public function that picks a path at every call from :func:`backend`::
 
     @kernel
-    def _lbp_kernel(gray, out): ...            # the loop, compiled by numba
+    def _edge_strength_kernel(nf, valid, ..., out): ...   # the loop, compiled by numba
 
-    def _lbp_codes_numba(gray): ...            # allocates, calls _lbp_kernel
+    def _normal_edge_strength_numba(normals, valid): ...  # allocates, calls the kernel
 
-    @dispatch(_lbp_codes_numba)
-    def lbp_codes(gray): ...                   # docstring and numpy reference
+    @dispatch(_normal_edge_strength_numba)
+    def normal_edge_strength(normals, valid): ...         # docstring and numpy reference
 
 Both paths give the same results (tests run both through the ``backend`` fixture of
 ``tests/conftest.py``). The compiled path is used when numba is installed
@@ -33,7 +33,10 @@ First-run cost: each numpy function or builtin a kernel calls (``np.empty``, ``n
 each, the first time any kernel of the process needs it, and on a 640x480 frame these cost
 more than the kernels' loops did. So kernels take their scratch arrays from the caller and
 write minima and maxima as conditional expressions; the Otsu kernel went from about 2.3 s
-to 0.5 s of compile that way, with the same results and speed (issue 14).
+to 0.5 s of compile that way, with the same results and speed (issue 14). ``.reshape``
+in a kernel is one of those (0.13 s): callers pass the flat views. Where a few OpenCV
+calls do the same (LBP codes), they replace the kernel. The kernels compile at LLVM
+level :data:`KERNEL_OPT` (1, not numba's 3; see :class:`_KernelCompiler`).
 """
 
 from __future__ import annotations
@@ -146,6 +149,57 @@ if AVAILABLE:
 
     _numba_event.register("numba:compile", _FirstCompile())
 
+#: LLVM optimisation level of pcseg's kernels (numba's default is 3), unless the user
+#: sets ``NUMBA_OPT``, which then applies to them as to any numba code.
+KERNEL_OPT = 1
+
+
+def kernel_opt(environ: Mapping[str, str] | None = None) -> int | None:
+    """The optimisation level pcseg's kernels compile at, or None for numba's own.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to read (default ``os.environ``).
+
+    Returns
+    -------
+    int or None
+        :data:`KERNEL_OPT`, or None when ``NUMBA_OPT`` is set or numba is unavailable.
+    """
+    env = os.environ if environ is None else environ
+    return None if not AVAILABLE or "NUMBA_OPT" in env else KERNEL_OPT
+
+
+if AVAILABLE:
+    from numba.core import config as _numba_config
+    from numba.core.compiler import Compiler as _Compiler
+    from numba.core.compiler_lock import global_compiler_lock as _compiler_lock
+
+    class _KernelCompiler(_Compiler):
+        """numba's compiler with :func:`kernel_opt` as the LLVM level, for pcseg's kernels
+        only (their ``pipeline_class``).
+
+        numba reads the level from ``numba.core.config.OPT`` whenever it builds a pass
+        pipeline, all of them inside ``_compile_core`` and under numba's compiler lock, so
+        swapping it for that call leaves the user's other numba code at its own level
+        (``NUMBA_OPT`` in the environment would change it for all of it). At level 1 the
+        first run of a 7-Scenes sequence compiles about 10 % less, with the same per-frame
+        time (issue 14).
+        """
+
+        def _compile_core(self) -> Any:
+            level = kernel_opt()
+            if level is None:
+                return super()._compile_core()
+            with _compiler_lock:
+                saved = _numba_config.OPT
+                _numba_config.OPT = type(saved)(level)
+                try:
+                    return super()._compile_core()
+                finally:
+                    _numba_config.OPT = saved
+
 # Process-wide, not per thread: switched only by use_backend (tests, benchmarks).
 _active = "numba" if AVAILABLE else "numpy"
 
@@ -195,7 +249,8 @@ def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
     """Compile ``func`` with ``numba.njit(cache=True, nogil=True)``; None without numba.
 
     Compiled at its first call (for the argument types of that call), so a run compiles
-    only the kernels it uses; cached in :data:`CACHE_DIR`.
+    only the kernels it uses; cached in :data:`CACHE_DIR`; at LLVM level
+    :func:`kernel_opt`.
 
     Use as ``@kernel`` or ``@kernel(inline=True)``; ``inline=True`` is for small
     per-pixel helpers called by other kernels, so that the call costs nothing.
@@ -209,7 +264,8 @@ def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
         if not AVAILABLE:
             return None
         return numba.njit(cache=CACHE_DIR is not None, nogil=True,
-                          inline="always" if inline else "never")(f)
+                          inline="always" if inline else "never",
+                          pipeline_class=_KernelCompiler)(f)
     return compile_ if func is None else compile_(func)
 
 

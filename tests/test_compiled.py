@@ -1,5 +1,6 @@
 """The one place where the compiled or the numpy path is chosen."""
 
+import json
 import os
 import subprocess
 import sys
@@ -9,7 +10,7 @@ import pytest
 
 from pcseg import compiled
 from pcseg.compiled import backend, dispatch, use_backend
-from pcseg.crf.features import lbp_codes
+from pcseg.crf.features import normal_edge_strength
 from pcseg.errors import InputError
 
 
@@ -65,10 +66,14 @@ def test_dispatch_rejects_paths_with_other_parameters():
 
 
 def test_every_public_kernel_operation_keeps_its_docstring():
-    assert lbp_codes.__doc__.startswith("8-neighbour local binary pattern codes")
-    assert lbp_codes.__name__ == "lbp_codes"
-    gray = np.arange(12, dtype=np.uint8).reshape(3, 4)
-    assert (lbp_codes(gray) == lbp_codes.reference(gray)).all()
+    assert normal_edge_strength.__doc__.startswith("Mean ``1 - cos(angle)``")
+    assert normal_edge_strength.__name__ == "normal_edge_strength"
+    normals = np.zeros((3, 4, 3), np.float32)
+    normals[..., 2] = 1.0
+    normals[1, 2] = (1.0, 0.0, 0.0)
+    valid = np.ones((3, 4), bool)
+    np.testing.assert_allclose(normal_edge_strength(normals, valid),
+                               normal_edge_strength.reference(normals, valid), atol=1e-6)
 
 
 def test_cache_dir_follows_the_environment(tmp_path):
@@ -123,3 +128,50 @@ def test_a_users_numba_function_without_a_module_still_compiles():
     exec("def double(x):\n    return 2 * x\n", namespace)
     assert namespace["double"].__module__ is None
     assert numba.njit(namespace["double"])(21) == 42
+
+
+def test_kernel_opt_yields_to_numba_opt():
+    if compiled.AVAILABLE:
+        assert compiled.kernel_opt({}) == compiled.KERNEL_OPT
+    assert compiled.kernel_opt({"NUMBA_OPT": "3"}) is None
+
+
+_OPT_LEVELS = """
+import collections, json, numba, numpy as np
+from numba.core import codegen
+seen = collections.Counter()
+build = codegen.CPUCodegen._pass_builder
+def record(self, **kw):
+    seen[int(kw.get("opt", numba.core.config.OPT))] += 1
+    return build(self, **kw)
+codegen.CPUCodegen._pass_builder = record
+from pcseg.compiled import kernel
+@kernel
+def ours(a):
+    return a.sum()
+ours(np.ones(3))
+mine, seen = dict(seen), collections.Counter()
+@numba.njit
+def theirs(a):
+    return a.sum()
+theirs(np.ones(3))
+print(json.dumps([sorted(k for k in mine if k), sorted(k for k in seen if k),
+                  int(numba.core.config.OPT)]))
+"""
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed or disabled")
+def test_kernels_compile_at_kernel_opt_and_other_numba_code_at_its_own(tmp_path):
+    env = {**os.environ, "PCSEG_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("NUMBA_OPT", None)
+    env.pop("NUMBA_CACHE_DIR", None)
+    script = tmp_path / "levels.py"  # a file: numba caches only functions from files
+    script.write_text(_OPT_LEVELS)
+    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                         text=True, timeout=120, check=True, cwd=tmp_path)
+    ours, theirs, after = json.loads(out.stdout.splitlines()[-1])
+    # The passes of our kernel run at KERNEL_OPT (numba's one-time runtime set-up before
+    # it at its own 3, its cheap pre-pass at 0); a user's function compiled after it at
+    # numba's level 3, which is still set.
+    assert compiled.KERNEL_OPT in ours
+    assert theirs == [3] and after == 3
