@@ -5,10 +5,7 @@ Uses Open3D's tensor image API (``filter_bilateral``, ``create_vertex_map``,
 False validity flag, so that labels computed on the grid map straight back onto points.
 
 Orienting and masking the normals, and the fused orient-smooth-orient pass, have a numba
-kernel beside their numpy reference; :mod:`pcseg.compiled` chooses between them. The
-compiled path of :func:`organized_cloud` takes only the bilateral filter from Open3D: its
-kernel back-projects and takes the raw normals itself, with Open3D's float32 arithmetic
-(the same maps bit for bit, tested), in its pass over the rows.
+kernel beside their numpy reference; :mod:`pcseg.compiled` chooses between them.
 """
 
 from __future__ import annotations
@@ -20,7 +17,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 
-from pcseg.compiled import backend, dispatch, kernel
+from pcseg.compiled import dispatch, kernel
 from pcseg.errors import InputError
 
 if TYPE_CHECKING:
@@ -94,15 +91,6 @@ def organized_cloud(depth_m: np.ndarray, intrinsics: Intrinsics, bilateral_kerne
                              "0, 3, 5, 7")
         image = image.filter_bilateral(int(bilateral_kernel_px), float(bilateral_sigma_depth_m),
                                        float(bilateral_sigma_space_px))
-    if backend() == "numba" and normal_smooth_px and normal_smooth_px > 1:
-        # The kernel back-projects and takes the raw normals itself, bit for bit as
-        # Open3D's create_vertex_map and create_normal_map (float32 intrinsics), in the
-        # same pass over the rows: 2.9 ms less a 640x480 frame (issue 14).
-        filtered = np.ascontiguousarray(image.as_tensor().numpy().reshape(h, w),
-                                        dtype=np.float32)
-        return _smoothed_cloud(np.empty((h, w, 3), np.float32),
-                               np.empty((h, w, 3), np.float32), depth_m, normal_smooth_px,
-                               filtered, intrinsics)
     K = o3d.core.Tensor(intrinsics.matrix, dtype=o3d.core.float64)
     vertex_map = image.create_vertex_map(K, invalid_fill=0.0)
     normal_map = vertex_map.create_normal_map(invalid_fill=0.0)
@@ -119,31 +107,18 @@ def _cloud_from_maps_numba(points: np.ndarray, normals: np.ndarray, depth_m: np.
                            normal_smooth_px: int) -> OrganizedCloud:
     if not (normal_smooth_px and normal_smooth_px > 1):
         return orient_and_mask(points, normals, depth_m > 0)
-    return _smoothed_cloud(points, normals, depth_m, normal_smooth_px)
-
-
-def _smoothed_cloud(points: np.ndarray, normals: np.ndarray, depth_m: np.ndarray,
-                    normal_smooth_px: int, filtered_m: np.ndarray | None = None,
-                    intrinsics: Intrinsics | None = None) -> OrganizedCloud:
-    """:func:`_smoothed_cloud_kernel` on (H, W, 3) float32 C-contiguous maps, in place;
-    with ``filtered_m`` (H, W) float32 and ``intrinsics``, the kernel first fills
-    ``points`` and ``normals`` with the vertex and raw normal maps of ``filtered_m``."""
     # In place, so the cloud allocates no further (H, W, 3) arrays, whose first touch
     # costs about as much as the arithmetic.
     valid = np.empty(depth_m.shape, dtype=bool)
     window = int(normal_smooth_px)
-    h, w = depth_m.shape
+    w = depth_m.shape[1]
+    h = depth_m.shape[0]
     padded = np.zeros((w + window, 3), np.float64)
     box = np.empty((w, 3), np.float32)
-    maps = filtered_m is not None and intrinsics is not None
-    # Open3D's intrinsics are float32: the kernel rounds them the same way.
-    fx, fy, cx, cy = (np.float32(v) for v in (
-        (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy) if maps else (1, 1, 0, 0)))
     _smoothed_cloud_kernel(points.reshape(h, 3 * w), normals.reshape(h, 3 * w), depth_m,
                            window, valid, np.zeros((window + 1, 3 * w), np.float32), padded,
                            padded[window // 2:window // 2 + w].reshape(-1), box,
-                           box.reshape(-1), np.empty(3 * w, np.float32), np.empty(w, bool),
-                           maps, filtered_m if maps else depth_m, fx, fy, cx, cy)
+                           box.reshape(-1), np.empty(3 * w, np.float32), np.empty(w, bool))
     return OrganizedCloud(points, normals, valid)
 
 
@@ -347,7 +322,7 @@ def _box_row_kernel(padded, window, out):
 
 @kernel
 def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, box_flat,
-                           row_points, row_valid, maps, filtered, fx, fy, cx, cy):
+                           row_points, row_valid):
     """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``
     box, then orient, normalise and mask the sums; in place.
 
@@ -364,11 +339,6 @@ def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, 
     ``row_valid`` (W,) bool; ``vsum`` is ``padded[window // 2:window // 2 + W]`` and
     ``box_flat`` is ``box``, both as flat views (the caller makes every view: ``.reshape``
     in a kernel compiles numba's reshape on its own).
-
-    With ``maps`` True, ``p`` and ``n`` need not hold anything: the kernel fills them
-    with the vertex and raw normal maps of the depth ``filtered`` (H, W) float32 and the
-    float32 intrinsics ``fx``, ``fy``, ``cx``, ``cy``, as Open3D's ``create_vertex_map``
-    and ``create_normal_map`` compute them (``invalid_fill=0``), a row ahead of the pass.
     """
     h, w = depth.shape
     w3 = 3 * w
@@ -382,49 +352,8 @@ def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, 
     # The raw pass masks a copy of the row (row_points): a pixel with depth but no raw
     # normal keeps its point and its depth mask, and takes the averaged normal of its
     # window.
-    zero = np.float32(0.0)
-    eps = np.float32(1e-5)
     for i in range(h + after):
         old = ring[(i - window) % slots]
-        if maps and i < h:
-            # Vertex rows i (at the start) and i + 1, then the raw normals of row i: rows
-            # not yet read or written by the pass.
-            for k in range(i if i == 0 else i + 1, i + 2 if i + 1 < h else i + 1):
-                fr, pk = filtered[k], p[k]
-                yk = np.float32(k) - cy
-                for c in range(w):
-                    d = fr[c]
-                    ok = d > zero
-                    pk[3 * c] = np.divide((np.float32(c) - cx) * d, fx) if ok else zero
-                    pk[3 * c + 1] = np.divide(yk * d, fy) if ok else zero
-                    pk[3 * c + 2] = d if ok else zero
-            a, ni = p[i], n[i]
-            ni[w3 - 3] = zero
-            ni[w3 - 2] = zero
-            ni[w3 - 1] = zero
-            if i + 1 < h:
-                b = p[i + 1]
-                # Branch-free, so that the loop vectorises: every term is computed and the
-                # normal of a pixel missing a vertex (v00, v10 on the right, v01 below)
-                # is selected to 0; the norm is at least eps, so its divisions are safe.
-                for c in range(w - 1):
-                    j = 3 * c
-                    bad = (((a[j] == zero) & (a[j + 1] == zero) & (a[j + 2] == zero))
-                           | ((a[j + 3] == zero) & (a[j + 4] == zero) & (a[j + 5] == zero))
-                           | ((b[j] == zero) & (b[j + 1] == zero) & (b[j + 2] == zero)))
-                    dx0, dy0, dz0 = b[j] - a[j], b[j + 1] - a[j + 1], b[j + 2] - a[j + 2]
-                    dx1, dy1, dz1 = a[j + 3] - a[j], a[j + 4] - a[j + 1], a[j + 5] - a[j + 2]
-                    nx = dy0 * dz1 - dz0 * dy1
-                    ny = dz0 * dx1 - dx0 * dz1
-                    nz = dx0 * dy1 - dy0 * dx1
-                    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-                    norm = eps if norm < eps else norm  # std::max(norm, eps)
-                    ni[j] = zero if bad else np.divide(nx, norm)
-                    ni[j + 1] = zero if bad else np.divide(ny, norm)
-                    ni[j + 2] = zero if bad else np.divide(nz, norm)
-            else:
-                for j in range(w3):
-                    ni[j] = zero
         if i < h:
             new = ring[i % slots]
             for c in range(w):

@@ -130,36 +130,3 @@ def test_orient_and_mask_fast_and_reference_agree(numba_backend):
         ref = orient_and_mask(points, normals, depth_valid)
     assert (fast.valid == ref.valid).all() and (fast.points == ref.points).all()
     np.testing.assert_allclose(fast.normals, ref.normals, atol=1e-6)
-
-
-def _open3d_maps_cloud(depth_m, intrinsics, smooth):
-    """The cloud from Open3D's vertex and normal maps (the path the kernel replaces)."""
-    import open3d as o3d
-
-    h, w = depth_m.shape
-    image = o3d.t.geometry.Image(o3d.core.Tensor.from_numpy(depth_m)).filter_bilateral(
-        5, 0.05, 3.0)
-    vertex = image.create_vertex_map(o3d.core.Tensor(intrinsics.matrix), invalid_fill=0.0)
-    normal = vertex.create_normal_map(invalid_fill=0.0)
-    points = np.ascontiguousarray(vertex.as_tensor().numpy().reshape(h, w, 3), np.float32)
-    normals = np.ascontiguousarray(normal.as_tensor().numpy().reshape(h, w, 3), np.float32)
-    return cloud_from_maps(points, normals, depth_m, smooth)
-
-
-def test_kernel_maps_equal_open3d_maps_bit_for_bit(numba_backend, nyu_frame):
-    # The compiled path back-projects and takes raw normals itself: it must give Open3D's
-    # maps exactly (NYU's intrinsics are fractional), also on odd shapes with holes.
-    rng = np.random.default_rng(4)
-    f = nyu_frame
-    cases = [(np.ascontiguousarray(f.depth_m, np.float32), f.intrinsics)]
-    for h, w in ((1, 9), (2, 2), (9, 1), (37, 53)):
-        depth = (1.0 + rng.random((h, w))).astype(np.float32)
-        depth[rng.random((h, w)) < 0.2] = 0.0
-        cases.append((depth, Intrinsics(w, h, 50.3, 49.7, w / 2 - 0.3, h / 2 + 0.2)))
-    for depth, intr in cases:
-        for smooth in (9, 2):
-            fast = organized_cloud(depth, intr, normal_smooth_px=smooth)
-            ref = _open3d_maps_cloud(depth, intr, smooth)
-            assert (fast.valid == ref.valid).all()
-            assert fast.points.tobytes() == ref.points.tobytes()
-            assert fast.normals.tobytes() == ref.normals.tobytes()
