@@ -1,17 +1,12 @@
 """A TSDF voxel map with per-voxel label evidence: :class:`LabelGrid`.
 
-Depth and colour are fused into Open3D's tensor ``VoxelBlockGrid`` on the CPU (attributes
-``tsdf``, ``weight``, ``color``): Open3D allocates the voxel blocks a frame touches, and
-:func:`integrate_tsdf` updates their voxels, by a compiled kernel that does what
-Open3D's own CPU integration does (the same float32 formulas: its projection, its
-truncation, its running averages, colour on a 0-255 scale) in about a third of its time
-on one core; Open3D's integration is the reference path (:mod:`pcseg.compiled`). Beside
-them every voxel holds ``K`` float32 vote channels (attribute ``votes``): for each fused
-frame, the labeled pixels (every ``label_stride``-th row and column) are lifted to 3D and
-add one vote for their label to the voxel nearest to their point. A surface point's
-evidence is the sum of the votes of the 2x2x2 voxels around it, so each point of the map
-carries the label its frames agree on (the arg-max) and a confidence (the winning share
-of the votes).
+Depth and colour are fused by Open3D's tensor ``VoxelBlockGrid`` on the CPU (attributes
+``tsdf``, ``weight``, ``color``; its own C++ integration). Beside them every voxel holds
+``K`` float32 vote channels (attribute ``votes``): for each fused frame, the labeled
+pixels (every ``label_stride``-th row and column) are lifted to 3D and add one vote for
+their label to the voxel nearest to their point. A surface point's evidence is the sum of
+the votes of the 2x2x2 voxels around it, so each point of the map carries the label its
+frames agree on (the arg-max) and a confidence (the winning share of the votes).
 
 Memory grows with the mapped volume (voxel blocks are allocated where surfaces are seen;
 the hash map grows as needed), not with the number of frames.
@@ -26,12 +21,11 @@ import numpy as np
 import open3d as o3d
 import open3d.core as o3c
 
-from pcseg.compiled import dispatch, kernel
 from pcseg.errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LabelGrid", "Surface", "evidence_labels", "integrate_tsdf"]
+__all__ = ["LabelGrid", "Surface", "evidence_labels"]
 
 _CPU = o3c.Device("CPU:0")
 
@@ -96,121 +90,6 @@ def evidence_labels(evidence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     conf = np.where(total > 0, best / np.maximum(total, 1e-12), 0.0).astype(np.float32)
     labels[total <= 0] = -1
     return labels, conf
-
-
-@kernel
-def _tsdf_kernel(depth, color, keys, buf, tsdf, weight, rgb, ext, intr, res, voxel_size,
-                 sdf_trunc, depth_max):
-    """Open3D's CPU TSDF update (``IntegrateCPU``) of the voxels of the blocks ``keys``
-    (block coordinates) stored at ``buf`` (hash-map buffer indices): each voxel is taken
-    into the camera (``ext``, 3x4 world-to-camera), projected (``intr``: fx, fy, cx, cy),
-    and, where its pixel's depth is valid and not more than ``sdf_trunc`` in front of it,
-    its truncated SDF (in units of ``sdf_trunc``) and the pixel's colour (0-255) join the
-    voxel's running means, and its weight grows by 1. float32 throughout, as Open3D."""
-    h, w = depth.shape
-    res3 = res * res * res
-    one, zero = np.float32(1.0), np.float32(0.0)
-    hm1, wm1 = np.float32(h - 1), np.float32(w - 1)
-    e00, e01, e02, e03 = ext[0, 0], ext[0, 1], ext[0, 2], ext[0, 3]
-    e10, e11, e12, e13 = ext[1, 0], ext[1, 1], ext[1, 2], ext[1, 3]
-    e20, e21, e22, e23 = ext[2, 0], ext[2, 1], ext[2, 2], ext[2, 3]
-    fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
-    for b in range(keys.shape[0]):
-        base = np.int64(buf[b]) * res3
-        for zv in range(res):
-            z = np.float32(keys[b, 2] * res + zv) * voxel_size
-            for yv in range(res):
-                y = np.float32(keys[b, 1] * res + yv) * voxel_size
-                for xv in range(res):
-                    x = np.float32(keys[b, 0] * res + xv) * voxel_size
-                    zc = x * e20 + y * e21 + z * e22 + e23
-                    if zc <= zero:
-                        continue
-                    xc = x * e00 + y * e01 + z * e02 + e03
-                    yc = x * e10 + y * e11 + z * e12 + e13
-                    inv_z = one / zc
-                    u = fx * xc * inv_z + cx
-                    v = fy * yc * inv_z + cy
-                    if not (v >= zero and u >= zero and v <= hm1 and u <= wm1):
-                        continue
-                    ui, vi = np.int64(u), np.int64(v)
-                    d = depth[vi, ui]
-                    sdf = d - zc
-                    if d <= zero or d > depth_max or sdf < -sdf_trunc:
-                        continue
-                    sdf = (sdf if sdf < sdf_trunc else sdf_trunc) / sdf_trunc
-                    i = base + (zv * res + yv) * res + xv
-                    wt = weight[i]
-                    inv = one / (wt + one)
-                    tsdf[i] = (wt * tsdf[i] + sdf) * inv
-                    for c in range(3):
-                        rgb[i, c] = (wt * rgb[i, c] + np.float32(color[vi, ui, c])) * inv
-                    weight[i] = wt + one
-
-
-def _integrate_tsdf_numba(vbg: o3d.t.geometry.VoxelBlockGrid, depth_m: np.ndarray,
-                          color: np.ndarray, intrinsic_matrix: np.ndarray,
-                          extrinsic: np.ndarray, voxel_size_m: float, sdf_trunc_m: float,
-                          depth_max_m: float, block_resolution: int) -> None:
-    depth = np.ascontiguousarray(depth_m, np.float32)
-    intr = o3c.Tensor(np.asarray(intrinsic_matrix, np.float64))
-    blocks = vbg.compute_unique_block_coordinates(
-        o3d.t.geometry.Image(o3c.Tensor(depth)), intr, o3c.Tensor(extrinsic), 1.0,
-        float(depth_max_m), trunc_voxel_multiplier=sdf_trunc_m / voxel_size_m)
-    hashmap = vbg.hashmap()
-    hashmap.activate(blocks)
-    buf, _ = hashmap.find(blocks)
-    # Read after the activation: a growing hash map moves its value buffers.
-    tsdf = vbg.attribute("tsdf").numpy().reshape(-1)
-    weight = vbg.attribute("weight").numpy().reshape(-1)
-    rgb = vbg.attribute("color").numpy().reshape(-1, 3)
-    k = np.asarray(intrinsic_matrix, np.float64)
-    f32 = np.float32
-    _tsdf_kernel(depth, np.ascontiguousarray(color, np.uint8),
-                 blocks.numpy().astype(np.int64), buf.numpy().astype(np.int64), tsdf, weight,
-                 rgb, np.ascontiguousarray(extrinsic[:3], f32),
-                 np.array([k[0, 0], k[1, 1], k[0, 2], k[1, 2]], f32), int(block_resolution),
-                 f32(voxel_size_m), f32(sdf_trunc_m), f32(depth_max_m))
-
-
-@dispatch(_integrate_tsdf_numba)
-def integrate_tsdf(vbg: o3d.t.geometry.VoxelBlockGrid, depth_m: np.ndarray, color: np.ndarray,
-                   intrinsic_matrix: np.ndarray, extrinsic: np.ndarray, voxel_size_m: float,
-                   sdf_trunc_m: float, depth_max_m: float, block_resolution: int) -> None:
-    """Fuse one frame's depth and colour into ``vbg``'s ``tsdf``, ``weight`` and ``color``.
-
-    The reference is Open3D's own integration; the compiled path allocates the blocks
-    with Open3D and updates their voxels as Open3D does (:func:`_tsdf_kernel`): on 41
-    7-Scenes frames at 2 cm the same blocks and bit-identical TSDF and weights, 8 ms a
-    frame instead of 17 on one core. Colour differs only in voxels seen in the image's
-    first row or column, which Open3D leaves partly uncoloured (133 of 162 634 voxels of
-    a 7-Scenes frame); the compiled path colours them from there.
-
-    Parameters
-    ----------
-    vbg : open3d.t.geometry.VoxelBlockGrid
-        On the CPU, with float32 ``tsdf``, ``weight`` (1 channel) and ``color`` (3).
-    depth_m : (H, W) float32, metres
-        0 where there is no measurement.
-    color : (H, W, 3) uint8
-        RGB registered to the depth.
-    intrinsic_matrix : (3, 3) float64
-    extrinsic : (4, 4) float64
-        World-to-camera.
-    voxel_size_m, sdf_trunc_m, depth_max_m : float
-    block_resolution : int
-        Voxels per block edge of ``vbg``.
-    """
-    depth_img = o3d.t.geometry.Image(o3c.Tensor(np.ascontiguousarray(depth_m, np.float32)))
-    color_img = o3d.t.geometry.Image(
-        o3c.Tensor(np.ascontiguousarray(color, np.float32) / 255.0))
-    intr = o3c.Tensor(np.asarray(intrinsic_matrix, np.float64))
-    ext = o3c.Tensor(np.asarray(extrinsic, np.float64))
-    blocks = vbg.compute_unique_block_coordinates(
-        depth_img, intr, ext, 1.0, float(depth_max_m),
-        trunc_voxel_multiplier=sdf_trunc_m / voxel_size_m)
-    vbg.integrate(blocks, depth_img, color_img, intr, intr, ext, 1.0, float(depth_max_m),
-                  sdf_trunc_m / voxel_size_m)
 
 
 class LabelGrid:
@@ -303,9 +182,17 @@ class LabelGrid:
             Votes come from every ``label_stride``-th pixel in each direction.
         """
         depth = np.ascontiguousarray(depth_m, np.float32)
+        depth_img = o3d.t.geometry.Image(o3c.Tensor(depth))
+        color_img = o3d.t.geometry.Image(
+            o3c.Tensor(np.ascontiguousarray(color, np.float32) / 255.0))
+        intr = o3c.Tensor(np.asarray(intrinsic_matrix, np.float64))
         extrinsic = np.linalg.inv(np.asarray(world_from_camera, np.float64))
-        integrate_tsdf(self.vbg, depth, color, intrinsic_matrix, extrinsic, self.voxel_size_m,
-                       self.sdf_trunc_m, float(depth_max_m), self.block_resolution)
+        ext = o3c.Tensor(extrinsic)
+        blocks = self.vbg.compute_unique_block_coordinates(
+            depth_img, intr, ext, 1.0, float(depth_max_m), trunc_voxel_multiplier=
+            self.sdf_trunc_m / self.voxel_size_m)
+        self.vbg.integrate(blocks, depth_img, color_img, intr, intr, ext, 1.0,
+                           float(depth_max_m), self.sdf_trunc_m / self.voxel_size_m)
         self.frames += 1
         if labels is not None:
             self.add_votes(depth, labels, intrinsic_matrix, world_from_camera, depth_max_m,
