@@ -171,12 +171,19 @@ def kernel_opt(environ: Mapping[str, str] | None = None) -> int | None:
     return None if not AVAILABLE or "NUMBA_OPT" in env else KERNEL_OPT
 
 
+_KernelCompiler: Any = None
+_SWAP_OPT = False
 if AVAILABLE:
-    from numba.core import config as _numba_config
-    from numba.core.compiler import Compiler as _Compiler
-    from numba.core.compiler_lock import global_compiler_lock as _compiler_lock
+    try:  # numba internals (0.58-0.68 have them); without them numba's own level is used
+        from numba.core import config as _numba_config
+        from numba.core.compiler import Compiler as _Compiler
+        from numba.core.compiler_lock import global_compiler_lock as _compiler_lock
+        _SWAP_OPT = hasattr(_Compiler, "_compile_core")
+    except ImportError:
+        pass
 
-    class _KernelCompiler(_Compiler):
+if _SWAP_OPT:
+    class _KernelCompiler(_Compiler):  # type: ignore[no-redef]
         """numba's compiler with :func:`kernel_opt` as the LLVM level, for pcseg's kernels
         only (their ``pipeline_class``).
 
@@ -265,7 +272,7 @@ def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
             return None
         return numba.njit(cache=CACHE_DIR is not None, nogil=True,
                           inline="always" if inline else "never",
-                          pipeline_class=_KernelCompiler)(f)
+                          **({"pipeline_class": _KernelCompiler} if _KernelCompiler else {}))(f)
     return compile_ if func is None else compile_(func)
 
 
