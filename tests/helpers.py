@@ -94,3 +94,32 @@ def synth_capture(folder, n_frames=16, seed=3, width=160, fps=2.0):
                                  room=room, noise=False)
     synth.write_sequence(folder, frames)
     return Path(folder), room
+
+
+def map_truth(lmap, room):
+    """How a labeled map agrees with its synthetic room, by the nearest room triangle of
+    each map vertex: ``agreement`` (share of vertices whose label's structure class is
+    the triangle's), ``owners`` (each ground-truth wall seen by at least 100 vertices ->
+    the name of the label most of them carry), ``vertex_class`` and ``gt_instance`` (per
+    vertex)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    import open3d as o3d
+
+    from pcseg.fusion import transform_points_back
+    from pcseg.synth import CEILING, FLOOR, OTHER, WALL
+    world = transform_points_back(lmap.alignment.map_from_world, lmap.points)
+    ans = room.scene().compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
+    tri = ans["primitive_ids"].numpy()
+    gt_class, gt_instance = room.triangle_classes[tri], room.triangle_instances[tri]
+    ids = {"floor": FLOOR, "ceiling": CEILING, "other": OTHER}
+    cls = np.array([ids.get(n, WALL) for n in lmap.names])
+    owners = {}
+    for inst in np.unique(gt_instance):
+        m = gt_instance == inst
+        if room.instance_classes[inst] == WALL and m.sum() >= 100:
+            owners[int(inst)] = lmap.names[int(np.bincount(lmap.labels[m]).argmax())]
+    vertex_class = cls[lmap.labels]
+    return SimpleNamespace(agreement=float((vertex_class == gt_class).mean()), owners=owners,
+                           vertex_class=vertex_class, gt_instance=gt_instance)

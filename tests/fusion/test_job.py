@@ -7,8 +7,8 @@ import open3d as o3d
 import pytest
 
 from pcseg.errors import InputError
-from pcseg.fusion import map_job, transform_points_back
-from pcseg.synth import CEILING, FLOOR, OTHER, WALL
+from pcseg.fusion import map_job
+from tests import helpers
 
 VOXEL_M = 0.03
 
@@ -22,32 +22,16 @@ def mapped(synth_capture, tmp_path_factory):
     return result, out, room
 
 
-def _ground_truth(lmap, room):
-    """Class and instance of the room triangle nearest to each map vertex."""
-    world = transform_points_back(lmap.alignment.map_from_world, lmap.points)
-    ans = room.scene().compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
-    tri = ans["primitive_ids"].numpy()
-    return room.triangle_classes[tri], room.triangle_instances[tri]
-
-
 def test_vertex_labels_agree_with_the_ground_truth(mapped):
     result, _, room = mapped
     lmap = result.map
-    gt_class, gt_instance = _ground_truth(lmap, room)
-    ids = {"floor": FLOOR, "ceiling": CEILING, "other": OTHER}
-    cls = np.array([ids.get(n, WALL) for n in lmap.names])
     assert (lmap.labels >= 0).all()
-    agree = float((cls[lmap.labels] == gt_class).mean())
-    assert agree >= 0.98, agree
+    truth = helpers.map_truth(lmap, room)
+    assert truth.agreement >= 0.98, truth.agreement
     # Every ground-truth wall the capture saw has a wall label of its own.
-    owners = []
-    for inst in np.unique(gt_instance):
-        m = gt_instance == inst
-        if room.instance_classes[inst] == WALL and m.sum() >= 100:
-            owner = np.bincount(lmap.labels[m]).argmax()
-            assert lmap.names[owner].startswith("wall-"), (inst, lmap.names[owner])
-            owners.append(owner)
-    assert len(owners) >= 3 and len(set(owners)) == len(owners), owners
+    names = list(truth.owners.values())
+    assert len(names) >= 3 and len(set(names)) == len(names), truth.owners
+    assert all(n.startswith("wall-") for n in names), truth.owners
 
 
 def test_the_map_frame_has_z_up_and_the_floor_at_zero(mapped):
