@@ -147,8 +147,13 @@ def build_terms(features: Features, model: LabelModel, config: LabelConfig,
         if prev_labels.shape != f.valid.shape:
             raise InputError(f"previous labels have shape {prev_labels.shape}; expected "
                              f"{f.valid.shape}")
-        ties.append(LabelTie(np.where(prev_labels < model.n_labels, prev_labels, -1)
-                             .astype(np.int32), config.beta3, "inter-frame"))
+        ref = prev_labels
+        # Labels the model no longer has are no tie; a max pass finds there are none
+        # (the usual case) in a tenth of the time of the masked copy. Not copied
+        # otherwise: the terms' arrays are never changed in place.
+        if ref.size and ref.max() >= model.n_labels:
+            ref = np.where(ref < model.n_labels, ref, -1)
+        ties.append(LabelTie(ref.astype(np.int32, copy=False), config.beta3, "inter-frame"))
     return EnergyTerms(unary, w_right, w_down, f.valid, ties, best=best)
 
 

@@ -61,7 +61,8 @@ log_label = logging.getLogger("pcseg.label")
 log_sequence = logging.getLogger("pcseg.sequence")
 
 __all__ = ["JobResult", "label_frame_job", "label_sequence_job", "run_job", "JOBS",
-           "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "THUMBNAILS", "rss_mb"]
+           "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "THUMBNAILS", "rss_mb",
+           "label_counts"]
 
 #: Thumbnails in the sequence's timeline.png.
 THUMBNAILS = 12
@@ -191,6 +192,35 @@ def rss_mb() -> float:
             return int(f.read().split()[1]) * resource.getpagesize() / 2 ** 20
     except OSError:
         return float("nan")
+
+
+#: Labels up to which :func:`label_counts` counts with one comparison pass a label.
+COUNT_PASSES_MAX = 16
+
+
+def label_counts(labels: np.ndarray, n_labels: int) -> np.ndarray:
+    """Pixels per label, the invalid ones (-1) left out.
+
+    Parameters
+    ----------
+    labels : (H, W) int32
+        0..n_labels-1, -1 on invalid pixels.
+    n_labels : int
+
+    Returns
+    -------
+    (n_labels,) int64
+        As ``np.bincount(labels[labels >= 0], minlength=n_labels)``.
+    """
+    if n_labels <= COUNT_PASSES_MAX:
+        # A comparison and a count a label: about 0.17 ms at 5 labels on a 640x480 frame,
+        # where the boolean-index copy and bincount's cast to intp and its range passes
+        # take 0.66 ms (every frame of a sequence, on the labeling thread).
+        counts = np.array([np.count_nonzero(labels == k) for k in range(n_labels)], np.int64)
+        if labels.size - int(counts.sum()) == np.count_nonzero(labels < 0):
+            return counts
+        # A label outside 0..n_labels-1 (not from a solve): bincount's answer, longer.
+    return np.bincount(labels[labels >= 0], minlength=n_labels)
 
 
 def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
@@ -334,7 +364,7 @@ class _SequenceRun:
                                labels_to_png_array(res.output_labels()[0]))
             if o.every and (index - o.start) % o.every == 0:
                 write_label_files(out / "frames" / stem, frame, res, ply_colors=o.ply_colors)
-            counts = np.bincount(res.labels[res.labels >= 0], minlength=res.model.n_labels)
+            counts = label_counts(res.labels, res.model.n_labels)
             rss = rss_mb()
             self.peak_rss = max(self.peak_rss, rss)
             record = {
@@ -348,7 +378,9 @@ class _SequenceRun:
                 "label_counts": counts.tolist(), "rss_mb": rss}
             self.fractions.append(counts / max(counts.sum(), 1))
             if step.index % thumb_every == 0 and len(self.thumbs) < THUMBNAILS:
-                self.thumbs.append(colorize(res.labels)[::4, ::4])
+                # Painted after the subsampling, 16 times fewer pixels: colours are per
+                # pixel and a label's colour does not depend on the others.
+                self.thumbs.append(colorize(res.labels[::4, ::4]))
             self.per_frame.append(record)
             self.last = step
             self._writing = None

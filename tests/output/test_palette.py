@@ -38,3 +38,14 @@ def test_label_name_falls_back_to_the_id():
     assert palette.label_name(["floor"], 2) == "label 2"
     assert palette.label_name(None, 0) == "label 0"
     assert palette.label_name(["floor"], -1) == "unlabeled"
+
+
+def test_colorize_commutes_with_subsampling():
+    # The sequence's timeline paints its thumbnails after subsampling: a label's colour
+    # must not depend on the labels present (here the largest one is not in the sample).
+    labels = np.full((8, 8), -1, np.int32)
+    labels[::4, ::4] = [[0, 3], [21, -1]]
+    labels[1, 1] = 30
+    sub = labels[::4, ::4]
+    assert sub.max() < labels.max()
+    assert np.array_equal(palette.colorize(sub), palette.colorize(labels)[::4, ::4])

@@ -162,3 +162,20 @@ def test_batch_items_write_in_place(tmp_path):
     jobs.run_job("label", FRAME, item, staged=False)
     assert _files(item) == ["cloud.ply", "item.log", "labels.png", "overlay.png",
                             "summary.json"]
+
+
+@pytest.mark.parametrize("n_labels", [1, 5, jobs.COUNT_PASSES_MAX, jobs.COUNT_PASSES_MAX + 3])
+def test_label_counts_are_bincounts_of_the_valid_pixels(n_labels):
+    import numpy as np
+    rng = np.random.default_rng(n_labels)
+    labels = rng.integers(-1, n_labels, size=(48, 64)).astype(np.int32)
+    labels[:, :3] = -1
+    counts = jobs.label_counts(labels, n_labels)
+    expected = np.bincount(labels[labels >= 0], minlength=n_labels)
+    assert counts.dtype == expected.dtype and np.array_equal(counts, expected)
+    assert counts.sum() == np.count_nonzero(labels >= 0) < labels.size
+    # A label beyond n_labels (not from a solve) still counts, as bincount counts it.
+    labels[0, 5] = n_labels + 1
+    assert np.array_equal(jobs.label_counts(labels, n_labels),
+                          np.bincount(labels[labels >= 0], minlength=n_labels))
+    assert len(jobs.label_counts(labels, n_labels)) == n_labels + 2
