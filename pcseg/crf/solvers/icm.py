@@ -53,7 +53,7 @@ def neighbour_costs(labels: np.ndarray, w_right: np.ndarray, w_down: np.ndarray,
 @kernel
 def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, init, labels,
                        tie_labels, tie_weight, max_sweeps, tol, deltas, parts0, parts, cost,
-                       dirty, row_dirty, row_first):
+                       dirty, row_dirty, row_first, cols):
     """Checkerboard ICM in place; ``deltas[i]`` receives the energy decrease of sweep i.
 
     Every pixel of one checkerboard colour takes the label minimising
@@ -81,8 +81,10 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, init, lab
     (H, W) bool, ``row_dirty`` (2, H) int64 zeros (dirty pixels per checkerboard colour
     and row: rows with none are skipped whole, and a row's scan stops after its last dirty
     pixel) and ``row_first`` (2, H) int64 (the column of the first dirty pixel, where the
-    scan starts; W for none). Only the other colour is marked dirty during a half-sweep, so
-    its own counts and first columns stay exact while it runs.
+    scan starts; W for none), ``cols`` (W // 2 + 1,) int64 (the dirty columns of one row
+    and colour, listed before they are visited). Only the other colour is marked dirty
+    during a half-sweep, so its own counts, first columns and lists stay exact while it
+    runs.
     """
     h, w, k = unary.shape
     n_ties = tie_labels.shape[0]
@@ -108,13 +110,18 @@ def _icm_sweeps_kernel(unary, best_u, w_right, w_down, valid, movable, init, lab
                 row_dirty[colour, r] = 0  # all visited below
                 first = row_first[colour, r]
                 row_first[colour, r] = w
+                # The row's dirty columns of this colour first, without a branch per
+                # pixel (a dirty test per pixel mispredicted at every dirty one); the
+                # colour's own marks do not change while it is visited.
+                n_cols = 0
                 for c in range(first, w, 2):
-                    if left == 0:
+                    cols[n_cols] = c
+                    n_cols += dirty[r, c]
+                    if n_cols == left:
                         break
-                    if not dirty[r, c]:
-                        continue
+                for i_col in range(n_cols):
+                    c = cols[i_col]
                     dirty[r, c] = False
-                    left -= 1
                     cur = labels[r, c]
                     for j in range(k):
                         cost[j] = unary[r, c, j]
@@ -291,7 +298,8 @@ def _icm_numba(terms: EnergyTerms, init: np.ndarray | None = None, max_sweeps: i
                            np.empty(terms.n_labels, np.float64),
                            np.empty(terms.shape, np.bool_),
                            np.zeros((2, terms.shape[0]), np.int64),
-                           np.empty((2, terms.shape[0]), np.int64))
+                           np.empty((2, terms.shape[0]), np.int64),
+                           np.empty(terms.shape[1] // 2 + 1, np.int64))
     e0 = float(parts0.sum())
     trace = [(0, e)
              for e in (e0 - np.concatenate([[0.0], np.cumsum(deltas[:n])])).tolist()]

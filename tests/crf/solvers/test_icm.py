@@ -76,3 +76,27 @@ def test_icm_starting_labels_and_invalid_pixels_agree(numba_backend, start):
     assert (fast.labels[~terms.valid] == -1).all() and (fast.labels[terms.valid] >= 0).all()
     assert fast.trace[0][1] == pytest.approx(start_energy, rel=1e-6)
     assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)
+
+
+@pytest.mark.parametrize("shape", [(11, 2), (9, 31), (6, 40)])
+def test_icm_sparse_dirty_rows_agree(numba_backend, shape):
+    """A warm start from a converged labeling with a few pixels changed (first and last
+    columns among them) leaves rows with a few dirty pixels each, which the compiled path
+    lists before it visits them: the same labels and trace as the reference."""
+    from pcseg.compiled import use_backend
+    from tests.helpers import random_terms
+    terms = random_terms(*shape, 3, seed=8, invalid_frac=0.1)
+    with use_backend("numpy"):
+        settled = icm(terms).labels
+    h, w = shape
+    rng = np.random.default_rng(9)
+    init = settled.copy()
+    for r, c in [(0, 0), (0, w - 1), (h - 1, w - 1), (h // 2, w - 2), (h // 2, 1)]:
+        init[r, c] = (init[r, c] + 1 + rng.integers(2)) % 3
+    init[~terms.valid] = -1
+    fast = icm(terms, init)
+    with use_backend("numpy"):
+        ref = icm(terms, init)
+    assert (fast.labels == ref.labels).all()
+    assert [e for _, e in fast.trace] == pytest.approx([e for _, e in ref.trace], rel=1e-6)
+    assert len(fast.trace) > 1
