@@ -74,8 +74,8 @@ if TYPE_CHECKING:
     from pcseg.crf.models import ClassModel
 
 __all__ = ["FOREST_FORMAT", "FOREST_VERSION", "MAX_CLASSES", "MAX_NODES", "MAX_TREES",
-           "ForestModel", "ForestPrior", "forest_probabilities", "is_forest_file", "load_forest",
-           "load_label_model", "save_forest"]
+           "ForestModel", "ForestPrior", "check_prior_settings", "forest_probabilities",
+           "is_forest_file", "load_forest", "load_label_model", "save_forest"]
 
 FOREST_FORMAT = "pcseg-forest-model"
 #: The version written for models over the full :data:`GEOMETRY_FEATURES`.
@@ -156,16 +156,8 @@ class ForestModel:
         w = self.settings["unary_weight"]
         if not (isinstance(w, (int, float)) and 0 < w <= 100):
             raise InputError(f"forest model unary_weight is {w!r}; expected 0 < w <= 100")
-        w = self.settings.get("structure_prior_weight")
-        if w is not None and not (isinstance(w, (int, float)) and not isinstance(w, bool)
-                                  and 0 <= w <= 100):
-            raise InputError(f"forest model structure_prior_weight is {w!r}; expected null "
-                             "(not a structure prior) or 0 <= w <= 100")
-        c = self.settings.get("structure_prior_cap")
-        if c is not None and not (isinstance(c, (int, float)) and not isinstance(c, bool)
-                                  and 0 < c <= 1000):
-            raise InputError(f"forest model structure_prior_cap is {c!r}; expected null "
-                             "(no cap) or 0 < cap <= 1000 nats")
+        check_prior_settings(self.settings.get("structure_prior_weight"),
+                             self.settings.get("structure_prior_cap"), "forest model ")
         k = self.value.shape[1]
         self.names = [str(n) for n in self.names] or [f"class {i}" for i in range(k)]
         self.ids = [int(i) for i in self.ids] if len(self.ids) else list(range(k))
@@ -249,6 +241,37 @@ class ForestModel:
                 "settings": dict(self.settings), **self.extra}
 
 
+def check_prior_settings(weight: Any, cap: Any, what: str = "") -> None:
+    """Check a structure prior's weight and cap (:class:`ForestPrior`).
+
+    Parameters
+    ----------
+    weight : float or None
+        w, 0..100; None: not a structure prior (then ``cap`` must be None too).
+    cap : float or None
+        Nats, 0 < cap <= 1000; None: no cap.
+    what : str
+        Prefix of the error message (``"forest model "``, ...).
+
+    Raises
+    ------
+    InputError
+        Saying what was given and what is expected.
+    """
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+    if weight is not None and not (number(weight) and 0 <= weight <= 100):
+        raise InputError(f"{what}structure_prior_weight is {weight!r}; expected null (not a "
+                         "structure prior) or 0 <= w <= 100")
+    if cap is not None and not (number(cap) and 0 < cap <= 1000):
+        raise InputError(f"{what}structure_prior_cap is {cap!r}; expected null (no cap) or "
+                         "0 < cap <= 1000 nats")
+    if cap is not None and weight is None:
+        raise InputError(f"{what}structure_prior_cap is {cap!r} without a "
+                         "structure_prior_weight; a cap needs a weight")
+
+
 class ForestPrior:
     """A label model's unaries plus a forest's weighted class log-probabilities.
 
@@ -296,12 +319,12 @@ class ForestPrior:
     def __init__(self, base: Any, forest: ForestModel, weight: float | None = None,
                  cap: float | None | str = "model", _cache: dict | None = None) -> None:
         weight = forest.structure_prior_weight if weight is None else weight
-        if weight is None or not (isinstance(weight, (int, float)) and 0 <= weight <= 100):
-            raise InputError(f"prior weight is {weight!r}; expected 0 <= w <= 100 (a forest "
-                             "trained as a structure prior stores its own)")
+        if weight is None:
+            raise InputError("prior weight is None and the forest stores none; expected "
+                             "0 <= w <= 100 (a forest trained as a structure prior stores "
+                             "its own)")
         cap = forest.settings.get("structure_prior_cap") if cap == "model" else cap
-        if cap is not None and not (isinstance(cap, (int, float)) and 0 < cap <= 1000):
-            raise InputError(f"prior cap is {cap!r}; expected None or 0 < cap <= 1000 nats")
+        check_prior_settings(weight, cap, "prior ")
         self.cap = None if cap is None else float(cap)
         ids = [int(i) for i in base.ids]
         if not set(ids) & set(forest.ids):

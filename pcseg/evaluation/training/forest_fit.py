@@ -27,7 +27,7 @@ from pcseg.crf.features.geometry import (
     STRUCTURE_FEATURES,
     frame_features,
 )
-from pcseg.crf.forest import ForestModel
+from pcseg.crf.forest import ForestModel, check_prior_settings
 from pcseg.errors import InputError, check_choice
 from pcseg.evaluation.training.fit import TrainingSummary, lab_and_normals, output_classes
 from pcseg.evaluation.training.frames import LabeledFrame
@@ -215,15 +215,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
             raise InputError(f"a structure prior is trained on structure labels (floor / "
                              f"ceiling / wall / other); these are {out_kind} labels (map them "
                              "with nyu13-to-structure or nyu40-to-structure)")
-        w = structure_prior_weight
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not 0 <= w <= 100:
-            raise InputError(f"structure_prior_weight is {w!r}; expected 0 <= w <= 100")
-    c = structure_prior_cap
-    if c is not None and (structure_prior_weight is None or isinstance(c, bool)
-                          or not isinstance(c, (int, float)) or not 0 < c <= 1000):
-        raise InputError(f"structure_prior_cap is {c!r} (structure_prior_weight "
-                         f"{structure_prior_weight!r}); expected 0 < cap <= 1000 nats, with a "
-                         "weight")
+    check_prior_settings(structure_prior_weight, structure_prior_cap)
     for name, v, lo in (("trees", trees, 1), ("max_depth", max_depth, 1),
                         ("min_samples_leaf", min_samples_leaf, 1),
                         ("pixels_per_frame", pixels_per_frame, 100), ("min_pixels", min_pixels, 1)):
@@ -238,7 +230,8 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
                 "min_probability": float(min_probability), "max_walls": int(max_walls)}
     if structure_prior_weight is not None:
         settings["structure_prior_weight"] = float(structure_prior_weight)
-        settings["structure_prior_cap"] = None if c is None else float(c)
+        settings["structure_prior_cap"] = None if structure_prior_cap is None \
+            else float(structure_prior_cap)
     summary = TrainingSummary(settings={"model": "forest", "bilateral_kernel_px":
                                         bilateral_kernel_px, "normal_smooth_px":
                                         normal_smooth_px, "trees": trees, "max_depth": max_depth,
