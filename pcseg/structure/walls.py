@@ -77,15 +77,19 @@ class Wall:
 
 def _focal_inverse(points, valid):
     """1/fx and 1/fy from an organized cloud: x/z and y/z grow by 1/f per pixel."""
-    if valid.size >= 64_000:
-        # Every 4th row for 1/fx and every 4th column for 1/fy: the steps are 1/f to
-        # float32 rounding (7-Scenes: the 1st to 99th percentile within 1e-4 of it), so
-        # the median of a quarter of them is the same, at a quarter of the cost.
-        fxi = _focal_inverse_rows(points[::4], valid[::4], 1)
-        fyi = _focal_inverse_rows(points[:, ::4], valid[:, ::4], 0)
-        if fxi is not None and fyi is not None:
-            return fxi, fyi
-    return _focal_inverse_all(points, valid)
+    # On a large frame every 4th row for 1/fx and every 4th column for 1/fy: the steps are
+    # 1/f to float32 rounding (7-Scenes: the 1st to 99th percentile within 1e-4 of it), so
+    # the median of a quarter of them is the same, at a quarter of the cost.
+    step = 4 if valid.size >= 64_000 else 1
+    fxi = _focal_inverse_rows(points[::step], valid[::step], 1)
+    fyi = _focal_inverse_rows(points[:, ::step], valid[:, ::step], 0)
+    if step > 1 and (fxi is None or fyi is None):
+        fxi = _focal_inverse_rows(points, valid, 1)
+        fyi = _focal_inverse_rows(points, valid, 0)
+    if fxi is None or fyi is None:
+        raise InputError("too few neighbouring valid pixels to measure the pixel size; "
+                         "expected an organized cloud with valid neighbours")
+    return fxi, fyi
 
 
 def _focal_inverse_rows(points, valid, axis):
@@ -98,18 +102,6 @@ def _focal_inverse_rows(points, valid, axis):
     else:
         d = (q[1:] - q[:-1])[valid[1:] & valid[:-1]]
     return float(np.median(d)) if d.size >= 10 else None
-
-
-def _focal_inverse_all(points, valid):
-    z = np.where(valid, points[..., 2], np.nan)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xz, yz = points[..., 0] / z, points[..., 1] / z
-    dx = (xz[:, 1:] - xz[:, :-1])[valid[:, 1:] & valid[:, :-1]]
-    dy = (yz[1:] - yz[:-1])[valid[1:] & valid[:-1]]
-    if dx.size < 10 or dy.size < 10:
-        raise InputError("too few neighbouring valid pixels to measure the pixel size; "
-                         "expected an organized cloud with valid neighbours")
-    return float(np.median(dx)), float(np.median(dy))
 
 
 def pixel_area_m2(points: np.ndarray, normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
