@@ -33,9 +33,17 @@ colour) as the reference cost of fusion. Writes ``OUT/map_quality.json`` and
     .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 11 12 13 14 {40..49}
     .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 31 32 33 {50..59}
     .venv/bin/python benchmarks/map_quality.py --runs scale --scale-frames 1000   # ~30 min
+    # keyframes: the same 40-frame path rendered at 9 fps (120 frames), every 1st/2nd/3rd
+    .venv/bin/python benchmarks/map_quality.py --runs synthetic --seeds 11 12 \
+        --synthetic-frames 120 --synthetic-fps 9 --fuse-every 1 2 3
 
 The layout's thresholds were chosen on rooms 11-14 and 40-49 and reported on 31-33 and
 50-59 (bash expands ``{40..49}``).
+
+``--fuse-every`` N (several: one row per N, ``NAME-feN``) maps every N-th frame
+(keyframes; ``pcseg map --fuse-every``); a synthetic capture is rendered once for all N.
+``--synthetic-fps`` renders the synthetic path at another frame rate (the path is a
+function of time: 120 frames at 9 fps are the 40 poses of 3 fps and two between each).
 
 On a shared machine keep ``--max-frames`` small; timings are noisy then (compare ratios).
 """
@@ -71,7 +79,7 @@ RUNS = ("synthetic", *REAL, "scale")
 
 def open3d_reference_ms(folder, summary, voxel_m, depth_max_m, max_frames):
     """Median ms per frame of Open3D's own VoxelBlockGrid integration (tsdf, weight,
-    colour) of the frames and poses the map used."""
+    colour) of the frames and poses the map used (its keyframes)."""
     import open3d as o3d
     import open3d.core as o3c
     poses = np.loadtxt(Path(summary["out"]) / "poses.txt")
@@ -82,9 +90,10 @@ def open3d_reference_ms(folder, summary, voxel_m, depth_max_m, max_frames):
                                         (o3c.float32, o3c.float32, o3c.float32),
                                         ((1), (1), (3)), voxel_m, 8, 2000, o3c.Device("CPU:0"))
     times, k = [], 0
-    for i, frame in enumerate(seq):
-        if i >= max_frames or k >= len(poses):
+    for i in range(0, min(max_frames, len(seq)), summary.get("fuse_every", 1)):
+        if k >= len(poses):
             break
+        frame = seq[i]
         if frame.name in names:
             continue
         q = poses[k]
@@ -104,10 +113,10 @@ def open3d_reference_ms(folder, summary, voxel_m, depth_max_m, max_frames):
     return float(np.median(times)) if times else None
 
 
-def synthetic_capture(folder, n_frames, seed, width, shape="rect"):
+def synthetic_capture(folder, n_frames, seed, width, shape="rect", fps=3.0):
     room = synth.make_room(seed, shape=shape)
     frames = synth.make_sequence(seed, n_frames, width=width, height=width * 3 // 4,
-                                 fps=3.0, room=room, noise=True)
+                                 fps=fps, room=room, noise=True)
     synth.write_sequence(folder, frames)
     return room
 
@@ -147,6 +156,7 @@ def run_one(name, folder, options, out, max_frames, voxel_m):
     walls = {k: v for k, v in fits.items() if k.startswith("wall-")}
     row = {
         "frames_used": s["frames_used"], "frames_labeled": s["frames_labeled"],
+        "frames_input": s["frames_input"], "fuse_every": s["fuse_every"],
         "pose_source": s["pose_source"], "labels": s["labels"],
         "floor_rms_m": fits.get("floor", {}).get("rms_m"),
         "floor_inlier_rms_m": fits.get("floor", {}).get("inlier_rms_m"),
@@ -156,6 +166,8 @@ def run_one(name, folder, options, out, max_frames, voxel_m):
                                  default=None),
         "label_areas_m2": s["label_areas_m2"],
         "ms_per_frame_labeling_and_fusion": s["ms_per_frame"]["labeling_and_fusion_mean"],
+        "ms_per_input_frame_labeling_and_fusion":
+            s["ms_per_frame"]["labeling_and_fusion_mean_per_input_frame"],
         "ms_per_frame_by_stage": s["ms_per_frame"]["median_by_stage"],
         "finish_ms": s["ms"], "peak_rss_mb": s["peak_rss_mb"], "wall_s": wall_s,
         "voxel_memory_mb": s["voxel_memory_mb"], "vertices": s["vertices"],
@@ -188,8 +200,10 @@ def scale_rows(tmp, out, n_frames, seed, voxel_m):
 
 
 def markdown(rows):
-    lines = ["| run | frames | floor RMS (inliers) mm | wall RMS (inliers) mm | max wall tilt deg "
-             "| label+fuse ms/frame | fuse ms/frame | Open3D TSDF ms/frame | peak RSS MiB |",
+    lines = ["| run | frames used/labeled/input | floor RMS (inliers) mm "
+             "| wall RMS (inliers) mm | max wall tilt deg "
+             "| label+fuse ms/frame (/input frame) | fuse ms/frame | Open3D TSDF ms/frame "
+             "| peak RSS MiB |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, r in rows.items():
         if name.startswith("scale-"):
@@ -202,8 +216,10 @@ def markdown(rows):
             f"{1e3 * r['floor_rms_m']:.0f} ({1e3 * r['floor_inlier_rms_m']:.0f})"
         tilt = "-" if r["wall_tilt_deg_max"] is None else f"{r['wall_tilt_deg_max']:.1f}"
         o3d_ms = "-" if r["open3d_integration_ms"] is None else f"{r['open3d_integration_ms']:.1f}"
-        lines.append(f"| {name} | {r['frames_used']}/{r['frames_labeled']} | {floor} | "
-                     f"{walls or '-'} | {tilt} | {r['ms_per_frame_labeling_and_fusion']:.0f} | "
+        lines.append(f"| {name} | {r['frames_used']}/{r['frames_labeled']}/{r['frames_input']}"
+                     f" | {floor} | {walls or '-'} | {tilt} | "
+                     f"{r['ms_per_frame_labeling_and_fusion']:.0f} "
+                     f"({r['ms_per_input_frame_labeling_and_fusion']:.0f}) | "
                      f"{fuse:.1f} | {o3d_ms} | {r['peak_rss_mb']:.0f} |")
     extra = [f"- {n}: class agreement {r['class_agreement']:.4f}, walls with their own label "
              f"{r['walls_with_own_label']}/{r['walls_seen']}, floor median z "
@@ -222,6 +238,10 @@ def main():
     ap.add_argument("--max-frames", type=int, default=None)
     ap.add_argument("--voxel-size", type=float, default=0.02)
     ap.add_argument("--synthetic-frames", type=int, default=40)
+    ap.add_argument("--synthetic-fps", type=float, default=3.0,
+                    help="frame rate the synthetic path is rendered at (same path)")
+    ap.add_argument("--fuse-every", type=int, nargs="+", default=[1],
+                    help="keyframe intervals (several: one row per interval, NAME-feN)")
     ap.add_argument("--synthetic-width", type=int, default=320)
     ap.add_argument("--synthetic-shape", choices=("rect", "polygon"), default="rect",
                     help="synthetic rooms' footprint (polygon: one or two corners cut)")
@@ -239,14 +259,17 @@ def main():
                 n = args.synthetic_frames if args.max_frames is None else \
                     min(args.synthetic_frames, args.max_frames)
                 for seed in args.seeds:
-                    key = name if len(args.seeds) == 1 else f"{name}-{seed}"
-                    folder = Path(tmp) / key
+                    base = name if len(args.seeds) == 1 else f"{name}-{seed}"
+                    folder = Path(tmp) / base
                     room = synthetic_capture(folder, n, seed, args.synthetic_width,
-                                             args.synthetic_shape)
-                    result, row = run_one(key, folder, {}, args.out, None, args.voxel_size)
-                    row.update(synthetic_scores(result, room))
-                    rows[key] = row
-                    print(f"{key}: {json.dumps(row)}", file=sys.stderr)
+                                             args.synthetic_shape, args.synthetic_fps)
+                    for every in args.fuse_every:
+                        key = base + (f"-fe{every}" if len(args.fuse_every) > 1 else "")
+                        result, row = run_one(key, folder, {"fuse_every": every}, args.out,
+                                              None, args.voxel_size)
+                        row.update(synthetic_scores(result, room))
+                        rows[key] = row
+                        print(f"{key}: {json.dumps(row)}", file=sys.stderr)
                 continue
             if name == "scale":
                 rows.update(scale_rows(tmp, args.out, args.scale_frames, args.seeds[0],
@@ -256,9 +279,12 @@ def main():
             if not folder.exists():
                 print(f"{name}: {folder} missing, skipped", file=sys.stderr)
                 continue
-            _, row = run_one(name, folder, options, args.out, args.max_frames, args.voxel_size)
-            rows[name] = row
-            print(f"{name}: {json.dumps(row)}", file=sys.stderr)
+            for every in args.fuse_every:
+                key = name + (f"-fe{every}" if len(args.fuse_every) > 1 else "")
+                _, row = run_one(key, folder, {**options, "fuse_every": every}, args.out,
+                                 args.max_frames, args.voxel_size)
+                rows[key] = row
+                print(f"{key}: {json.dumps(row)}", file=sys.stderr)
     (args.out / "map_quality.json").write_text(json.dumps(rows, indent=1) + "\n")
     table = markdown(rows)
     (args.out / "map_quality.md").write_text(table)

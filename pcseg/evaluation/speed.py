@@ -4,9 +4,10 @@ baselines measured in the same run.
 :func:`process_bench` is ``pcseg bench``: every label mode (:data:`PROCESS_MODES`) run as a
 whole ``pcseg sequence`` (or ``pcseg map``) process on the 7-Scenes frames, the cost per
 frame taken as ``(time for n frames - time for 1 frame) / (n - 1)``, so that start-up and
-the first frame's k-means drop out; the first run with an empty kernel cache; peak memory;
-and single-scale alpha-expansion as the baseline, all in the same run
-(:func:`process_table` is the markdown table it prints).
+the first frame's k-means drop out (``pcseg map``: 4 frames instead of 1, two keyframes; its
+cost is per input frame, of which it reads, labels and fuses only every ``--fuse-every``-th);
+the first run with an empty kernel cache; peak memory; and single-scale alpha-expansion as
+the baseline, all in the same run (:func:`process_table` is the markdown table it prints).
 
 :func:`run_bench` is ``pcseg bench --stages``: it times the stages of
 :func:`pcseg.pipeline.label_frame` on real and synthetic frames in sequence mode (warm
@@ -89,7 +90,9 @@ class ProcessMode:
     baseline : bool
         The single-scale alpha-expansion baseline (not held to the camera-rate goal).
     short : int
-        Frames of the short run (``pcseg map`` needs 2).
+        Frames of the short run (``pcseg map`` needs 2 keyframes: 4 frames hold two, 0 and
+        N, for ``--fuse-every`` N of 2 or 3, and 36 of the 40 frames between the runs are a
+        whole number of keyframe intervals).
     """
 
     name: str
@@ -105,7 +108,8 @@ PROCESS_MODES = (
     ProcessMode("segments, 3 levels", "sequence", ()),
     ProcessMode("segments, --warm-levels 1", "sequence", ("--warm-levels", "1")),
     ProcessMode("structure", "sequence", ("--labels", "structure")),
-    ProcessMode("map (structure, TSDF)", "map", (), short=2),
+    ProcessMode("map (structure, TSDF)", "map", (), short=4),
+    ProcessMode("map, every frame (--fuse-every 1)", "map", ("--fuse-every", "1"), short=4),
     ProcessMode("baseline: alpha-expansion, 1 level", "sequence",
                 ("--solver", "expansion", "--levels", "1"), frames=10, baseline=True),
 )
@@ -210,7 +214,8 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
         ``command`` (the long run's command line), ``frames``, ``short_frames``,
         ``per_frame_ms``, ``per_frame_cpu_ms``, ``short_s``, ``long_s`` (medians),
         ``first_run_s``, ``first_run_extra_s``, ``first_run_extra_cpu_s``, ``peak_rss_mb``
-        and ``baseline``; or ``skipped`` with the reason.
+        and ``baseline`` (and ``fuse_every`` for ``pcseg map``: 1 input frame in that many
+        is labeled); or ``skipped`` with the reason.
     """
     source = source or _sequence_folder()
     env = {**os.environ}
@@ -263,7 +268,17 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 "first_run_extra_s": fresh.seconds - one,
                 "first_run_extra_cpu_s": fresh.cpu_s - one_cpu,
                 "peak_rss_mb": max(r.peak_rss_mb for r in longs), "baseline": mode.baseline}
+            if mode.command == "map":
+                out["modes"][mode.name]["fuse_every"] = _fuse_every(mode.options)
     return out
+
+
+def _fuse_every(options: tuple[str, ...]) -> int:
+    """The keyframe interval of a ``pcseg map`` command line (its option, else the default)."""
+    if "--fuse-every" in options:
+        return int(options[options.index("--fuse-every") + 1])
+    from pcseg.pipeline.options import options_of
+    return int(options_of("map")["fuse_every"].default)
 
 
 def _pinned(results: dict[str, Any]) -> str:
@@ -289,18 +304,21 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
     lines = [f"Whole `pcseg` processes on {Path(results['source']).name}, "
              f"{results['threads']} thread(s){_pinned(results)}, medians of "
              f"{results['repeats']} runs; per "
-             "frame = (time for n frames - time for 1 frame) / (n - 1); CPU = user + system "
-             "time of the process.", "",
+             "frame = (time for n frames - time for k frames) / (n - k), k = 1 (4 for a map); "
+             "CPU = user + system time of the process.", "",
              "| mode | ms / frame | CPU ms / frame | first run, empty cache (s) "
              "| first-run extra (s, CPU s) | peak RSS (MiB) |",
              "|---|---:|---:|---:|---:|---:|"]
     base = next((r for r in results["modes"].values() if r.get("baseline") and
                  "skipped" not in r), None)
-    notes = []
+    notes, keyframes = [], []
     for name, r in results["modes"].items():
         if "skipped" in r:
             notes.append(f"{name}: skipped ({r['skipped']})")
             continue
+        if r.get("fuse_every"):
+            keyframes.append(f"{name}: per input frame; reads, labels and fuses 1 frame in "
+                             f"{r['fuse_every']} (`--fuse-every {r['fuse_every']}`).")
         ms = f"{r['per_frame_ms']:.0f}"
         if base is not None and r is not base:
             ms += f" (x{r['per_frame_ms'] / base['per_frame_ms']:.2f} of the baseline)"
@@ -309,6 +327,7 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
         lines.append(f"| {name} | {ms} | {r['per_frame_cpu_ms']:.0f} | {r['first_run_s']:.1f} | "
                      f"{r['first_run_extra_s']:+.1f}, {r['first_run_extra_cpu_s']:+.1f} | "
                      f"{r['peak_rss_mb']:.0f} |")
+    notes = keyframes + notes
     return "\n".join(lines + ([""] + notes if notes else []))
 
 

@@ -7,13 +7,18 @@ means the same surface family in every frame), given its pose by a
 :class:`~pcseg.fusion.trajectory.PoseTracker` (layout poses, or chained odometry), and
 fused: depth and colour into the TSDF, its labels as votes. Only the previous frame and
 the voxel map are held, so memory grows with the mapped volume, not with the frames.
+
+Keyframes (``fuse_every`` n > 1): only every n-th frame is labeled, tracked and fused; the
+frames between are passed over before labeling, and odometry runs from keyframe to keyframe.
+:func:`keyframe_listing` strides a :class:`~pcseg.pipeline.sequence.ListedFrames` so that
+they are not even read (what ``pcseg map`` does).
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,11 +30,12 @@ from pcseg.fusion.trajectory import PoseTracker
 from pcseg.io import Frame, Intrinsics
 from pcseg.pipeline.config import LabelConfig
 from pcseg.pipeline.frame import FrameInputs, LabelModel
-from pcseg.pipeline.sequence import FrameStep, label_sequence
+from pcseg.pipeline.sequence import INDEX_KEY, FrameStep, ListedFrames, label_sequence
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FusedCapture", "FusedFrame", "fuse_capture", "auto_label_stride"]
+__all__ = ["FusedCapture", "FusedFrame", "fuse_capture", "auto_label_stride",
+           "keyframe_listing"]
 
 
 @dataclass
@@ -39,7 +45,9 @@ class FusedFrame:
     Attributes
     ----------
     index : int
-        Position in the input stream.
+        Position in the input stream (the listed index for
+        :class:`~pcseg.pipeline.sequence.ListedFrames`), counting the frames passed over
+        between keyframes.
     name : str
     timestamp : float or None
     pose : (4, 4) float64
@@ -62,7 +70,7 @@ class FusedCapture:
         In world coordinates.
     frames : list of FusedFrame
     skipped : list of (str, str)
-        (frame name, reason) of the frames labeled but not fused.
+        (frame name, reason) of the frames labeled but not fused (no usable pose).
     names : list of str
         Label names by index (the last frame's model's).
     up_hint : (3,) float64
@@ -71,12 +79,14 @@ class FusedCapture:
     pose_source : str
         ``"poses"`` or ``"odometry"``.
     labeled : int
-        Frames labeled.
+        Frames labeled (the keyframes reached).
     timings_ms : dict of str -> list of float
         Per-frame milliseconds of each stage (``label``, ``track``, ``fuse``, ``votes``).
     peak_rss_mb : float
     last_step : FrameStep or None
         The last labeled frame.
+    between_keyframes : int
+        Input frames passed over, not labeled, between keyframes (``fuse_every``).
     """
 
     grid: LabelGrid
@@ -90,6 +100,7 @@ class FusedCapture:
     timings_ms: dict[str, list[float]] = field(default_factory=dict)
     peak_rss_mb: float = float("nan")
     last_step: FrameStep | None = None
+    between_keyframes: int = 0
 
 
 def auto_label_stride(voxel_size_m: float, fx: float, range_m: float = 2.5) -> int:
@@ -99,6 +110,55 @@ def auto_label_stride(voxel_size_m: float, fx: float, range_m: float = 2.5) -> i
     votes a frame, a few milliseconds.
     """
     return int(np.clip(np.floor(voxel_size_m * fx / range_m), 1, 8))
+
+
+def keyframe_listing(listed: ListedFrames, every: int) -> ListedFrames:
+    """Every ``every``-th frame of a listing, the first included, as a new listing of the
+    same sequence: the frames between are never read (nor decoded).
+
+    Keyframes are fixed positions in the list: an unreadable keyframe is skipped (and
+    recorded in the new listing's ``skipped``), not replaced by its neighbour.
+
+    Parameters
+    ----------
+    listed : pcseg.pipeline.sequence.ListedFrames
+    every : int
+        >= 1; 1 returns a listing of the same frames.
+
+    Returns
+    -------
+    pcseg.pipeline.sequence.ListedFrames
+    """
+    if int(every) != every or every < 1:
+        raise InputError(f"keyframe interval is {every!r}; expected an integer >= 1")
+    keyed = ListedFrames(listed.sequence)
+    keyed.indices = listed.indices[::int(every)]
+    return keyed
+
+
+class _Keyframes:
+    """Every ``every``-th frame of ``frames`` (the first included); the others are dropped
+    as they come, before anything is done with them.
+
+    Attributes
+    ----------
+    positions : list of int
+        Input position of each frame yielded.
+    seen : int
+        Input frames produced so far, dropped ones included.
+    """
+
+    def __init__(self, frames: Iterable[Frame], every: int) -> None:
+        self.frames, self.every = frames, every
+        self.positions: list[int] = []
+        self.seen = 0
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i, frame in enumerate(self.frames):
+            self.seen = i + 1
+            if i % self.every == 0:
+                self.positions.append(i)
+                yield frame
 
 
 def _up_world(step: FrameStep, pose: np.ndarray) -> np.ndarray | None:
@@ -138,7 +198,10 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
     label_stride : int, optional
         Votes from every n-th pixel; default :func:`auto_label_stride`.
     fuse_every : int
-        Fuse every n-th tracked frame (keyframes); all frames are labeled and tracked.
+        Label, track and fuse every n-th frame of ``frames`` (keyframes; the first is one);
+        the frames between are dropped before labeling, and odometry runs between
+        consecutive keyframes. They are still produced by ``frames``: to have them not
+        even read, pass ``keyframe_listing(listed, n)`` and ``fuse_every=1`` instead.
     on_step : callable, optional
         Called with every labeled :class:`~pcseg.pipeline.sequence.FrameStep`.
     progress : object, optional
@@ -163,7 +226,8 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
         raise InputError(f"depth_max_m is {depth_max_m}; expected > 0")
     grid = LabelGrid(n_labels, voxel_size_m, sdf_trunc_m)
     tracker = PoseTracker(use_poses, depth_max_m=min(depth_max_m, 5.0))
-    steps = label_sequence(frames, config, clique_mode, model=model,
+    keyed = _Keyframes(frames, fuse_every)
+    steps = label_sequence(keyed, config, clique_mode, model=model,
                            later_rounds=later_rounds, use_poses=use_poses,
                            make_model=make_model)
     fused: list[FusedFrame] = []
@@ -174,7 +238,6 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
     intr = None
     names: list[str] = []
     peak = 0.0
-    tracked = 0
     for step in steps:
         frame = step.frame
         timings["label"].append(step.ms)
@@ -185,23 +248,22 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
             log.warning("%s: not fused: %s", frame.name, reason)
             skipped.append((frame.name, reason))
         else:
-            tracked += 1
-            if (tracked - 1) % fuse_every == 0:
-                intr = frame.intrinsics if intr is None else intr
-                stride = label_stride or auto_label_stride(voxel_size_m, frame.intrinsics.fx)
-                t1 = time.perf_counter()
-                grid.integrate(frame.depth_m, frame.color, None, frame.intrinsics.matrix,
-                               pose, depth_max_m)
-                t2 = time.perf_counter()
-                grid.add_votes(frame.depth_m, step.result.labels, frame.intrinsics.matrix, pose,
-                               depth_max_m, stride)
-                t3 = time.perf_counter()
-                timings["fuse"].append((t2 - t1) * 1e3)
-                timings["votes"].append((t3 - t2) * 1e3)
-                fused.append(FusedFrame(step.index, frame.name, frame.timestamp, pose))
-                up = _up_world(step, pose)
-                if up is not None:
-                    ups.append(up)
+            intr = frame.intrinsics if intr is None else intr
+            stride = label_stride or auto_label_stride(voxel_size_m, frame.intrinsics.fx)
+            t1 = time.perf_counter()
+            grid.integrate(frame.depth_m, frame.color, None, frame.intrinsics.matrix,
+                           pose, depth_max_m)
+            t2 = time.perf_counter()
+            grid.add_votes(frame.depth_m, step.result.labels, frame.intrinsics.matrix, pose,
+                           depth_max_m, stride)
+            t3 = time.perf_counter()
+            timings["fuse"].append((t2 - t1) * 1e3)
+            timings["votes"].append((t3 - t2) * 1e3)
+            position = int(frame.meta.get(INDEX_KEY, keyed.positions[step.index]))
+            fused.append(FusedFrame(position, frame.name, frame.timestamp, pose))
+            up = _up_world(step, pose)
+            if up is not None:
+                ups.append(up)
         if step.index == 0 and not ups and getattr(step.result.model, "gravity", None) is None:
             ups.append(_segments_up(step, pose))
         names = list(step.result.names)
@@ -213,12 +275,13 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
             progress.update(1)
     if last_step is None:
         raise InputError("no frame could be labeled")
+    between = keyed.seen - len(keyed.positions)
     up = np.mean(ups, axis=0) if ups else np.array([0.0, -1.0, 0.0])
     up = up / max(np.linalg.norm(up), 1e-12)
     names = names + [f"label-{k}" for k in range(len(names), n_labels)]
     return FusedCapture(grid, fused, skipped, names[:n_labels], up,
                         intr or last_step.frame.intrinsics, tracker.source or "poses",
-                        last_step.index + 1, timings, peak, last_step)
+                        last_step.index + 1, timings, peak, last_step, between)
 
 
 def _segments_up(step: FrameStep, pose: np.ndarray | None) -> np.ndarray:

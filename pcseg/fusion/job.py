@@ -4,7 +4,9 @@
 The options are those of :mod:`pcseg.pipeline.options` for the command ``map``: the
 input, reading and model options of ``pcseg sequence`` (``--labels structure`` by
 default) and the map's own (``voxel_size``, ``sdf_trunc``, ``fuse_every``,
-``label_stride``, ``weight_threshold``, ``ply_colors``). The job writes into a temporary
+``label_stride``, ``weight_threshold``, ``ply_colors``). With ``fuse_every`` n only every
+n-th listed frame is read, labeled and fused (:func:`~pcseg.fusion.build.keyframe_listing`);
+the frames between are never read. The job writes into a temporary
 sibling of ``out`` that is put in place when everything is written
 (:class:`pcseg.output.run_folder.RunFolder`); summary.json is written last.
 """
@@ -24,7 +26,7 @@ import numpy as np
 
 from pcseg.atomic import write_text
 from pcseg.errors import EXIT_FAILED, EXIT_OK, InputError
-from pcseg.fusion.build import FusedCapture, auto_label_stride, fuse_capture
+from pcseg.fusion.build import FusedCapture, auto_label_stride, fuse_capture, keyframe_listing
 from pcseg.fusion.labeled_map import LabeledMap, finish_map
 from pcseg.pipeline import options as opts
 
@@ -77,7 +79,7 @@ def _resolve(options: Mapping[str, Any]) -> Any:
 
 
 def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
-    """Open the input, label and fuse it; (capture, sequence)."""
+    """Open the input, label and fuse its keyframes; (capture, sequence)."""
     from pcseg.pipeline.jobs import _load_model, _open_input
     from pcseg.pipeline.modes import structure_model_maker
     from pcseg.pipeline.sequence import ListedFrames
@@ -90,6 +92,12 @@ def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
     if len(listed) < 2:
         raise InputError(f"{o.input}: {len(listed)} frame(s) to map (sequence has {len(seq)} "
                          f"frames, --start {o.start}); expected at least 2")
+    in_range = len(listed)
+    # The frames between keyframes are left out of the listing: never read nor decoded.
+    listed = keyframe_listing(listed, o.fuse_every)
+    if len(listed) < 2:
+        raise InputError(f"{o.input}: {len(listed)} keyframe(s) in the {in_range} frames to "
+                         f"map at --fuse-every {o.fuse_every}; expected at least 2")
     make_model = structure_model_maker(config, o.max_walls, prior=model) \
         if o.labels == "structure" else None
     model = None if make_model else model  # a structure prior goes with make_model
@@ -102,12 +110,13 @@ def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
             listed, config, n_labels=map_label_count(o, model), model=model,
             make_model=make_model, clique_mode=o.clique, later_rounds=o.later_rounds,
             use_poses=not o.no_poses, voxel_size_m=o.voxel_size, sdf_trunc_m=o.sdf_trunc,
-            depth_max_m=o.depth_max, label_stride=o.label_stride, fuse_every=o.fuse_every,
+            depth_max_m=o.depth_max, label_stride=o.label_stride, fuse_every=1,
             on_step=on_step, progress=progress)
     finally:
         if progress is not None:
             progress.close()
     capture.skipped = [(n, r) for _, n, r in listed.skipped] + capture.skipped
+    capture.between_keyframes = in_range - len(listed)
     if len(capture.frames) < 2:
         reasons = "; ".join(f"{n}: {r}" for n, r in capture.skipped[:3])
         raise InputError(f"{o.input}: {len(capture.frames)} usable frame(s) of "
@@ -188,6 +197,8 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
 
         capture, seq = _fuse(o, on_step)
         t_fused = time.perf_counter()
+        stop = None if o.max_frames is None else o.start + o.max_frames
+        n_input = len(range(len(seq))[o.start:stop])
         structure = o.labels == "structure"
         lmap = finish_map(capture, structure=structure, weight_threshold=o.weight_threshold)
         t0 = time.perf_counter()
@@ -204,6 +215,8 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
         summary = {
             **summary_head(),
             "input": str(o.input), "format": seq.format, "frames_listed": len(seq),
+            "frames_input": n_input, "fuse_every": o.fuse_every,
+            "frames_between_keyframes": capture.between_keyframes,
             "frames_labeled": capture.labeled, "frames_used": len(capture.frames),
             "frames_skipped": len(capture.skipped),
             "skipped": [{"name": n, "reason": r} for n, r in capture.skipped],
@@ -219,7 +232,7 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
                                      junction_m=capture.grid.sdf_trunc_m),
             "walls": [w.to_json() for w in lmap.layout.walls] if lmap.layout else None,
             "voxel_size_m": capture.grid.voxel_size_m, "sdf_trunc_m": capture.grid.sdf_trunc_m,
-            "depth_max_m": o.depth_max, "fuse_every": o.fuse_every,
+            "depth_max_m": o.depth_max,
             "label_stride": o.label_stride or auto_label_stride(o.voxel_size,
                                                                 capture.intrinsics.fx),
             "voxels": capture.grid.n_voxels, "voxel_blocks": capture.grid.n_blocks,
@@ -227,7 +240,9 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
             "vertices": int(len(lmap.points)), "triangles": int(len(lmap.triangles)),
             "peak_rss_mb": max(capture.peak_rss_mb, rss_mb()),
             "ms_per_frame": {"median_by_stage": per_frame_ms,
-                             "labeling_and_fusion_mean": fused_s * 1e3 / max(capture.labeled, 1)},
+                             "labeling_and_fusion_mean": fused_s * 1e3 / max(capture.labeled, 1),
+                             "labeling_and_fusion_mean_per_input_frame":
+                                 fused_s * 1e3 / max(n_input, 1)},
             "ms": {**lmap.timings_ms, "write": write_ms},
             "total_s": total_s,
             "parameters": opts.label_config(o).to_dict(),
@@ -240,8 +255,9 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
     except BaseException:
         folder.discard()
         raise
-    log.info("mapped %d of %d frames (%d skipped) into %s: %d vertices, %s; %.1f s",
-             len(capture.frames), capture.labeled, len(capture.skipped), out,
+    log.info("mapped %d of %d keyframes (%d skipped; every %d of %d frames) into %s: %d "
+             "vertices, %s; %.1f s", len(capture.frames), capture.labeled,
+             len(capture.skipped), o.fuse_every, n_input, out,
              len(lmap.points), ", ".join(f"{k} {v:.1f} m2"
                                          for k, v in lmap.label_areas_m2().items() if v > 0),
              total_s)
