@@ -21,7 +21,9 @@ walls
     frames voted it a wall; then the cabinet fronts in front of it are ``other``. Beside
     a wall and in front of its plane (an L-shaped room's inner wall, or a cabinet where
     the wall behind it is hidden: alike up to the cameras' height) the frames' votes
-    decide. The layout is decided on neighbour-averaged normals
+    decide, if they voted that wall a wall too where it lies more than a recess's depth
+    behind (else they took the plane in front for the wall of the direction: ``other``).
+    The layout is decided on neighbour-averaged normals
     (:func:`pcseg.fusion.labeled_map.finish_map`): far walls are fused from noisy depth.
 other
     Everything else. Where geometry does not decide (on a wall plane, within the margin),
@@ -280,8 +282,10 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
     beside_wall_votes : float
         A plane of the same direction in front of a wall but beside it (their extents do
         not overlap) is a wall only where at least this share of its area was voted wall
-        by the frames: seen up to the cameras' height, an L-shaped room's inner wall and a
-        cabinet standing beside (or in front of the hidden part of) a wall look alike.
+        by the frames, and of each wall more than ``behind_m`` behind it: seen up to the
+        cameras' height, an L-shaped room's inner wall and a cabinet standing beside (or
+        in front of the hidden part of) a wall look alike, and frames that voted a wall
+        that far behind it ``other`` took the plane for that wall.
     floor_beyond_m2 : float
         A direction's outermost plane with more floor than this seen over ``behind_m``
         beyond it, anywhere along it, does not bound the room: not a wall (the floor of a
@@ -338,7 +342,7 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
             small_peaks = sorted(_peaks_1d(m_pd, m_area, 0.02, small_wall_area_m2 / 2))
             if small_peaks and (not peaks or small_peaks[0][0] < peaks[0][0]):
                 peaks = small_peaks[:1] + peaks
-        chosen = []  # (offset, extent, small)
+        chosen = []  # (offset, extent, small, wall-vote share)
         for k, (offset, _) in enumerate(peaks):
             outermost = k == 0
             on = np.abs(m_pd - offset) < margin
@@ -376,17 +380,27 @@ def map_layout(points: np.ndarray, normals: np.ndarray, areas: np.ndarray,
             # wall behind it is hidden) or of a wall seen only in part, the frames' votes
             # decide: up to the cameras' height the map cannot tell the two apart.
             if any(not sm and _overlap(extent, e) > 0.2 * (extent[1] - extent[0])
-                   for _, e, sm in ahead):
+                   for _, e, sm, _ in ahead):
                 continue
-            if ahead and wall_votes < beside_wall_votes:
+            # The votes are evidence only while the frames voted the wall behind it a wall
+            # too, where it is more than a recess's depth behind (``behind_m``, the frames'
+            # own recess depth: nearer, a frame takes the front for the wall and the plane
+            # behind for a recess in it by design). Beyond, frames that call that wall
+            # `other` took this plane for the direction's wall, which the map knows it is
+            # not (room 46: the first frames see a tall cabinet's front fill the view
+            # beside a strip of the wall and fit no plane to the strip; the tracked frames
+            # after keep that reading, even those that alone call the strip the wall).
+            if ahead and (wall_votes < beside_wall_votes or any(
+                    wv < beside_wall_votes and offset - o > behind_m
+                    for o, _, _, wv in ahead)):
                 continue
             # A wall in front of a small outermost plane and over it: that one was a
             # recess of this wall (a window's reveal; its points join this wall, being
             # just behind it), not a wall of its own.
-            chosen = [(o, e, sm) for o, e, sm in chosen if not (
+            chosen = [(o, e, sm, wv) for o, e, sm, wv in chosen if not (
                 sm and offset > o + margin and _overlap(extent, e) > 0.2 * (e[1] - e[0]))]
-            chosen.append((offset, extent, small))
-        for offset, extent, small in chosen:
+            chosen.append((offset, extent, small, wall_votes))
+        for offset, extent, small, _ in chosen:
             plane_list.append((d, float(offset), extent, axis))
             plane_min_area.append(small_wall_area_m2 if small else min_wall_area_m2)
 

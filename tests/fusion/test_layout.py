@@ -226,3 +226,36 @@ def test_a_front_with_the_floor_going_on_beyond_it_is_not_a_wall():
     lab, layout = _layout_of(parts, {**WALL_VOTES, "front": FIRST_WALL})
     assert (lab["front"] == OTHER).all()
     assert len(layout.walls) == 2
+
+
+def test_a_front_beside_a_wall_the_frames_called_other_is_not_a_wall():
+    # Room 46: a tall cabinet stands against the south wall (y = -1.5) for x < 0.4; the
+    # wall is seen only in a strip beside it, up to the cameras' view (1 m). Each frame
+    # took the cabinet front for the wall of that direction and voted the strip `other`.
+    # The map knows the strip for the outermost wall; the front 0.4 m in front of it and
+    # beside it is then a cabinet, whatever the frames voted on it.
+    parts = _walls_room()
+    f_pts, f_nrm = parts["floor"]
+    seen = (f_pts[:, 0] > 0.4) | (f_pts[:, 1] > -1.1)
+    parts["floor"] = (f_pts[seen], f_nrm[seen])
+    parts["south"] = _grid((0.5, 0), (2, 1.0), 1, -1.5, (0, 1, 0))
+    parts["front"] = _grid((-1.9, 0), (0.4, 1.0), 1, -1.1, (0, 1, 0))
+    parts["side"] = _grid((-1.5, 0), (-1.1, 1.0), 0, 0.4, (1, 0, 0))
+    votes = {"west": FIRST_WALL, "east": FIRST_WALL, "front": FIRST_WALL}
+    lab, layout = _layout_of(parts, votes)
+    assert (lab["front"] == OTHER).all()
+    owners = [int(np.bincount(lab[k]).argmax()) for k in ("west", "east", "south")]
+    assert all(k >= FIRST_WALL for k in owners) and len(set(owners)) == 3
+    assert len(layout.walls) == 3
+    # Voted a wall as well, the strip says nothing against the frames' reading of the
+    # front: as in an L-shaped room, the front is a wall of its own.
+    lab, layout = _layout_of(parts, {**votes, "south": FIRST_WALL})
+    assert (lab["front"] >= FIRST_WALL).all() and len(np.unique(lab["front"])) == 1
+    assert len(layout.walls) == 4
+    # Within a recess's depth (0.15 m; a wall jog, an alcove): frames take the nearer,
+    # larger plane for the wall and the one behind for a recess in it by design, so their
+    # `other` on the strip does not overrule their wall votes on the front.
+    parts["front"] = _grid((-1.9, 0), (0.4, 1.0), 1, -1.35, (0, 1, 0))
+    parts["side"] = _grid((-1.5, 0), (-1.35, 1.0), 0, 0.4, (1, 0, 0))
+    lab, layout = _layout_of(parts, votes)
+    assert (lab["front"] >= FIRST_WALL).all() and len(np.unique(lab["front"])) == 1
