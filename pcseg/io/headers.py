@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import io
 import struct
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,8 +21,8 @@ from typing import BinaryIO
 
 from pcseg.errors import InputError
 
-__all__ = ["DEFAULT_MAX_PIXELS", "image_size", "max_pixels", "set_max_pixels", "pixel_limit",
-           "check_image_size"]
+__all__ = ["DEFAULT_MAX_PIXELS", "image_size", "jpeg_components", "max_pixels", "set_max_pixels",
+           "pixel_limit", "check_image_size"]
 
 #: The default limit: 40 million pixels (7300 x 5500), far above any RGB-D camera.
 DEFAULT_MAX_PIXELS = 40_000_000
@@ -80,6 +81,12 @@ def _png(f: BinaryIO) -> tuple[int, int] | None:
 
 
 def _jpeg(f: BinaryIO) -> tuple[int, int] | None:
+    sof = _jpeg_frame(f)
+    return None if sof is None else sof[:2]
+
+
+def _jpeg_frame(f: BinaryIO) -> tuple[int, int, int] | None:
+    """(width, height, components) from a JPEG's start-of-frame header."""
     f.seek(2)
     for _ in range(10000):  # a bound on the segments walked: no loop on a hostile file
         byte = f.read(1)
@@ -99,11 +106,11 @@ def _jpeg(f: BinaryIO) -> tuple[int, int] | None:
         if length < 2:
             return None
         if marker in _SOF:
-            body = f.read(5)
+            body = f.read(6)
             if len(body) < 5:
                 return None
             height, width = struct.unpack(">HH", body[1:5])
-            return width, height
+            return width, height, body[5] if len(body) > 5 else 0
         f.seek(length - 2, 1)
     return None
 
@@ -182,6 +189,28 @@ def _npy(f: BinaryIO) -> tuple[int, int] | None:
     if len(shape) < 2:
         return None
     return shape[1], shape[0]
+
+
+def jpeg_components(data: bytes | memoryview) -> int | None:
+    """The number of colour components a JPEG's frame header declares (1 grey, 3 YCbCr or
+    RGB, 4 CMYK), or None when ``data`` is not a JPEG or its header cannot be read.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents (only the header is read).
+
+    Returns
+    -------
+    int or None
+    """
+    if bytes(data[:2]) != b"\xff\xd8":
+        return None
+    try:
+        sof = _jpeg_frame(io.BytesIO(data))
+    except (struct.error, OverflowError, ValueError):
+        return None
+    return None if sof is None or sof[2] == 0 else sof[2]
 
 
 def image_size(path: str | Path) -> tuple[int, int] | None:

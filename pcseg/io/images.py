@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from pcseg.errors import InputError
-from pcseg.io.headers import check_image_size
+from pcseg.io.headers import check_image_size, jpeg_components
 
 __all__ = ["COLOR_SUFFIXES", "DEPTH_SUFFIXES", "INVALID_DEPTH", "read_color", "read_depth_raw",
            "swap_bytes", "invalid_depth_values", "depth_to_metres", "read_depth"]
@@ -127,10 +127,23 @@ _CODEC_PREFIXES = ("libpng", "libtiff", "TIFF", "Corrupt JPEG", "Premature end o
                    "imread_", "OpenCV")
 
 
-def _imread(path: Path, flags: int, what: str) -> np.ndarray:
+#: How a JPEG of 1 or 3 components is decoded: straight into RGB (libjpeg-turbo writes
+#: either order; a grey one has its grey in all three channels, as :func:`read_color`
+#: gives), without EXIF rotation, as ``IMREAD_UNCHANGED`` (which does not rotate either).
+_JPEG_RGB = cv2.IMREAD_COLOR_RGB | cv2.IMREAD_IGNORE_ORIENTATION
+
+
+def _imread(path: Path, flags: int, what: str,
+            rgb_jpeg: bool = False) -> tuple[np.ndarray, bool]:
+    """The decoded image and whether it is (H, W, 3) RGB already: with ``rgb_jpeg``, a
+    JPEG of 1 or 3 components is decoded straight into RGB (:data:`_JPEG_RGB`: one
+    colour-order pass less a frame); anything else as ``flags`` say."""
     # The header's size against --max-pixels first: decoding is what costs the memory.
     check_image_size(path, what)
     data = np.fromfile(str(path), dtype=np.uint8)
+    rgb = rgb_jpeg and jpeg_components(data) in (1, 3)
+    if rgb:
+        flags = _JPEG_RGB
     with _decoder_messages() as messages:
         try:
             img = cv2.imdecode(data, flags) if data.size else None
@@ -141,7 +154,7 @@ def _imread(path: Path, flags: int, what: str) -> np.ndarray:
         raise InputError(f"{what} file {str(path)!r} could not be decoded as an image{why}")
     if messages:
         log.debug("%s file %r: %s", what, str(path), "; ".join(dict.fromkeys(messages)))
-    return img
+    return img, rgb
 
 
 def read_color(path: str | Path) -> np.ndarray:
@@ -158,7 +171,9 @@ def read_color(path: str | Path) -> np.ndarray:
         RGB order.
     """
     path = _existing(path, "color", COLOR_SUFFIXES)
-    img = _imread(path, cv2.IMREAD_UNCHANGED, "color")
+    img, rgb = _imread(path, cv2.IMREAD_UNCHANGED, "color", rgb_jpeg=True)
+    if rgb:  # decoded as RGB already: no conversion pass
+        return img
     if img.dtype == np.uint16:
         img = (img >> 8).astype(np.uint8)
     if img.dtype != np.uint8:
@@ -209,7 +224,7 @@ def read_depth_raw(path: str | Path) -> np.ndarray:
             raise InputError(f"depth file {str(path)!r} has dtype {arr.dtype}; "
                              "expected a number type")
         return arr.astype(np.float32) if np.issubdtype(arr.dtype, np.floating) else arr
-    img = _imread(path, cv2.IMREAD_UNCHANGED, "depth")
+    img, _ = _imread(path, cv2.IMREAD_UNCHANGED, "depth")
     if img.ndim == 3:
         # Some tools save depth with three equal channels.
         if img.shape[2] >= 3 and np.array_equal(img[:, :, 0], img[:, :, 1]):

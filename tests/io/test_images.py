@@ -4,7 +4,9 @@ import cv2
 import numpy as np
 
 from pcseg.io import read_color, read_depth
-from tests.helpers import NYU
+from tests.helpers import NYU, SAMPLES
+
+SEVEN = SAMPLES / "sevenscenes_3"
 
 
 def test_depth_formats_agree(tmp_path):
@@ -27,6 +29,41 @@ def test_color_formats(tmp_path):
     np.testing.assert_array_equal(read_color(tmp_path / "c.ppm"), c)
     cv2.imwrite(str(tmp_path / "g.png"), c[:, :, 0])
     assert read_color(tmp_path / "g.png").shape == (480, 640, 3)
+
+
+def _color_as_before(path):
+    """read_color's pixels the long way: decoded as stored, then BGR -> RGB (or grey x 3)."""
+    img = cv2.imdecode(np.fromfile(str(path), np.uint8), cv2.IMREAD_UNCHANGED)
+    return np.repeat(img[:, :, None], 3, axis=2) if img.ndim == 2 else \
+        cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def test_jpeg_decoded_straight_to_rgb_is_the_same_image(tmp_path):
+    """JPEGs of 1 or 3 components decode into RGB directly; the pixels are those of the
+    decode-then-convert path, for every chroma subsampling, progressive or not, grey, and
+    a JPEG under a .png name (the content decides)."""
+    from pcseg.io.headers import jpeg_components
+    c = read_color(NYU / "rgb.png")[:-3, :-5]
+    bgr = cv2.cvtColor(c, cv2.COLOR_RGB2BGR)
+    files = sorted(SEVEN.glob("*.color.jpg"))
+    for samp in (cv2.IMWRITE_JPEG_SAMPLING_FACTOR_420, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_422,
+                 cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444):
+        for prog in (0, 1):
+            path = tmp_path / f"c{samp}_{prog}.jpg"
+            cv2.imwrite(str(path), bgr, [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, samp,
+                                         cv2.IMWRITE_JPEG_PROGRESSIVE, prog])
+            files.append(path)
+    cv2.imwrite(str(tmp_path / "g.jpg"), c[:, :, 1])
+    (tmp_path / "j.png").write_bytes((tmp_path / "g.jpg").read_bytes())
+    files += [tmp_path / "g.jpg", tmp_path / "j.png"]
+    for path in files:
+        got = read_color(path)
+        assert got.dtype == np.uint8 and got.ndim == 3 and got.flags.c_contiguous
+        np.testing.assert_array_equal(got, _color_as_before(path))
+    assert jpeg_components((tmp_path / "g.jpg").read_bytes()) == 1
+    assert jpeg_components(files[0].read_bytes()) == 3
+    assert jpeg_components((NYU / "rgb.png").read_bytes()) is None
+    assert jpeg_components(b"\xff\xd8\xff") is None
 
 
 def test_invalid_depth_sentinels_are_holes(tmp_path):
