@@ -8,8 +8,9 @@ means the same surface family in every frame), given its pose by a
 fused: depth and colour into the TSDF, its labels as votes. Only the previous frame and
 the voxel map are held, so memory grows with the mapped volume, not with the frames.
 
-Keyframes (``fuse_every`` n > 1): only every n-th frame is labeled, tracked and fused; the
-frames between are passed over before labeling, and odometry runs from keyframe to keyframe.
+Keyframes (``fuse_every`` n > 1): only every n-th frame and the last one are labeled,
+tracked and fused; the frames between are passed over before labeling, and odometry runs
+from keyframe to keyframe.
 :func:`keyframe_listing` strides a :class:`~pcseg.pipeline.sequence.ListedFrames` so that
 they are not even read (what ``pcseg map`` does).
 """
@@ -113,11 +114,13 @@ def auto_label_stride(voxel_size_m: float, fx: float, range_m: float = 2.5) -> i
 
 
 def keyframe_listing(listed: ListedFrames, every: int) -> ListedFrames:
-    """Every ``every``-th frame of a listing, the first included, as a new listing of the
-    same sequence: the frames between are never read (nor decoded).
+    """Every ``every``-th frame of a listing from the first, and the last, as a new listing
+    of the same sequence: the frames between are never read (nor decoded).
 
-    Keyframes are fixed positions in the list: an unreadable keyframe is skipped (and
-    recorded in the new listing's ``skipped``), not replaced by its neighbour.
+    The last frame is a keyframe too, so that the map reaches the end of the capture and a
+    capture shorter than ``every`` still has two. Keyframes are fixed positions in the
+    list: an unreadable keyframe is skipped (and recorded in the new listing's
+    ``skipped``), not replaced by its neighbour.
 
     Parameters
     ----------
@@ -132,13 +135,17 @@ def keyframe_listing(listed: ListedFrames, every: int) -> ListedFrames:
     if int(every) != every or every < 1:
         raise InputError(f"keyframe interval is {every!r}; expected an integer >= 1")
     keyed = ListedFrames(listed.sequence)
-    keyed.indices = listed.indices[::int(every)]
+    keys = listed.indices[::int(every)]
+    if len(keys) and keys[-1] != listed.indices[-1]:
+        keys = [*keys, listed.indices[-1]]
+    keyed.indices = keys
     return keyed
 
 
 class _Keyframes:
-    """Every ``every``-th frame of ``frames`` (the first included); the others are dropped
-    as they come, before anything is done with them.
+    """Every ``every``-th frame of ``frames`` from the first, and the last; the others are
+    dropped as they come, before anything is done with them (the latest one is held until
+    the next comes: it may be the last).
 
     Attributes
     ----------
@@ -154,11 +161,18 @@ class _Keyframes:
         self.seen = 0
 
     def __iter__(self) -> Iterator[Frame]:
+        held = None
         for i, frame in enumerate(self.frames):
             self.seen = i + 1
             if i % self.every == 0:
+                held = None
                 self.positions.append(i)
                 yield frame
+            else:
+                held = frame
+        if held is not None:
+            self.positions.append(self.seen - 1)
+            yield held
 
 
 def _up_world(step: FrameStep, pose: np.ndarray) -> np.ndarray | None:
@@ -198,9 +212,9 @@ def fuse_capture(frames: Iterable[Frame], config: LabelConfig | None = None, *,
     label_stride : int, optional
         Votes from every n-th pixel; default :func:`auto_label_stride`.
     fuse_every : int
-        Label, track and fuse every n-th frame of ``frames`` (keyframes; the first is one);
-        the frames between are dropped before labeling, and odometry runs between
-        consecutive keyframes. They are still produced by ``frames``: to have them not
+        Label, track and fuse every n-th frame of ``frames`` from the first, and the last
+        (keyframes); the frames between are dropped before labeling, and odometry runs
+        between consecutive keyframes. They are still produced by ``frames``: to have them not
         even read, pass ``keyframe_listing(listed, n)`` and ``fuse_every=1`` instead.
     on_step : callable, optional
         Called with every labeled :class:`~pcseg.pipeline.sequence.FrameStep`.

@@ -13,7 +13,8 @@ def map(input: str | Path, out: str | Path | None = None, return_map: bool = Fal
         **options: Any) -> Any:
     """A labeled 3D map of a whole capture.
 
-    The same work as ``pcseg map``: every frame of the sequence folder is labeled (as
+    The same work as ``pcseg map``: the keyframes of the sequence folder (every
+    ``fuse_every``-th frame; the frames between are not read) are labeled (as
     ``pcseg.label_sequence`` does) and fused into a TSDF voxel map whose surface points
     carry the label their frames agree on and a confidence. The map frame is
     gravity-aligned: z up, the floor at z = 0.
@@ -31,8 +32,9 @@ def map(input: str | Path, out: str | Path | None = None, return_map: bool = Fal
         ``to_open3d()`` is the mesh).
     **options
         Options of ``pcseg map`` by name (``labels="structure"`` (default) or
-        ``"segments"``, ``voxel_size=0.02`` metres, ``depth_max``, ``fuse_every``,
-        ``no_poses``, ``max_frames``, ...); ``no_progress`` defaults to True here.
+        ``"segments"``, ``voxel_size=0.02`` metres, ``depth_max``, ``fuse_every`` (the
+        keyframe interval, in input frames), ``no_poses``, ``max_frames`` (input frames,
+        keyframes or not), ...); ``no_progress`` defaults to True here.
 
     Returns
     -------

@@ -94,10 +94,8 @@ def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
                          f"frames, --start {o.start}); expected at least 2")
     in_range = len(listed)
     # The frames between keyframes are left out of the listing: never read nor decoded.
+    # The first and the last frame are keyframes, so there are two.
     listed = keyframe_listing(listed, o.fuse_every)
-    if len(listed) < 2:
-        raise InputError(f"{o.input}: {len(listed)} keyframe(s) in the {in_range} frames to "
-                         f"map at --fuse-every {o.fuse_every}; expected at least 2")
     make_model = structure_model_maker(config, o.max_walls, prior=model) \
         if o.labels == "structure" else None
     model = None if make_model else model  # a structure prior goes with make_model

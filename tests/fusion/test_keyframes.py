@@ -55,38 +55,45 @@ def test_an_unreadable_frame_between_keyframes_costs_nothing(synth_capture, tmp_
 
     every1, every2 = summary(1), summary(2)
     assert every1["frames_skipped"] == 1 and every1["skipped"][0]["name"] == "000001"
-    assert every1["frames_used"] == 5 and every1["frames_between_keyframes"] == 0
-    assert every2["frames_skipped"] == 0 and every2["frames_used"] == 3
-    assert every2["frames_between_keyframes"] == 3 and every2["frames_input"] == 6
+    assert every1["frames_used"] == 6 - 1 and every1["frames_between_keyframes"] == 0
+    # Keyframes 0, 2, 4 and the last, 5.
+    assert every2["frames_skipped"] == 0 and every2["frames_used"] == 4
+    assert every2["frames_between_keyframes"] == 2 and every2["frames_input"] == 6
 
 
-def test_too_few_keyframes_is_bad_input(synth_capture, tmp_path):
+def test_the_last_frame_is_a_keyframe_too(synth_capture, tmp_path):
+    """Three frames at --fuse-every 3 map their first and last (the map reaches the end of
+    the capture, and a capture shorter than N still maps)."""
     folder, _ = synth_capture
-    with pytest.raises(InputError, match=r"1 keyframe\(s\) in the 3 frames.*--fuse-every 3"):
-        map_job({"input": str(folder), "max_frames": 3, "fuse_every": 3,
-                 "no_progress": True}, tmp_path / "o")
-    assert not (tmp_path / "o").exists()
+    out = tmp_path / "o"
+    result = map_job({"input": str(folder), "max_frames": 3, "fuse_every": 3,
+                      "voxel_size": VOXEL_M, "no_render": True, "no_progress": True}, out)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames_used"] == 2 and s["frames_between_keyframes"] == 1
+    assert len(result.map.camera_poses) == 2
 
 
 def test_fuse_capture_labels_only_every_nth_frame_of_any_iterable(synth_capture):
     folder, _ = synth_capture
     seq = open_sequence(folder)
-    frames = [seq[i] for i in range(7)]
+    frames = [seq[i] for i in range(8)]
     labeled = []
     capture = fuse_capture(iter(frames), n_labels=3, voxel_size_m=VOXEL_M, fuse_every=3,
                            on_step=lambda step: labeled.append(step.frame.name))
-    assert labeled == [frames[i].name for i in (0, 3, 6)]
-    assert capture.labeled == 3 and capture.between_keyframes == 4
-    assert [f.index for f in capture.frames] == [0, 3, 6]
+    # Every 3rd from the first, and the last.
+    assert labeled == [frames[i].name for i in (0, 3, 6, 7)]
+    assert capture.labeled == 4 and capture.between_keyframes == 4
+    assert [f.index for f in capture.frames] == [0, 3, 6, 7]
     assert [f.name for f in capture.frames] == labeled
 
 
 def test_keyframe_listing_keeps_positions_and_the_sequence(synth_capture):
     seq = open_sequence(synth_capture[0])
-    listed = ListedFrames(seq, 2, 11)
+    listed = ListedFrames(seq, 2, 12)
     keyed = keyframe_listing(listed, 4)
-    assert list(keyed.indices) == [2, 6, 10] and keyed.sequence is seq
-    assert [f.meta["index"] for f in keyed] == [2, 6, 10]
+    assert list(keyed.indices) == [2, 6, 10, 11] and keyed.sequence is seq
+    assert [f.meta["index"] for f in keyed] == [2, 6, 10, 11]
+    assert list(keyframe_listing(ListedFrames(seq, 2, 11), 4).indices) == [2, 6, 10]
     assert list(keyframe_listing(listed, 1).indices) == list(listed.indices)
     with pytest.raises(InputError, match="expected an integer >= 1"):
         keyframe_listing(listed, 0)
