@@ -47,75 +47,95 @@ def _coarsen_kernel(unary, valid, tie_labels, tie_weight, w_right, w_down, out_u
     h2, w2 = out_valid.shape
     n_ties = tie_labels.shape[0]
     for br in range(h2):
-        r0 = 2 * br
+        r0, r1 = 2 * br, 2 * br + 1
         for bc in range(w2):
-            c0 = 2 * bc
-            if (r0 + 1 < h and c0 + 1 < w and valid[r0, c0] and valid[r0, c0 + 1]
-                    and valid[r0 + 1, c0] and valid[r0 + 1, c0 + 1]):
-                # The common case, a full block: one write per label.
-                for j in range(k):
-                    out_unary[br, bc, j] = (unary[r0, c0, j] + unary[r0, c0 + 1, j]
-                                            + unary[r0 + 1, c0, j] + unary[r0 + 1, c0 + 1, j])
-                any_valid = True
-            else:
-                for j in range(k):
-                    out_unary[br, bc, j] = 0.0
-                any_valid = False
-                for r in range(r0, min(r0 + 2, h)):
-                    for c in range(c0, min(c0 + 2, w)):
-                        if valid[r, c]:
-                            any_valid = True
-                            for j in range(k):
-                                out_unary[br, bc, j] += unary[r, c, j]
-            out_valid[br, bc] = any_valid
-            # A tie adds its weight to every label but the reference: the block's total
-            # tie weight once per label, and one subtraction per pixel.
-            spread = 0.0
-            if (any_valid and n_ties == 1 and r0 + 1 < h and c0 + 1 < w
-                    and valid[r0, c0] and valid[r0, c0 + 1] and valid[r0 + 1, c0]
-                    and valid[r0 + 1, c0 + 1] and tie_labels[0, r0, c0] >= 0
-                    and tie_labels[0, r0, c0 + 1] == tie_labels[0, r0, c0]
-                    and tie_labels[0, r0 + 1, c0] == tie_labels[0, r0, c0]
-                    and tie_labels[0, r0 + 1, c0 + 1] == tie_labels[0, r0, c0]):
-                # The common case, a full block tied to one label: the same subtractions
-                # in the same order as below, on a local instead of through memory (four
-                # dependent stores and loads of one element otherwise).
+            c0, c1 = 2 * bc, 2 * bc + 1
+            full = (r1 < h and c1 < w and valid[r0, c0] and valid[r0, c1] and valid[r1, c0]
+                    and valid[r1, c1])
+            # The common cases, a full block with no tie or tied to one label throughout:
+            # each label's sum, tie, spread and the argmin in one pass, one write a label.
+            # The same operations in the same order and precision as the general case
+            # below (float32 sums and tie subtractions, the float64 spread added last).
+            ref = -1
+            simple = full and n_ties == 0
+            if full and n_ties == 1:
                 ref = tie_labels[0, r0, c0]
-                x = out_unary[br, bc, ref]
-                for r in range(r0, r0 + 2):
-                    for c in range(c0, c0 + 2):
-                        spread += tie_weight[0, r, c]
-                        x -= tie_weight[0, r, c]
-                out_unary[br, bc, ref] = x
+                simple = (ref >= 0 and tie_labels[0, r0, c1] == ref
+                          and tie_labels[0, r1, c0] == ref and tie_labels[0, r1, c1] == ref)
+            if simple:
+                spread = 0.0
+                t00 = t01 = t10 = t11 = np.float32(0.0)
+                if ref >= 0:
+                    t00, t01 = tie_weight[0, r0, c0], tie_weight[0, r0, c1]
+                    t10, t11 = tie_weight[0, r1, c0], tie_weight[0, r1, c1]
+                    spread += t00
+                    spread += t01
+                    spread += t10
+                    spread += t11
+                b = 0
+                least = np.float32(0.0)
+                for j in range(k):
+                    x = unary[r0, c0, j] + unary[r0, c1, j] + unary[r1, c0, j] + unary[r1, c1, j]
+                    if j == ref:
+                        x -= t00
+                        x -= t01
+                        x -= t10
+                        x -= t11
+                    v = np.float32(x + spread) if spread != 0.0 else x
+                    out_unary[br, bc, j] = v
+                    if j == 0 or v < least:
+                        least = v
+                        b = j
+                out_valid[br, bc] = True
+                out_best[br, bc] = b
             else:
+                if full:
+                    for j in range(k):
+                        out_unary[br, bc, j] = (unary[r0, c0, j] + unary[r0, c1, j]
+                                                + unary[r1, c0, j] + unary[r1, c1, j])
+                    any_valid = True
+                else:
+                    for j in range(k):
+                        out_unary[br, bc, j] = 0.0
+                    any_valid = False
+                    for r in range(r0, min(r0 + 2, h)):
+                        for c in range(c0, min(c0 + 2, w)):
+                            if valid[r, c]:
+                                any_valid = True
+                                for j in range(k):
+                                    out_unary[br, bc, j] += unary[r, c, j]
+                out_valid[br, bc] = any_valid
+                # A tie adds its weight to every label but the reference: the block's total
+                # tie weight once per label, and one subtraction per pixel.
+                spread = 0.0
                 for r in range(r0, min(r0 + 2, h)):
                     for c in range(c0, min(c0 + 2, w)):
                         if valid[r, c]:
                             for t in range(n_ties):
-                                ref = tie_labels[t, r, c]
-                                if ref >= 0:
+                                p = tie_labels[t, r, c]
+                                if p >= 0:
                                     spread += tie_weight[t, r, c]
-                                    out_unary[br, bc, ref] -= tie_weight[t, r, c]
-            if spread != 0.0:
-                for j in range(k):
-                    out_unary[br, bc, j] += spread
+                                    out_unary[br, bc, p] -= tie_weight[t, r, c]
+                if spread != 0.0:
+                    for j in range(k):
+                        out_unary[br, bc, j] += spread
+                b = -1
+                if any_valid:
+                    b = 0
+                    for j in range(1, k):
+                        if out_unary[br, bc, j] < out_unary[br, bc, b]:
+                            b = j
+                out_best[br, bc] = b
             if bc < w2 - 1:
-                acc = w_right[r0, c0 + 1]
-                if r0 + 1 < h:
-                    acc += w_right[r0 + 1, c0 + 1]
+                acc = w_right[r0, c1]
+                if r1 < h:
+                    acc += w_right[r1, c1]
                 out_right[br, bc] = acc
             if br < h2 - 1:
-                acc = w_down[r0 + 1, c0]
-                if c0 + 1 < w:
-                    acc += w_down[r0 + 1, c0 + 1]
+                acc = w_down[r1, c0]
+                if c1 < w:
+                    acc += w_down[r1, c1]
                 out_down[br, bc] = acc
-            b = -1
-            if any_valid:
-                b = 0
-                for j in range(1, k):
-                    if out_unary[br, bc, j] < out_unary[br, bc, b]:
-                        b = j
-            out_best[br, bc] = b
 
 
 def _coarsen_numba(terms: EnergyTerms) -> EnergyTerms:
