@@ -332,7 +332,10 @@ class _SequenceRun:
         self.progress = None
         self._writing: str | None = None  # a frame's files being written, not yet recorded
         self._t_start = time.perf_counter()
-        self.writer = BackgroundWriter(max_pending=WRITE_AHEAD)
+        from pcseg.pipeline.sequence import spare_cpu
+
+        # On one CPU the writes are made inline: a writer thread there overlaps nothing.
+        self.writer = BackgroundWriter(max_pending=WRITE_AHEAD, threaded=spare_cpu())
 
     def stop_writer(self) -> None:
         """Stop the background writer, its errors ignored (the run failed already)."""

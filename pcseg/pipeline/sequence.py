@@ -13,14 +13,16 @@ the sequence length. For each frame:
 4. flicker against the warped previous labels is measured whatever the clique mode, so
    that runs with different modes compare.
 
-By default the next frame is read and its cloud and features
-(:func:`pcseg.pipeline.frame_inputs`, which do not depend on the previous labels) are
-computed on one worker thread while the current frame is labeled (``read_ahead``): the
-image decoding, Open3D, OpenCV and the compiled kernels release the GIL, so on a second
-core this work leaves the labeling loop's wall time; the CPU time is the same, and the
-labels are identical (the same functions on the same inputs). Frames above
-:data:`READ_AHEAD_MAX_PIXELS` are only read ahead, not prepared, so that a big frame's
-features are not held twice.
+When the process may run on more than one CPU (:func:`spare_cpu`), the next frame is
+read and its cloud and features (:func:`pcseg.pipeline.frame_inputs`, which do not depend
+on the previous labels) are computed on one worker thread while the current frame is
+labeled (``read_ahead``): the image decoding, Open3D, OpenCV and the compiled kernels
+release the GIL, so on a second core this work leaves the labeling loop's wall time, and
+the labels are identical (the same functions on the same inputs). On one CPU the worker
+would overlap nothing and the switching between the threads costs CPU time of its own
+(about 3-7 ms a 7-Scenes frame, issue 14), so there everything runs on the calling thread.
+Frames above :data:`READ_AHEAD_MAX_PIXELS` are only read ahead, not prepared, so that a
+big frame's features are not held twice.
 
 :class:`ListedFrames` reads a :class:`pcseg.io.Sequence`'s frames by their index in its
 list, skipping (and recording) those that cannot be read or do not fit, so that every
@@ -31,6 +33,7 @@ a gap in the numbering, not a shift.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -53,7 +56,7 @@ from pcseg.temporal import (
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FrameStep", "ListedFrames", "label_sequence", "summarize_flicker"]
+__all__ = ["FrameStep", "ListedFrames", "label_sequence", "spare_cpu", "summarize_flicker"]
 
 #: ``Frame.meta`` key of a frame's index in its listed sequence (set by :class:`ListedFrames`).
 INDEX_KEY = "index"
@@ -62,6 +65,15 @@ INDEX_KEY = "index"
 #: flight are about 60 bytes a pixel (18 MB at 640x480, 700 MB at 12 MP) on top of the
 #: frame being labeled.
 READ_AHEAD_MAX_PIXELS = 4_000_000
+
+
+def spare_cpu() -> bool:
+    """Whether this process may run on more than one CPU (its affinity mask, else the CPU
+    count), so that work on a second thread can overlap the labeling."""
+    try:
+        return len(os.sched_getaffinity(0)) > 1
+    except (AttributeError, OSError):  # no affinity masks on this platform
+        return (os.cpu_count() or 1) > 1
 
 
 class ListedFrames:
@@ -179,7 +191,7 @@ def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
                    clique_mode: str = "warped", model: LabelModel | None = None,
                    later_rounds: int = 1, use_poses: bool = True, measure_flicker: bool = True,
                    make_model: Callable[[Frame, FrameInputs], LabelModel] | None = None,
-                   read_ahead: bool = True) -> Iterator[FrameStep]:
+                   read_ahead: bool | None = None) -> Iterator[FrameStep]:
     """Label frames in order.
 
     Parameters
@@ -203,10 +215,11 @@ def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
         ``make_model(frame, inputs) -> model`` builds the first frame's model from its
         :func:`pcseg.pipeline.frame_inputs` when ``model`` is None (e.g.
         :func:`pcseg.structure.prepare_structure`).
-    read_ahead : bool
+    read_ahead : bool, optional
         Read the next frame and compute its cloud and features on a worker thread while
         the current one is labeled (module docstring); False does everything on the
-        calling thread. The labels are the same either way.
+        calling thread. Default: when :func:`spare_cpu`. The labels are the same either
+        way.
 
     Yields
     ------
@@ -217,7 +230,7 @@ def label_sequence(frames: Iterable[Frame], config: LabelConfig | None = None,
     config = config or LabelConfig()
     later = LabelConfig(**{**config.to_dict(), "rounds": later_rounds})
     return _steps(frames, config, later, clique_mode, model, use_poses, measure_flicker,
-                  make_model, read_ahead)
+                  make_model, spare_cpu() if read_ahead is None else read_ahead)
 
 
 def _prepared(frame: Frame, config: LabelConfig) -> FrameInputs | None:

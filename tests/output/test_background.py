@@ -55,3 +55,21 @@ def test_a_failed_write_is_raised_in_the_caller_and_stops_later_writes():
         writer.submit(done.append, 2)
     with pytest.raises(ValueError):
         BackgroundWriter(max_pending=0)
+
+
+def test_unthreaded_writer_writes_in_submit_and_raises_there():
+    seen = []
+    writer = BackgroundWriter(threaded=False)
+    writer.submit(lambda: seen.append(threading.current_thread().name))
+    assert seen == [threading.current_thread().name]  # done before submit returned
+
+    def fail():
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match="No space left"):
+        writer.submit(fail)
+    writer.drain()
+    writer.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        writer.submit(seen.append, 2)
+    assert not [t for t in threading.enumerate() if t.name == "pcseg-writer"]

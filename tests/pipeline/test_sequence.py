@@ -78,14 +78,42 @@ def test_reading_ahead_gives_the_same_labels_and_leaves_no_thread():
 
     frames = synthetic_frames(4)
     cfg = LabelConfig(segments=3)
-    ahead = [s.result.labels for s in label_sequence(frames, cfg, "warped")]
+    ahead = [s.result.labels for s in label_sequence(frames, cfg, "warped", read_ahead=True)]
     inline = [s.result.labels for s in label_sequence(frames, cfg, "warped", read_ahead=False)]
     assert all(np.array_equal(a, b) for a, b in zip(ahead, inline, strict=True))
     # Closed after one frame: the worker (which had the next frame in flight) is gone.
-    steps = label_sequence(frames, cfg, "warped")
+    steps = label_sequence(frames, cfg, "warped", read_ahead=True)
     next(steps)
     steps.close()
     assert not [t for t in threading.enumerate() if t.name.startswith("pcseg-read-ahead")]
+
+
+def test_no_read_ahead_thread_on_one_cpu(monkeypatch):
+    """Pinned to one CPU, the frames are prepared on the calling thread (a worker there
+    overlaps nothing); with a spare CPU, on the worker."""
+    import threading
+
+    from pcseg.pipeline import frame as frame_module
+    from pcseg.pipeline import sequence
+
+    seen = []
+    real = sequence.frame_inputs
+
+    def record(frame, config=None):
+        seen.append(threading.current_thread().name)
+        return real(frame, config)
+
+    # Prepared ahead (the sequence's worker) or by label_frame itself.
+    monkeypatch.setattr(sequence, "frame_inputs", record)
+    monkeypatch.setattr(frame_module, "frame_inputs", record)
+    frames = synthetic_frames(2)
+    cfg = LabelConfig(segments=2, levels=1, rounds=1)
+    for cpus, where in (({0}, "MainThread"), ({0, 1}, "pcseg-read-ahead")):
+        monkeypatch.setattr(sequence.os, "sched_getaffinity", lambda pid, c=cpus: c)
+        assert sequence.spare_cpu() == (len(cpus) > 1)
+        seen.clear()
+        list(label_sequence(frames, cfg, "none"))
+        assert len(seen) == 2 and all(name.startswith(where) for name in seen)
 
 
 def test_an_error_preparing_a_frame_read_ahead_comes_when_that_frame_is_due():
@@ -94,7 +122,8 @@ def test_an_error_preparing_a_frame_read_ahead_comes_when_that_frame_is_due():
     frames = synthetic_frames(3)
     bad = frames[1]
     frames[1] = type(bad)(bad.color, np.zeros_like(bad.depth_m), bad.intrinsics, name="empty")
-    steps = label_sequence(frames, LabelConfig(segments=3, levels=1, rounds=1), "none")
+    steps = label_sequence(frames, LabelConfig(segments=3, levels=1, rounds=1), "none",
+                           read_ahead=True)
     first = next(steps)  # frame 1 is already prepared (and failed) on the worker
     assert first.index == 0
     with pytest.raises(InputError, match="empty: no pixel has both a depth and a normal"):
