@@ -192,9 +192,10 @@ def gaussian_cost(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarra
 @kernel
 def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, row, least):
     """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
-    with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``best[s]``
-    receives the label of least unary (the first of equal ones; -1 on invalid pixels).
-    Scratch ``z`` (6, W), ``row`` (K, W) and ``least`` (W,) float32."""
+    with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``out`` is the
+    (H, W, K) result as its (H, W * K) view. ``best[s]`` receives the label of least unary
+    (the first of equal ones; -1 on invalid pixels). Scratch ``z`` (6, W), ``row`` (K, W)
+    and ``least`` (W,) float32."""
     h, w, _ = x.shape
     k = mean.shape[0]
     # Row by row through planar buffers: the loop over a row's pixels is then contiguous
@@ -217,33 +218,37 @@ def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, ro
                 d3, d4, d5 = z[3, q] - m3, z[4, q] - m4, z[5, q] - m5
                 v = (cj + d0 * d0 * i0 + d1 * d1 * i1 + d2 * d2 * i2 + d3 * d3 * i3
                      + d4 * d4 * i4 + d5 * d5 * i5)
-                row[j, q] = v
+                # Invalid pixels' unaries are 0: a select here, not a branch per pixel
+                # and label when the row is copied out.
+                row[j, q] = v if valid[r, q] else np.float32(0.0)
                 if j == 0:
                     least[q] = v
                     best[r, q] = 0
                 elif v < least[q]:
                     least[q] = v
                     best[r, q] = j
+        # Interleaved into the output row label by label (a strided store, no branch),
+        # rather than pixel by pixel with a short inner loop over the labels.
+        for j in range(k):
+            for q in range(w):
+                out[r, q * k + j] = row[j, q]
         for q in range(w):
             if not valid[r, q]:
-                for j in range(k):
-                    out[r, q, j] = 0.0
                 best[r, q] = -1
-            else:
-                for j in range(k):
-                    out[r, q, j] = row[j, q]
 
 
 def _unaries_numba(model: ClassModel, lab: np.ndarray, normals: np.ndarray,
                    valid: np.ndarray, best: np.ndarray | None = None,
                    temperature: float = 1.0) -> np.ndarray:
-    u = np.empty(lab.shape[:2] + (model.n_labels,), dtype=np.float32)
+    h, w = valid.shape
+    u = np.empty((h, w, model.n_labels), dtype=np.float32)
     std = np.concatenate([model.color_std, model.normal_std], axis=1)
     mean = np.concatenate([model.color_mean, model.normal_mean], axis=1)
     inv, const = _gaussian_constants(std, check_temperature(temperature))
     _gaussian_unaries_kernel(np.ascontiguousarray(lab, dtype=np.float32),
                              np.ascontiguousarray(normals, dtype=np.float32), valid,
-                             mean.astype(np.float32), inv, const, u,
+                             mean.astype(np.float32), inv, const,
+                             u.reshape(h, w * model.n_labels),
                              np.empty(valid.shape, np.int32) if best is None else best,
                              np.empty((6, valid.shape[1]), np.float32),
                              np.empty((model.n_labels, valid.shape[1]), np.float32),
