@@ -36,15 +36,15 @@ def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_
                          zbuf):
     """Project labeled points into another camera, keep the nearest per pixel, and keep it
     only where its depth agrees with ``depth`` (see :func:`warp_labels`). ``out`` (H2, W2)
-    int32 receives the labels and ``zbuf`` (H2, W2) float64 is scratch, both filled here
-    (taken from the caller: a numpy call inside a kernel is compiled on its own, which the
-    first run pays for; ``np.full`` outside costs a pass of its own)."""
+    int32 receives the labels and ``zbuf`` (H2, W2) float64 is scratch (taken from the
+    caller: a numpy call inside a kernel is compiled on its own, which the first run pays
+    for). ``zbuf`` needs no filling: a pixel's depth is read only once a point landed on
+    it, and ``out`` < 0 says none did yet (labels of points are >= 0)."""
     h, w = labels.shape
     h2, w2 = depth.shape
     for v in range(h2):
         for u in range(w2):
             out[v, u] = -1
-            zbuf[v, u] = np.inf
     for r in range(h):
         for c in range(w):
             lab = labels[r, c]
@@ -58,7 +58,7 @@ def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_
                 continue
             u = int(np.rint(fx * x / z + cx))
             v = int(np.rint(fy * y / z + cy))
-            if 0 <= u < w2 and 0 <= v < h2 and z < zbuf[v, u]:
+            if 0 <= u < w2 and 0 <= v < h2 and (out[v, u] < 0 or z < zbuf[v, u]):
                 zbuf[v, u] = z
                 out[v, u] = lab
     for v in range(h2):
