@@ -32,58 +32,57 @@ def _edge_strength_kernel(nf, valid, planes, horiz, horiz_n, vert, vert_n, out):
     # loop below). Each neighbour pair's term is computed once for both pixels (the
     # products commute, so it is bit-identical either way). A missing or invalid
     # neighbour adds +0.0 and no count, which leaves the sum bit-identical to skipping
-    # it and keeps the loops free of branches, so that they vectorise.
-    left, right, pair = horiz[:w], horiz[1:], horiz[1:w]
-    left_n, right_n, pair_n = horiz_n[:w], horiz_n[1:], horiz_n[1:w]
+    # it and keeps the loops free of branches, so that they vectorise. Every buffer is
+    # indexed, never sliced: each row or slice view is lowered as an array of its own
+    # (bounds, strides, reference counts), and the views were half of this kernel's
+    # compile time (issue 14).
     for r in range(h):
-        # planes[r % 2] holds row r, the other one row r + 1.
-        cur, below = planes[r % 2], planes[(r + 1) % 2]
+        # planes[cur] holds row r, planes[below] row r + 1; horiz[c + 1] is the pair
+        # (c, c + 1) of row r (horiz[0] and horiz[w] stay 0); vert[down] pairs row r
+        # with row r + 1, vert[up] row r - 1 with row r.
+        cur = r & 1
+        below = 1 - cur
         if r == 0:
-            row = nf[0]
             for c in range(w):
-                cur[0, c] = row[3 * c]
-                cur[1, c] = row[3 * c + 1]
-                cur[2, c] = row[3 * c + 2]
+                planes[cur, 0, c] = nf[0, 3 * c]
+                planes[cur, 1, c] = nf[0, 3 * c + 1]
+                planes[cur, 2, c] = nf[0, 3 * c + 2]
         if r < h - 1:
-            row = nf[r + 1]
             for c in range(w):
-                below[0, c] = row[3 * c]
-                below[1, c] = row[3 * c + 1]
-                below[2, c] = row[3 * c + 2]
-        ax, ay, az = cur[0], cur[1], cur[2]
-        bx, by, bz = cur[0][1:], cur[1][1:], cur[2][1:]
-        va, vb = valid[r], valid[r][1:]
+                planes[below, 0, c] = nf[r + 1, 3 * c]
+                planes[below, 1, c] = nf[r + 1, 3 * c + 1]
+                planes[below, 2, c] = nf[r + 1, 3 * c + 2]
         for c in range(w - 1):
-            ok = va[c] & vb[c]
-            pair[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
-            pair_n[c] = 1.0 if ok else 0.0
-        # vert[r % 2] pairs row r with row r + 1; the other one, row r - 1 with row r.
-        up, up_n = vert[(r + 1) % 2], vert_n[(r + 1) % 2]
-        down, down_n = vert[r % 2], vert_n[r % 2]
+            ok = valid[r, c] & valid[r, c + 1]
+            horiz[c + 1] = (1.0 - (planes[cur, 0, c] * planes[cur, 0, c + 1]
+                                   + planes[cur, 1, c] * planes[cur, 1, c + 1]
+                                   + planes[cur, 2, c] * planes[cur, 2, c + 1])) if ok else 0.0
+            horiz_n[c + 1] = 1.0 if ok else 0.0
+        up, down = below, cur
         if r == 0:
             for c in range(w):
-                up[c] = 0.0
-                up_n[c] = 0.0
+                vert[up, c] = 0.0
+                vert_n[up, c] = 0.0
         if r < h - 1:
-            bx, by, bz = below[0], below[1], below[2]
-            vb = valid[r + 1]
             for c in range(w):
-                ok = va[c] & vb[c]
-                down[c] = (1.0 - (ax[c] * bx[c] + ay[c] * by[c] + az[c] * bz[c])) if ok else 0.0
-                down_n[c] = 1.0 if ok else 0.0
+                ok = valid[r, c] & valid[r + 1, c]
+                vert[down, c] = (1.0 - (planes[cur, 0, c] * planes[below, 0, c]
+                                        + planes[cur, 1, c] * planes[below, 1, c]
+                                        + planes[cur, 2, c] * planes[below, 2, c])) if ok \
+                    else 0.0
+                vert_n[down, c] = 1.0 if ok else 0.0
         else:
             for c in range(w):
-                down[c] = 0.0
-                down_n[c] = 0.0
-        o = out[r]
+                vert[down, c] = 0.0
+                vert_n[down, c] = 0.0
         for c in range(w):
-            acc = left[c] + right[c] + up[c] + down[c]
-            n = left_n[c] + right_n[c] + up_n[c] + down_n[c]
+            acc = horiz[c] + horiz[c + 1] + vert[up, c] + vert[down, c]
+            n = horiz_n[c] + horiz_n[c + 1] + vert_n[up, c] + vert_n[down, c]
             # np.divide: `/` would add numba's zero-divisor branch. No neighbour: 0 / 1.
             mean = np.divide(acc, n if n > 1.0 else 1.0)
             # Clamped as min(max(mean, 0), 2) would, NaN included.
             mean = 0.0 if 0.0 > mean else mean
-            o[c] = 2.0 if mean > 2.0 else mean
+            out[r, c] = 2.0 if mean > 2.0 else mean
 
 
 def _normal_edge_strength_numba(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -27,24 +27,24 @@ def _nearest_region_kernel(comp, nearest, valid, out, sizes, ids):
     h, w = comp.shape
     # ids[k] = component of the k-th inner pixel. Written for every pixel and advanced
     # only past inner ones: no branch.
+    # Arrays are indexed, not taken a row at a time: a row view is lowered as an array
+    # of its own (shape, strides, reference counts), compiled for every use (issue 14).
     k = 0
     for r in range(h):
-        cr = comp[r]
         for c in range(w):
-            ids[k] = cr[c] - 1
-            k += cr[c] > 0
+            ids[k] = comp[r, c] - 1
+            k += comp[r, c] > 0
     if w == 0:
         return
     for r in range(h):
-        nr, vr, o = nearest[r], valid[r], out[r]
         for c in range(w):
-            o[c] = ids[nr[c] - 1] if vr[c] else -1
+            out[r, c] = ids[nearest[r, c] - 1] if valid[r, c] else -1
         # Sizes by runs: regions are contiguous, and one increment per pixel would chain
         # on the same counter.
-        prev = o[0]
+        prev = out[r, 0]
         run = 0
         for c in range(w):
-            j = o[c]
+            j = out[r, c]
             if j != prev:
                 if prev >= 0:
                     sizes[prev] += run
@@ -60,10 +60,9 @@ def _remap_kernel(labels, table):
     """``labels = table[labels]`` in place where ``labels >= 0``; ``labels`` (H, W)."""
     h, w = labels.shape
     for r in range(h):
-        lr = labels[r]
         for c in range(w):
-            k = lr[c]
-            lr[c] = table[k] if k >= 0 else k
+            k = labels[r, c]
+            labels[r, c] = table[k] if k >= 0 else k
 
 
 def _nearest_regions_numba(comp: np.ndarray, inner: np.ndarray, nearest: np.ndarray,
