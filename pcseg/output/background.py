@@ -9,8 +9,8 @@ the labeling. A failed write (a full disk) is raised in the caller at its next
 :meth:`~BackgroundWriter.submit` or at :meth:`~BackgroundWriter.drain`.
 
 With ``threaded=False`` (a process that may run on one CPU only) the writes are done in
-:meth:`~BackgroundWriter.submit` itself: a second thread on the same CPU overlaps nothing,
-and switching between the two threads costs CPU time of its own (issue 14).
+:meth:`~BackgroundWriter.submit` itself: a second thread on the same CPU would overlap
+nothing.
 """
 
 from __future__ import annotations

@@ -19,8 +19,10 @@ on the previous labels) are computed on one worker thread while the current fram
 labeled (``read_ahead``): the image decoding, Open3D, OpenCV and the compiled kernels
 release the GIL, so on a second core this work leaves the labeling loop's wall time, and
 the labels are identical (the same functions on the same inputs). On one CPU the worker
-would overlap nothing and the switching between the threads costs CPU time of its own
-(about 3-7 ms a 7-Scenes frame, issue 14), so there everything runs on the calling thread.
+would overlap nothing, so there everything runs on the calling thread: no frame is held
+prepared ahead (about 25 MB less peak memory at 640x480) and no thread switching (about
+400 context switches less in 41 7-Scenes frames); the CPU time per frame was the same
+within the noise of a loaded machine (issue 14).
 Frames above :data:`READ_AHEAD_MAX_PIXELS` are only read ahead, not prepared, so that a
 big frame's features are not held twice.
 
