@@ -98,8 +98,8 @@ def _coarsen_kernel(unary, valid, tie_labels, tie_weight, w_right, w_down, out_u
                     for j in range(k):
                         out_unary[br, bc, j] = 0.0
                     any_valid = False
-                    for r in range(r0, min(r0 + 2, h)):
-                        for c in range(c0, min(c0 + 2, w)):
+                    for r in range(r0, r0 + 2 if r0 + 2 < h else h):
+                        for c in range(c0, c0 + 2 if c0 + 2 < w else w):
                             if valid[r, c]:
                                 any_valid = True
                                 for j in range(k):
@@ -108,8 +108,8 @@ def _coarsen_kernel(unary, valid, tie_labels, tie_weight, w_right, w_down, out_u
                 # A tie adds its weight to every label but the reference: the block's total
                 # tie weight once per label, and one subtraction per pixel.
                 spread = 0.0
-                for r in range(r0, min(r0 + 2, h)):
-                    for c in range(c0, min(c0 + 2, w)):
+                for r in range(r0, r0 + 2 if r0 + 2 < h else h):
+                    for c in range(c0, c0 + 2 if c0 + 2 < w else w):
                         if valid[r, c]:
                             for t in range(n_ties):
                                 p = tie_labels[t, r, c]
