@@ -328,9 +328,9 @@ OPTIONS: tuple[Option, ...] = (
            minimum=0.002, maximum=0.5, help="voxel edge of the TSDF map"),
     Option("sdf_trunc", float, None, commands=_MAP, group="map", metavar="METRES",
            above=0, maximum=5, help="TSDF truncation distance (default: 4 voxels)"),
-    Option("fuse_every", int, 1, commands=_MAP, group="map", minimum=1, maximum=10 ** 6,
-           help="label and fuse every N-th frame (keyframes); the frames between are "
-                "skipped unread, odometry runs from keyframe to keyframe"),
+    Option("fuse_every", int, 2, commands=_MAP, group="map", minimum=1, maximum=10 ** 6,
+           help="label and fuse every N-th frame and the last (keyframes); the frames "
+                "between are skipped unread, odometry runs from keyframe to keyframe"),
     Option("label_stride", int, None, commands=_MAP, group="map", minimum=1, maximum=64,
            help="label votes from every N-th pixel (default: about one a voxel at 2.5 m; "
                 "4 for 640x480 at 2 cm)"),

@@ -37,4 +37,5 @@ def test_a_map_with_its_pictures(synth_capture, tmp_path):
     assert r.returncode == 0, r.stderr
     assert (out / "views.png").stat().st_size > 1000
     assert (out / "floorplan.png").stat().st_size > 1000
-    assert summary["frames_used"] == 4 and "views.png" in summary["files"]
+    # Keyframes 0, 2 and the last, 3 (--fuse-every 2, the default).
+    assert summary["frames_used"] == 3 and "views.png" in summary["files"]

@@ -51,7 +51,9 @@ def test_the_files_and_summary(mapped):
     result, out, _ = mapped
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "complete"
-    assert summary["frames_used"] == 16 and summary["frames_skipped"] == 0
+    # The default keyframes (--fuse-every 2): frames 0, 2, ..., 14 and the last, 15.
+    assert summary["frames_used"] == 9 and summary["frames_skipped"] == 0
+    assert summary["frames_input"] == 16 and summary["frames_between_keyframes"] == 7
     assert summary["pose_source"] == "poses"
     assert np.array(summary["map_from_world"]).shape == (4, 4)
     assert summary["labels"] == result.map.names
@@ -68,9 +70,9 @@ def test_the_files_and_summary(mapped):
     header = (out / "map.ply").read_bytes().split(b"end_header")[0].decode()
     assert "comment label 0 floor" in header and "property int label" in header
     traj = o3d.io.read_pinhole_camera_trajectory(str(out / "trajectory.json"))
-    assert len(traj.parameters) == 16
+    assert len(traj.parameters) == 9
     poses = np.loadtxt(out / "poses.txt")
-    assert poses.shape == (16, 8)
+    assert poses.shape == (9, 8)
     # Camera heights in the map frame are those of the synthetic trajectory (1.2..1.6 m).
     assert ((poses[:, 3] > 1.1) & (poses[:, 3] < 1.7)).all()
 

@@ -16,8 +16,10 @@ def test_a_wall_seen_only_above_cabinets_gets_its_own_label(tmp_path):
     # 0.85 on this capture) and the south wall had none of its own.
     folder, room = helpers.synth_capture(tmp_path / "capture", n_frames=16, seed=11,
                                          width=160, fps=2.0)
+    # Every frame: at 2 fps the default keyframes (every 2nd, 1 fps) see the patch in too
+    # few frames (agreement 0.95); this test is of the layout, not of the keyframes.
     result = map_job({"input": str(folder), "voxel_size": 0.03, "no_render": True,
-                      "no_progress": True}, tmp_path / "map")
+                      "fuse_every": 1, "no_progress": True}, tmp_path / "map")
     lmap = result.map
     truth = helpers.map_truth(lmap, room)
     assert truth.agreement >= 0.98, truth.agreement
