@@ -18,8 +18,8 @@ Runs, in one process (so that the timings compare):
     Memory against frames: one synthetic room (640x480, Kinect noise) with the camera
     going round it for ``--scale-frames`` frames at 30 fps, and the same path sampled
     at a tenth of the rate (every 10th pose: the same mapped volume, a tenth of the
-    frames); ``pcseg map`` on each in a child process, its peak RSS (``os.wait4``'s
-    ``ru_maxrss``, as ``/usr/bin/time -v`` reports it) and wall time.
+    frames); ``pcseg map --fuse-every 1`` on each in a child process, its peak RSS
+    (``os.wait4``'s ``ru_maxrss``, as ``/usr/bin/time -v`` reports it) and wall time.
 
 For each: ms per frame of labeling + fusion (mean over the run), of the fusion alone
 (median: TSDF integration and label votes), peak RSS; and, measured in the same run on
@@ -188,7 +188,7 @@ def scale_rows(tmp, out, n_frames, seed, voxel_m):
         dest = out / f"scale-{n}"
         run = run_process([sys.executable, "-m", "pcseg", "map", str(folder), "--out",
                            str(dest), "--overwrite", "--no-progress", "-q", "--voxel-size",
-                           str(voxel_m)])
+                           str(voxel_m), "--fuse-every", "1"])  # memory against frames mapped
         status, peak_mb, wall_s = run.returncode, run.peak_rss_mb, run.seconds
         s = json.loads((dest / "summary.json").read_text()) if status == 0 else {}
         rows[f"scale-{n}"] = {"frames": n, "exit_status": status, "peak_rss_mb": peak_mb,
