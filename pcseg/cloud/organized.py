@@ -289,35 +289,34 @@ def _box_row_kernel(padded, window, out):
     n = out.shape[0]
     half = n // 2
     # A running sum is one long chain of dependent additions; the two halves of the row
-    # run side by side so that two chains per channel overlap.
-    a, a_ahead = padded, padded[window:]
-    b, b_ahead = padded[half:], padded[half + window:]
-    out_b = out[half:]
+    # run side by side so that two chains per channel overlap. Offsets into ``padded``
+    # and ``out``, not slice views of them: each view is lowered as an array of its own,
+    # which made up much of this kernel's compile time (issue 14).
     a0 = a1 = a2 = b0 = b1 = b2 = 0.0
     for k in range(window):
-        a0 += a[k, 0]
-        a1 += a[k, 1]
-        a2 += a[k, 2]
-        b0 += b[k, 0]
-        b1 += b[k, 1]
-        b2 += b[k, 2]
+        a0 += padded[k, 0]
+        a1 += padded[k, 1]
+        a2 += padded[k, 2]
+        b0 += padded[half + k, 0]
+        b1 += padded[half + k, 1]
+        b2 += padded[half + k, 2]
     for c in range(half):
         out[c, 0] = a0
         out[c, 1] = a1
         out[c, 2] = a2
-        out_b[c, 0] = b0
-        out_b[c, 1] = b1
-        out_b[c, 2] = b2
-        a0 += a_ahead[c, 0] - a[c, 0]
-        a1 += a_ahead[c, 1] - a[c, 1]
-        a2 += a_ahead[c, 2] - a[c, 2]
-        b0 += b_ahead[c, 0] - b[c, 0]
-        b1 += b_ahead[c, 1] - b[c, 1]
-        b2 += b_ahead[c, 2] - b[c, 2]
+        out[half + c, 0] = b0
+        out[half + c, 1] = b1
+        out[half + c, 2] = b2
+        a0 += padded[c + window, 0] - padded[c, 0]
+        a1 += padded[c + window, 1] - padded[c, 1]
+        a2 += padded[c + window, 2] - padded[c, 2]
+        b0 += padded[half + window + c, 0] - padded[half + c, 0]
+        b1 += padded[half + window + c, 1] - padded[half + c, 1]
+        b2 += padded[half + window + c, 2] - padded[half + c, 2]
     if n - half > half:
-        out_b[half, 0] = b0
-        out_b[half, 1] = b1
-        out_b[half, 2] = b2
+        out[2 * half, 0] = b0
+        out[2 * half, 1] = b1
+        out[2 * half, 2] = b2
 
 
 @kernel
@@ -353,7 +352,8 @@ def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, 
     # normal keeps its point and its depth mask, and takes the averaged normal of its
     # window.
     for i in range(h + after):
-        old = ring[(i - window) % slots]
+        # The leaving row is indexed, not viewed (each view is lowered on its own).
+        old = (i - window) % slots
         if i < h:
             new = ring[i % slots]
             for c in range(w):
@@ -363,10 +363,10 @@ def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, 
                 row_points[j] = p[i, j]
             _orient_row_kernel(row_points, n[i], row_valid, new)
             for j in range(w3):
-                vsum[j] += np.float64(new[j]) - np.float64(old[j])
+                vsum[j] += np.float64(new[j]) - np.float64(ring[old, j])
         else:
             for j in range(w3):
-                vsum[j] -= old[j]
+                vsum[j] -= ring[old, j]
         # Raw row i has been read, so output row r = i - after (all of whose window is
         # now summed) may overwrite its normals.
         r = i - after
