@@ -51,24 +51,24 @@ def _otsu_kernel(values, valid, lo, span, hist4, bins):
     # Bins first (vectorised; invalid pixels go to a spare bin 256), then the counts
     # into four interleaved histograms: most values share a few bins, and a single
     # histogram would chain every increment on the previous one.
+    # Arrays are indexed, not taken a row at a time: a row view is lowered as an array
+    # of its own (issue 14). hist4[0] ends up holding the histogram.
     for r in range(h):
-        vr, mr = values[r], valid[r]
         for c in range(w):
-            b = np.rint(np.divide(np.float64(vr[c]) - lo, span) * 255.0)
-            bins[c] = np.int64(b) if mr[c] else 256
+            b = np.rint(np.divide(np.float64(values[r, c]) - lo, span) * 255.0)
+            bins[c] = np.int64(b) if valid[r, c] else 256
         for c in range(w):
             hist4[c & 3, bins[c]] += 1
     for i in range(256):
         hist4[0, i] += hist4[1, i] + hist4[2, i] + hist4[3, i]
-    hist = hist4[0]
     count = 0
     for i in range(256):
-        count += hist[i]
+        count += hist4[0, i]
     # OpenCV's getThreshVal_Otsu_8u, operation for operation (ties keep the first bin).
     scale = np.divide(1.0, count)
     mu = 0.0
     for i in range(256):
-        mu += i * np.float64(hist[i])
+        mu += i * np.float64(hist4[0, i])
     mu *= scale
     mu1 = 0.0
     q1 = 0.0
@@ -76,7 +76,7 @@ def _otsu_kernel(values, valid, lo, span, hist4, bins):
     max_val = 0.0
     flt_epsilon = 1.1920928955078125e-07
     for i in range(256):
-        p_i = hist[i] * scale
+        p_i = hist4[0, i] * scale
         mu1 *= q1
         q1 += p_i
         q2 = 1.0 - q1
