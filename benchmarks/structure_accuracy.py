@@ -68,7 +68,8 @@ ABLATION = {
         reference_share=1 / 3, min_plane_share=0.1, recess_max_m=0.0, top_min_share=1.0,
         crossing_share=1.0,
         wall_back_margin_m=1e9, ceiling_max_tilt_deg=90.0, plane_sigma_per_m2=0.003,
-        other_cost=4.5, color_weight=1.0, floor_color_cap=12.0, skirting_m=0.0),
+        other_cost=4.5, color_weight=1.0, floor_color_cap=12.0, skirting_m=0.0,
+        picture_cost=0.0),
     "reference = farthest with 1/3 of the best area": dict(reference_share=1 / 3,
                                                           min_plane_share=0.1),
     "no recess rule": dict(recess_max_m=0.0),
@@ -80,6 +81,7 @@ ABLATION = {
     "colour weight 1, other cost 4.5": dict(color_weight=1.0, other_cost=4.5),
     "floor colour cap 12 (as the others)": dict(floor_color_cap=12.0),
     "no skirting rule (wall colour cap 12 at floor)": dict(skirting_m=0.0),
+    "no picture rule (pictures on a wall are wall)": dict(picture_cost=0.0),
 }
 
 

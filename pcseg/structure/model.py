@@ -31,7 +31,8 @@ wall-j
     to a wall, in front of it, pays as far as it stands out; the CRF's colour terms and
     smoothing then make the labels follow the image. At the foot of a wall (less than
     ``skirting_m`` above the floor: a skirting board, a shadow) the walls' colour cost is
-    bounded like the floor's (``floor_color_cap``).
+    bounded like the floor's (``floor_color_cap``). On pictures, boards and doors flush
+    with the wall (:func:`add_picture_evidence`) the wall labels pay ``picture_cost`` more.
 other
     A constant ``other_cost``: what a pixel pays when no structure explains it. Its
     colour Gaussian is at least as broad as the colours of the whole frame.
@@ -48,8 +49,9 @@ reference beside it.
 
 Limits: from one frame, a large piece of furniture with no wall visible behind it or
 beside it (a row of kitchen cabinets, a wardrobe filling the view) looks like a wall and
-is labeled as one; pictures, doors, blinds and radiators flush with a wall are labeled wall unless
-their colour sets them apart (NYU labels them other); NYU's filled-in depth (large
+is labeled as one; pictures, boards and doors flush with a wall are `other` only where
+:mod:`pcseg.structure.pictures` finds them by colour (``picture_cost``; NYU labels them
+other), blinds and radiators of the wall's colour stay wall; NYU's filled-in depth (large
 holes inpainted, often the ceiling and the image borders) carries no usable normals, so
 such regions follow colour and smoothing.
 """
@@ -69,6 +71,7 @@ from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD
 from pcseg.errors import InputError
 from pcseg.structure.params import CLASS_IDS, FIRST_WALL, OTHER, StructureParams
+from pcseg.structure.pictures import picture_mask
 from pcseg.structure.unaries import geometric_costs, lab_moments, structure_unaries
 from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
@@ -274,6 +277,7 @@ class StructureModel:
                                                         len(walls) - n_old, axis=0)])
         labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
         geom = geometric_costs(features, gravity, walls, self.params, labels)
+        add_picture_evidence(features, gravity, walls, self.params, geom, labels)
         if len(walls) > n_old:
             fit_mean, fit_std = fit_colors(features.lab, labels, len(mean), mean, std)
             new = slice(FIRST_WALL + n_old, None)
@@ -312,6 +316,45 @@ def _rotate_about(v, axis, angle_rad):
 #: :func:`pcseg.structure.unaries.geometric_costs`, under the name it had before it was
 #: compiled.
 geometric_unaries = geometric_costs
+
+
+def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Sequence[Wall],
+                         params: StructureParams, geom: np.ndarray,
+                         labels: np.ndarray) -> np.ndarray | None:
+    """Add ``params.picture_cost`` to the wall labels' geometric cost, in place, on the
+    pictures, boards and doors flush with a wall
+    (:func:`pcseg.structure.pictures.picture_mask`), and relabel those pixels by the
+    new least cost.
+
+    Parameters
+    ----------
+    features : pcseg.crf.features.Features
+    gravity : pcseg.cloud.gravity.GravityEstimate
+    walls : sequence of pcseg.structure.walls.Wall
+    params : pcseg.structure.params.StructureParams
+    geom : (H, W, K) float32
+        Geometric costs; changed in place.
+    labels : (H, W) int32
+        Their argmin (-1 where invalid); changed in place.
+
+    Returns
+    -------
+    (H, W) bool or None
+        The pixels changed, None when the rule is off or there is no wall.
+    """
+    if params.picture_cost <= 0 or not walls:
+        return None
+    mask = picture_mask(features, labels, list(walls), gravity.up,
+                        spread_factor=params.picture_spread)
+    idx = np.flatnonzero(mask)
+    if len(idx):
+        # Flat indices: one gather and one scatter of the pixels' K costs.
+        flat = geom.reshape(-1, geom.shape[2])
+        g = flat[idx]
+        g[:, FIRST_WALL:] += np.float32(params.picture_cost)
+        flat[idx] = g
+        labels.reshape(-1)[idx] = g.argmin(axis=1)
+    return mask
 
 
 def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
@@ -406,6 +449,7 @@ def structure_model(features: Features, gravity: GravityEstimate, max_walls: int
     walls = find_walls(features, gravity, max_walls=int(max_walls), **options)
     labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
     geom = geometric_costs(features, gravity, walls, params, labels)
+    add_picture_evidence(features, gravity, walls, params, geom, labels)
     k = FIRST_WALL + len(walls)
     mean, std = fit_colors(features.lab, labels, k)
     model = StructureModel(gravity, walls, mean, std, params, max_walls=int(max_walls))

@@ -74,6 +74,16 @@ class StructureParams:
         Downward-facing surfaces at least this far above the camera count as ceiling.
     max_cost : float
         Upper bound of each geometric term.
+    picture_cost : float
+        Added to the wall labels' geometric cost on pictures, boards and doors flush with
+        a wall (regions on a wall plane whose colour lies outside the wall's spread,
+        enclosed by it, of picture to door size: :func:`pcseg.structure.pictures.picture_mask`).
+        0 disables. Chosen on synthetic rooms 8-23 and 24 rooms with six pictures each
+        (seeds 100-123): 12, 18 and 24 within 0.0001 on 8-23, 18 best on the others.
+    picture_spread : float
+        A wall pixel's Lab distance to its wall's median, in units of the wall's robust
+        spread, above which it may be part of such a region (2.5, 3 and 4 within 0.0002
+        of each other on the same rooms).
 
     Raises
     ------
@@ -98,6 +108,8 @@ class StructureParams:
     skirting_m: float = 0.1
     ceiling_min_height_m: float = 0.3
     max_cost: float = 50.0
+    picture_cost: float = 18.0
+    picture_spread: float = 3.0
 
     def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
