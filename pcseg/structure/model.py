@@ -71,7 +71,7 @@ from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD
 from pcseg.errors import InputError
 from pcseg.structure.params import CLASS_IDS, FIRST_WALL, OTHER, StructureParams
-from pcseg.structure.pictures import picture_mask
+from pcseg.structure.pictures import picture_block
 from pcseg.structure.unaries import geometric_costs, lab_moments, structure_unaries
 from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
@@ -320,7 +320,7 @@ geometric_unaries = geometric_costs
 
 def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Sequence[Wall],
                          params: StructureParams, geom: np.ndarray,
-                         labels: np.ndarray) -> np.ndarray | None:
+                         labels: np.ndarray) -> int:
     """Add ``params.picture_cost`` to the wall labels' geometric cost, in place, on the
     pictures, boards and doors flush with a wall
     (:func:`pcseg.structure.pictures.picture_mask`), and relabel those pixels by the
@@ -339,22 +339,23 @@ def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Se
 
     Returns
     -------
-    (H, W) bool or None
-        The pixels changed, None when the rule is off or there is no wall.
+    int
+        Number of pixels changed (0 when the rule is off or nothing is found).
     """
     if params.picture_cost <= 0 or not walls:
-        return None
-    mask = picture_mask(features, labels, list(walls), gravity.up,
-                        spread_factor=params.picture_spread)
-    idx = np.flatnonzero(mask)
-    if len(idx):
-        # Flat indices: one gather and one scatter of the pixels' K costs.
-        flat = geom.reshape(-1, geom.shape[2])
-        g = flat[idx]
-        g[:, FIRST_WALL:] += np.float32(params.picture_cost)
-        flat[idx] = g
-        labels.reshape(-1)[idx] = g.argmin(axis=1)
-    return mask
+        return 0
+    block = picture_block(features, labels, list(walls), gravity.up,
+                          spread_factor=params.picture_spread)
+    if block is None:
+        return 0
+    rows, cols, found = block
+    # On the block of the frame that holds the pictures only (adding 0 elsewhere in it
+    # changes no cost), with no gather of the found pixels' costs.
+    g, lbl = geom[rows, cols], labels[rows, cols]
+    g[..., FIRST_WALL:] += np.where(found, np.float32(params.picture_cost),
+                                    np.float32(0))[..., None]
+    lbl[found] = g.argmin(axis=2)[found]
+    return int(np.count_nonzero(found))
 
 
 def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,

@@ -23,7 +23,8 @@ dark frame), and keeps those that
   wall and along up.
 
 The work is on a grid of about 160 columns (every 2nd pixel at 320x240, every 4th at
-640x480), about 1 ms a frame; the mask is scaled back to the frame.
+640x480), about 1-2 ms a frame (more where pictures are found); each pixel takes its
+cell's verdict.
 
 :func:`pcseg.structure.model.add_picture_evidence` adds
 :attr:`pcseg.structure.params.StructureParams.picture_cost` to the wall labels' geometric
@@ -34,7 +35,10 @@ Limits: a picture cut by the image border loses its frame on that side, so its s
 not filled in and what is left is not compact; a door or a blind of the wall's own
 colour, or one joined in one region with a window and a radiator below it (NYU 0175's
 blind), is not found; a region of the wall's hue without texture is kept only as a
-rectangle away from furniture.
+rectangle away from furniture. In a tracked sequence
+(:meth:`pcseg.structure.tracking.TrackedStructureModel.track`) only the frames whose model
+is fitted or refitted get the evidence: a model that is only moved has its geometric costs
+computed inside the unaries' pass, with no geometric labeling to find regions on.
 """
 
 from __future__ import annotations
@@ -106,9 +110,31 @@ def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: 
     (H, W) bool
         True on the pixels found.
     """
+    mask = np.zeros(labels.shape, bool)
+    block = picture_block(features, labels, walls, up, spread_factor, min_size_m, max_size_m,
+                          on_wall_share, enclosed_share, max_wall_share, min_fill,
+                          hue_spreads, texture_spreads, rect_fill, shadow_gap, min_cells,
+                          work_width)
+    if block is not None:
+        rows, cols, found = block
+        mask[rows, cols] = found
+    return mask
+
+
+def picture_block(features: Features, labels: np.ndarray, walls: list[Wall], up: np.ndarray,
+                  spread_factor: float = 3.0, min_size_m: float = 0.15,
+                  max_size_m: float = 2.5, on_wall_share: float = 0.8,
+                  enclosed_share: float = 0.7, max_wall_share: float = 0.5,
+                  min_fill: float = 0.5, hue_spreads: float = 2.0,
+                  texture_spreads: float = 2.0, rect_fill: float = 0.75,
+                  shadow_gap: int = 3, min_cells: int = 8,
+                  work_width: int = 160) -> tuple[slice, slice, np.ndarray] | None:
+    """:func:`picture_mask` as the block of the frame that holds every region found: the
+    same parameters; returns ``(rows, cols, mask)``, ``mask`` (h, w) bool the pixels of
+    ``labels[rows, cols]`` found, or None when none is."""
     full_h, full_w = labels.shape
     if not walls:
-        return np.zeros((full_h, full_w), bool)
+        return None
     # On a grid of about 160 columns: a picture is still tens of cells there, and every
     # step below costs a 16th of what it would at 640x480.
     step = max(1, int(round(full_w / work_width)))
@@ -123,11 +149,20 @@ def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: 
         grid.labels[::sub[j], ::sub[j]] == FIRST_WALL + j]) if grid.n_wall[j] >= 50 else None
         for j in range(len(walls))]
     found = _regions(grid, colours, spread_factor, **tests)
+    r = np.flatnonzero(found.any(axis=1))
+    if not len(r):
+        return None
+    c = np.flatnonzero(found.any(axis=0))
+    # Each pixel takes its cell's verdict (pixel y is in cell y // step), on the block of
+    # the found cells only.
+    rows = slice(r[0] * step, min((r[-1] + 1) * step, full_h))
+    cols = slice(c[0] * step, min((c[-1] + 1) * step, full_w))
+    cells = found[r[0]:r[-1] + 1, c[0]:c[-1] + 1]
     if step > 1:
-        found = cv2.resize(found.view(np.uint8), (full_w, full_h),
-                           interpolation=cv2.INTER_NEAREST).view(bool)
+        cells = np.repeat(np.repeat(cells, step, axis=0), step, axis=1)
+    cells = cells[:rows.stop - rows.start, :cols.stop - cols.start]
     # Only pixels the geometry gives to a wall: the evidence never touches the floor.
-    return found & (labels >= FIRST_WALL)
+    return rows, cols, cells & (labels[rows, cols] >= FIRST_WALL)
 
 
 class _Grid:
