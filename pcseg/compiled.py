@@ -34,9 +34,23 @@ each, the first time any kernel of the process needs it, and on a 640x480 frame 
 more than the kernels' loops did. So kernels take their scratch arrays from the caller and
 write minima and maxima as conditional expressions; the Otsu kernel went from about 2.3 s
 to 0.5 s of compile that way, with the same results and speed (issue 14). ``.reshape``
-in a kernel is one of those (0.13 s): callers pass the flat views. Where a few OpenCV
-calls do the same (LBP codes), they replace the kernel. The kernels compile at LLVM
-level :data:`KERNEL_OPT` (1, not numba's 3; see :class:`_KernelCompiler`).
+in a kernel is one of those (0.13 s): callers pass the flat views. Slices and row views
+inside a kernel (``a[1:]``, ``a[r]``) are not compiled on their own but each is lowered as
+an array of its own (bounds, shape, strides, reference counts): kernels index the
+caller's arrays with offsets instead (the edge strength compiled about 30 % faster that
+way, with the same speed and bits). Where a few OpenCV calls do the same (LBP codes),
+they replace the kernel. The kernels compile at LLVM level :data:`KERNEL_OPT` (1, not
+numba's 3; see :class:`_KernelCompiler`).
+
+Where a first run's seconds go (7-Scenes, structure mode, numba's pipeline timings): about
+45 % LLVM (function passes, module passes and machine code about equally), the rest
+numba's own type inference, lowering and IR passes, and about 0.07 s a kernel whatever
+its size (wrappers, linking, the cache file). Tried and left out, no measurable gain
+within the noise of a shared machine: ``no_rewrites``, ``no_cfunc_wrapper``,
+``error_model="numpy"``, skipping the per-function LLVM passes (the module passes then
+take as long), IR-inlining the ICM start kernel into its sweep; LLVM level 0 saves little
+(the unoptimised code takes longer to lower and emit) and stops the caching of kernels that
+call other kernels.
 """
 
 from __future__ import annotations
