@@ -172,7 +172,8 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                min_area_m2: float = 0.15, max_planes: int = 3,
                reference_share: float = 0.05, min_plane_share: float = 0.05,
                recess_max_m: float = 0.3, top_share: float = 0.04,
-               top_min_share: float = 0.03, crossing_share: float = 0.05) -> list[Wall]:
+               top_min_share: float = 0.03, crossing_share: float = 0.05,
+               furniture_top_m: float = 1.0) -> list[Wall]:
     """Wall directions and their planes in one frame.
 
     Parameters
@@ -217,6 +218,12 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         seen beside it), and its direction is dropped; a wall wholly behind it (a room
         seen through an opening) does not count. Real walls of the synthetic validation
         rooms show 0.00, furniture fronts 0.33 and more. 1 disables the rule.
+    furniture_top_m : float
+        A reference plane whose top edge is in view (fewer than ``top_min_share`` of its
+        points in the top rows) and lower than this above the floor is the side or front
+        of a low piece of furniture (a chest, a counter, a desk: 0.7-0.9 m), not a wall:
+        a wall seen over its whole visible height goes on up. The lowest such real wall
+        tops in the validation rooms and NYU frames are 1.24-1.33 m; 0 disables the rule.
 
     Returns
     -------
@@ -281,7 +288,8 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                                           reference_share=reference_share,
                                           min_plane_share=min_plane_share,
                                           recess_max_m=recess_max_m, at_top=at_top,
-                                          top_min_share=top_min_share)
+                                          top_min_share=top_min_share,
+                                          furniture_top_m=furniture_top_m)
         if not len(planes):
             continue
         # The reference plane's normal, levelled, is the better direction: the azimuth
@@ -338,7 +346,8 @@ def _drop_furniture_fronts(walls, pv, nv, av, share, inlier_m=0.04, max_angle_de
 def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max_planes,
                  floor_points=None, max_floor_behind=0.1, max_angle_deg=25.0, inlier_m=0.04,
                  reference_share=0.05, min_plane_share=0.05, recess_max_m=0.3,
-                 parallel_max_deg=10.0, at_top=None, top_min_share=0.03):
+                 parallel_max_deg=10.0, at_top=None, top_min_share=0.03,
+                 furniture_top_m=0.0):
     """Planes of one wall direction.
 
     Planes are extracted one after the other by RANSAC from the points whose normals are
@@ -350,7 +359,8 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     ``recess_max_m`` in front of it, have no floor behind them and ``top_min_share`` of
     their points in the top rows ``at_top`` (cut off by the view), are walls too. A
     reference plane with more than ``max_floor_behind`` of the ``floor_points`` more than
-    15 cm behind it is furniture, not a wall, and the direction gets no plane.
+    15 cm behind it is furniture, not a wall, and the direction gets no plane; so is a
+    reference plane whose top edge is in view below ``furniture_top_m`` above the floor.
 
     Returns
     -------
@@ -403,6 +413,12 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         if behind > max_floor_behind:
             log.debug("plane %s rejected as a wall: %.0f%% of the floor lies behind it",
                       np.round(reference[0], 2).tolist(), 100 * behind)
+            return np.zeros((0, 4)), 0.0
+        ref_mask = reference[2]
+        top_m = float(np.percentile(h[ref_mask], 98))
+        if top_m < furniture_top_m and float(top[ref_mask].mean()) < top_min_share:
+            log.debug("plane %s rejected as a wall: its top edge is in view %.2f m above "
+                      "the floor", np.round(reference[0], 2).tolist(), top_m)
             return np.zeros((0, 4)), 0.0
     planes = [reference[0]]
     ref_n, ref_d = reference[0][:3], reference[0][3]

@@ -108,3 +108,32 @@ def test_a_wardrobe_filling_the_view_with_the_wall_beside_it_is_not_a_wall():
     assert len(old) == len(walls) + 1
     best = geometric_unaries(features, gravity, old).argmin(axis=2)
     assert (best[front] >= 3).mean() > 0.5
+
+
+def test_a_low_cabinet_side_with_its_top_edge_in_view_is_not_a_wall():
+    # Synthetic room 22: the side of a 0.7 m cabinet beside the camera is the only plane
+    # of its direction, no floor lies behind it and no wall crosses it; its top edge is
+    # in view well below any wall's top, so it is furniture.
+    import numpy as np
+
+    from pcseg import synth
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
+    from pcseg.structure import OTHER, find_walls, geometric_unaries
+
+    sf = next(iter(synth.make_sequence(22, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    gravity = estimate_gravity(features)
+    walls = find_walls(features, gravity)
+    old = find_walls(features, gravity, furniture_top_m=0.0)
+    assert len(old) == len(walls) + 1
+    (side,) = [w for w in old if all(angle_deg(w.direction, v.direction) > 25 for v in walls)]
+    n, d = side.planes[0][:3], side.planes[0][3]
+    inliers = features.valid & (np.abs(features.points @ n + d) < 0.03) & (
+        features.normals @ n > 0.9)
+    assert (sf.classes[inliers] == 4).mean() > 0.9  # the plane is furniture indeed
+    best = geometric_unaries(features, gravity, walls).argmin(axis=2)
+    assert (best[inliers] == OTHER).mean() > 0.9
+    assert (geometric_unaries(features, gravity, old).argmin(axis=2)[inliers] >= 3).mean() > 0.5
+    wall = (sf.classes == 3) & features.valid
+    assert (best[wall] >= 3).mean() > 0.9  # the room's walls stay wall
