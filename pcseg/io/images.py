@@ -223,7 +223,16 @@ def read_depth_raw(path: str | Path) -> np.ndarray:
         if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
             raise InputError(f"depth file {str(path)!r} has dtype {arr.dtype}; "
                              "expected a number type")
-        return arr.astype(np.float32) if np.issubdtype(arr.dtype, np.floating) else arr
+        if not np.issubdtype(arr.dtype, np.floating):
+            return arr
+        with np.errstate(over="ignore"):  # said below, in words, not as a warning
+            out = arr.astype(np.float32)
+        huge = np.isfinite(arr) & ~np.isfinite(out)
+        if huge.any():
+            raise InputError(f"depth file {str(path)!r} holds {int(huge.sum())} values beyond "
+                             f"float32's range (up to {float(np.abs(arr[huge]).max()):.3g}); "
+                             "expected depths")
+        return out
     img, _ = _imread(path, cv2.IMREAD_UNCHANGED, "depth")
     if img.ndim == 3:
         # Some tools save depth with three equal channels.

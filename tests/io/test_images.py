@@ -109,3 +109,22 @@ def test_decoder_messages_go_into_the_one_error(tmp_path, capfd):
     with pytest.raises(InputError, match="could not be decoded"):
         (tmp_path / "c.png").write_bytes(raw[:3000])
         read_color(tmp_path / "c.png")
+
+
+def test_float64_depth_beyond_float32_is_refused_in_words(tmp_path):
+    import warnings
+
+    import pytest
+
+    from pcseg.errors import InputError
+
+    depth = np.full((4, 5), 2.0)
+    depth[1, 2] = 1e300  # inf once cast to float32
+    np.save(tmp_path / "d.npy", depth)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "overflow encountered in cast" on the way
+        with pytest.raises(InputError, match="1 values beyond float32's range .up to 1e"):
+            read_depth(tmp_path / "d.npy", depth_scale=1.0)
+    depth[1, 2] = 3.0e38  # within float32: read as a (far) depth
+    np.save(tmp_path / "d.npy", depth)
+    assert read_depth(tmp_path / "d.npy", depth_scale=1.0)[0, 0] == 2.0
