@@ -30,7 +30,7 @@ import numpy as np
 from pcseg.errors import InputError
 from pcseg.io import Frame, Intrinsics, read_intrinsics
 from pcseg.pipeline import FrameResult, LabelConfig, label_frame
-from pcseg.pipeline.modes import mode_model, structure_model_maker
+from pcseg.pipeline.modes import mode_model, sequence_config, structure_model_maker
 from pcseg.pipeline.options import check_labels_options, check_option_values
 
 if TYPE_CHECKING:
@@ -378,6 +378,7 @@ def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "s
 
     config = _config(options, label_sequence)
     model = _model(model, labels, max_walls)
+    config = sequence_config(config, labels)
     if start < 0 or (max_frames is not None and max_frames < 1):
         raise InputError(f"start is {start} and max_frames {max_frames}; expected start >= 0 "
                          "and max_frames >= 1")

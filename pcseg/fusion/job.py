@@ -29,6 +29,7 @@ from pcseg.errors import EXIT_FAILED, EXIT_OK, InputError
 from pcseg.fusion.build import FusedCapture, auto_label_stride, fuse_capture, keyframe_listing
 from pcseg.fusion.labeled_map import LabeledMap, finish_map
 from pcseg.pipeline import options as opts
+from pcseg.pipeline.modes import sequence_config
 
 log = logging.getLogger("pcseg.map")
 
@@ -84,7 +85,7 @@ def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
     from pcseg.pipeline.modes import structure_model_maker
     from pcseg.pipeline.sequence import ListedFrames
 
-    config = opts.label_config(o)
+    config = sequence_config(opts.label_config(o), o.labels)
     model = _load_model(o.model)
     seq = _open_input(o)
     stop = None if o.max_frames is None else o.start + o.max_frames
@@ -243,7 +244,7 @@ def map_job(options: Mapping[str, Any], out: str | Path, *, staged: bool = True
                                  fused_s * 1e3 / max(n_input, 1)},
             "ms": {**lmap.timings_ms, "write": write_ms},
             "total_s": total_s,
-            "parameters": opts.label_config(o).to_dict(),
+            "parameters": sequence_config(opts.label_config(o), o.labels).to_dict(),
             "objects": written["objects"], "files": written["files"],
         }
         if written["render_error"]:

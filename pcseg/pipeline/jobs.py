@@ -51,7 +51,7 @@ from pcseg.output.ply import check_ply_colors
 from pcseg.output.run_folder import RunFolder, check_out, clean_leftovers, summary_head
 from pcseg.pipeline import options as opts
 from pcseg.pipeline.frame import label_frame
-from pcseg.pipeline.modes import mode_model, structure_model_maker
+from pcseg.pipeline.modes import mode_model, sequence_config, structure_model_maker
 
 if TYPE_CHECKING:
     from pcseg.pipeline.frame import LabelModel
@@ -258,7 +258,7 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
 
     o = opts.resolve("sequence", options)
     set_max_pixels(o.max_pixels)
-    config = opts.label_config(o)
+    config = sequence_config(opts.label_config(o), o.labels)
     opts.check_labels_options(o)
     check_ply_colors(o.ply_colors)
     if o.every < 0 or o.start < 0 or (o.max_frames is not None and o.max_frames < 1):

@@ -6,12 +6,15 @@ other) is built from the frame's own features before
 :func:`pcseg.pipeline.label_frame` solves (:func:`mode_model`); in a sequence the first
 frame's model is built so and then tracked from frame to frame by the camera motion,
 refitted only when it stops explaining a frame (:func:`structure_model_maker`,
-:mod:`pcseg.structure.tracking`). ``pcseg.label``, the
+:mod:`pcseg.structure.tracking`), and its later frames are solved at
+:data:`STRUCTURE_WARM_LEVELS` pyramid level(s) unless ``warm_levels`` is given
+(:func:`sequence_config`). ``pcseg.label``, the
 ``pcseg label`` / ``pcseg sequence`` jobs and batch items all go through here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
@@ -23,7 +26,15 @@ if TYPE_CHECKING:
     from pcseg.cloud.gravity import GravityEstimate
     from pcseg.io import Frame
 
-__all__ = ["ModeModel", "mode_model", "structure_model_maker", "with_structure_prior"]
+__all__ = ["ModeModel", "STRUCTURE_WARM_LEVELS", "mode_model", "sequence_config",
+           "structure_model_maker", "with_structure_prior"]
+
+#: Pyramid levels of a structure-mode sequence frame that has the previous frame's labels,
+#: when ``warm_levels`` is not given (issue 14). The tracked structure model and the
+#: inter-frame cliques carry those frames: one level instead of three changed 0.07 % of
+#: the later frames' classes on synthetic validation rooms 8-23 (40 frames each, strict
+#: accuracy 99.437 -> 99.421 %). Segments mode keeps ``levels`` (the paper's).
+STRUCTURE_WARM_LEVELS = 1
 
 
 class ModeModel(NamedTuple):
@@ -74,6 +85,27 @@ def mode_model(frame: Frame, config: LabelConfig, labels: str = "segments",
             model = with_structure_prior(model, prior)
         ms["gravity+structure model"] = (time.perf_counter() - t0) * 1e3
     return ModeModel(model, gravity, inputs, ms)
+
+
+def sequence_config(config: LabelConfig, labels: str) -> LabelConfig:
+    """The configuration a sequence is labeled with in a label mode.
+
+    Parameters
+    ----------
+    config : LabelConfig
+        From the options; ``warm_levels`` None when the user gave none.
+    labels : {"segments", "structure"}
+
+    Returns
+    -------
+    LabelConfig
+        ``config`` itself, except in structure mode without ``warm_levels``: a copy with
+        ``warm_levels`` = :data:`STRUCTURE_WARM_LEVELS` (so that summaries record the
+        value used). An explicit ``warm_levels`` always wins.
+    """
+    if labels != "structure" or config.warm_levels is not None:
+        return config
+    return dataclasses.replace(config, warm_levels=STRUCTURE_WARM_LEVELS)
 
 
 def with_structure_prior(model: LabelModel, prior: object) -> LabelModel:

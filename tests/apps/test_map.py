@@ -39,3 +39,4 @@ def test_a_map_with_its_pictures(synth_capture, tmp_path):
     assert (out / "floorplan.png").stat().st_size > 1000
     # Keyframes 0, 2 and the last, 3 (--fuse-every 2, the default).
     assert summary["frames_used"] == 3 and "views.png" in summary["files"]
+    assert summary["parameters"]["warm_levels"] == 1  # structure mode's default
