@@ -71,7 +71,7 @@ from pcseg.cloud.planes import angle_deg
 from pcseg.crf.models import MIN_COLOR_STD
 from pcseg.errors import InputError
 from pcseg.structure.params import CLASS_IDS, FIRST_WALL, OTHER, StructureParams
-from pcseg.structure.pictures import picture_block
+from pcseg.structure.pictures import PictureTests, picture_block
 from pcseg.structure.unaries import geometric_costs, lab_moments, structure_unaries
 from pcseg.structure.walls import Wall, find_walls, horizontal_basis
 
@@ -345,7 +345,7 @@ def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Se
     if params.picture_cost <= 0 or not walls:
         return 0
     block = picture_block(features, labels, list(walls), gravity.up,
-                          spread_factor=params.picture_spread)
+                          PictureTests(spread_factor=params.picture_spread))
     if block is None:
         return 0
     rows, cols, found = block

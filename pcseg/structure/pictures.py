@@ -44,6 +44,7 @@ computed inside the unaries' pass, with no geometric labeling to find regions on
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import cv2
@@ -62,25 +63,12 @@ log = logging.getLogger(__name__)
 _MIN_SPREAD = np.array([4.0, 2.5, 2.5], np.float32)
 
 
-def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: np.ndarray,
-                 spread_factor: float = 3.0, min_size_m: float = 0.15,
-                 max_size_m: float = 2.5, on_wall_share: float = 0.8,
-                 enclosed_share: float = 0.7, max_wall_share: float = 0.5,
-                 min_fill: float = 0.5, hue_spreads: float = 2.0,
-                 texture_spreads: float = 2.0, rect_fill: float = 0.75,
-                 shadow_gap: int = 3, min_cells: int = 8,
-                 work_width: int = 160) -> np.ndarray:
-    """Pixels of pictures, boards and doors on the walls (see the module docstring).
+@dataclass(frozen=True)
+class PictureTests:
+    """The tests by which :func:`picture_mask` keeps a region (module docstring).
 
-    Parameters
+    Attributes
     ----------
-    features : pcseg.crf.features.Features
-    labels : (H, W) int32
-        The geometric labeling (argmin of the geometric costs; -1 where invalid).
-    walls : list of pcseg.structure.walls.Wall
-        Label ``FIRST_WALL + j`` is ``walls[j]``.
-    up : (3,) float
-        Gravity's up in camera coordinates.
     spread_factor : float
         A pixel differs from its wall when its Lab distance to the wall's median, in units
         of the wall's robust spread, is above this.
@@ -104,6 +92,38 @@ def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: 
     work_width : int
         The regions are found on every n-th row and column, n the image width over this
         (rounded; 1 for an image this narrow or narrower), and the mask is scaled back.
+    """
+
+    spread_factor: float = 3.0
+    min_size_m: float = 0.15
+    max_size_m: float = 2.5
+    on_wall_share: float = 0.8
+    enclosed_share: float = 0.7
+    max_wall_share: float = 0.5
+    min_fill: float = 0.5
+    hue_spreads: float = 2.0
+    texture_spreads: float = 2.0
+    rect_fill: float = 0.75
+    shadow_gap: int = 3
+    min_cells: int = 8
+    work_width: int = 160
+
+
+def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: np.ndarray,
+                 tests: PictureTests | None = None) -> np.ndarray:
+    """Pixels of pictures, boards and doors on the walls (see the module docstring).
+
+    Parameters
+    ----------
+    features : pcseg.crf.features.Features
+    labels : (H, W) int32
+        The geometric labeling (argmin of the geometric costs; -1 where invalid).
+    walls : list of pcseg.structure.walls.Wall
+        Label ``FIRST_WALL + j`` is ``walls[j]``.
+    up : (3,) float
+        Gravity's up in camera coordinates.
+    tests : PictureTests, optional
+        Default ``PictureTests()``.
 
     Returns
     -------
@@ -111,10 +131,7 @@ def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: 
         True on the pixels found.
     """
     mask = np.zeros(labels.shape, bool)
-    block = picture_block(features, labels, walls, up, spread_factor, min_size_m, max_size_m,
-                          on_wall_share, enclosed_share, max_wall_share, min_fill,
-                          hue_spreads, texture_spreads, rect_fill, shadow_gap, min_cells,
-                          work_width)
+    block = picture_block(features, labels, walls, up, tests)
     if block is not None:
         rows, cols, found = block
         mask[rows, cols] = found
@@ -122,13 +139,7 @@ def picture_mask(features: Features, labels: np.ndarray, walls: list[Wall], up: 
 
 
 def picture_block(features: Features, labels: np.ndarray, walls: list[Wall], up: np.ndarray,
-                  spread_factor: float = 3.0, min_size_m: float = 0.15,
-                  max_size_m: float = 2.5, on_wall_share: float = 0.8,
-                  enclosed_share: float = 0.7, max_wall_share: float = 0.5,
-                  min_fill: float = 0.5, hue_spreads: float = 2.0,
-                  texture_spreads: float = 2.0, rect_fill: float = 0.75,
-                  shadow_gap: int = 3, min_cells: int = 8,
-                  work_width: int = 160) -> tuple[slice, slice, np.ndarray] | None:
+                  tests: PictureTests | None = None) -> tuple[slice, slice, np.ndarray] | None:
     """:func:`picture_mask` as the block of the frame that holds every region found: the
     same parameters; returns ``(rows, cols, mask)``, ``mask`` (h, w) bool the pixels of
     ``labels[rows, cols]`` found, or None when none is."""
@@ -137,18 +148,15 @@ def picture_block(features: Features, labels: np.ndarray, walls: list[Wall], up:
         return None
     # On a grid of about 160 columns: a picture is still tens of cells there, and every
     # step below costs a 16th of what it would at 640x480.
-    step = max(1, int(round(full_w / work_width)))
+    tests = tests or PictureTests()
+    step = max(1, int(round(full_w / tests.work_width)))
     grid = _Grid(features, labels, walls, up, step)
-    tests = dict(min_size_m=min_size_m, max_size_m=max_size_m, on_wall_share=on_wall_share,
-                 enclosed_share=enclosed_share, max_wall_share=max_wall_share,
-                 min_fill=min_fill, hue_spreads=hue_spreads, texture_spreads=texture_spreads,
-                 rect_fill=rect_fill, shadow_gap=shadow_gap, min_cells=min_cells)
     # Each wall's colour from every s-th row and column, about 1000 cells of it at most.
     sub = [max(1, int(np.sqrt(c / 1000))) for c in grid.n_wall]
     colours = [_wall_colour(grid.lab[::sub[j], ::sub[j]][
         grid.labels[::sub[j], ::sub[j]] == FIRST_WALL + j]) if grid.n_wall[j] >= 50 else None
         for j in range(len(walls))]
-    found = _regions(grid, colours, spread_factor, **tests)
+    found = _regions(grid, colours, tests)
     r = np.flatnonzero(found.any(axis=1))
     if not len(r):
         return None
@@ -187,9 +195,7 @@ def _wall_colour(lab):
     return med, np.maximum(1.4826 * mad, _MIN_SPREAD)
 
 
-def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share,
-          enclosed_share, max_wall_share, min_fill, hue_spreads, texture_spreads, rect_fill,
-          shadow_gap, min_cells):
+def _regions(grid, colours, tests):
     """(h, w) bool cells of the regions found, with each wall's colour (None: a wall too
     small to have one)."""
     labels_w, lab, walls = grid.labels, grid.lab, grid.walls
@@ -205,7 +211,8 @@ def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share
             continue
         med, spread = colour
         medians[j], spreads[j] = med, spread
-        inside = cv2.inRange(lab, med - spread_factor * spread, med + spread_factor * spread)
+        off = tests.spread_factor * spread
+        inside = cv2.inRange(lab, med - off, med + off)
         far[(labels_w == FIRST_WALL + j) & (inside == 0)] = 1
     if not far.any():
         return none
@@ -218,7 +225,7 @@ def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share
     n, comp, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
     area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
     box = (stats[:, cv2.CC_STAT_WIDTH] * stats[:, cv2.CC_STAT_HEIGHT]).astype(np.float64)
-    keep = (area >= min_cells) & (area >= min_fill * box)
+    keep = (area >= tests.min_cells) & (area >= tests.min_fill * box)
     keep[0] = False
     if not keep.any():
         return none
@@ -231,8 +238,8 @@ def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share
     table = np.bincount(cell * (k + 1) + (lbl + 1), minlength=n * (k + 1)).reshape(n, k + 1)
     j = table[:, 1 + FIRST_WALL:].argmax(axis=1)
     on_wall = table[:, 1 + FIRST_WALL:].sum(axis=1)
-    keep &= on_wall >= on_wall_share * area
-    keep &= area <= max_wall_share * grid.n_wall[j]
+    keep &= on_wall >= tests.on_wall_share * area
+    keep &= area <= tests.max_wall_share * grid.n_wall[j]
     grown = cv2.dilate(comp.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32)
     ring = (comp == 0) & (grown > 0)
     ring_cell, ring_lbl = grown[ring], labels_w[ring]
@@ -240,15 +247,16 @@ def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share
     ring_ok = np.bincount(ring_cell, weights=(ring_lbl == FIRST_WALL + j[ring_cell])
                           | (ring_lbl == FLOOR), minlength=n)
     if log.isEnabledFor(logging.DEBUG):
-        for i in np.nonzero(keep | ((area >= min_cells) & (np.arange(n) > 0)))[0]:
+        for i in np.nonzero(keep | ((area >= tests.min_cells) & (np.arange(n) > 0)))[0]:
             log.debug("region %d cells, box %dx%d at (%d, %d): fill %.2f, on wall %.2f, "
                       "of wall %.2f, ring %.2f", area[i], stats[i, 2], stats[i, 3],
                       stats[i, 0], stats[i, 1], area[i] / box[i], on_wall[i] / area[i],
                       area[i] / max(grid.n_wall[j[i]], 1), ring_ok[i] / max(ring_n[i], 1))
-    keep &= ring_ok >= enclosed_share * np.maximum(ring_n, 1)
+    keep &= ring_ok >= tests.enclosed_share * np.maximum(ring_n, 1)
     keep &= ring_n > 0
     log.debug("picture regions: %d of %d cells and fill, %d enclosed on a wall",
-              np.count_nonzero((area >= min_cells) & (area >= min_fill * box)) - 1, n - 1,
+              np.count_nonzero((area >= tests.min_cells)
+                               & (area >= tests.min_fill * box)) - 1, n - 1,
               np.count_nonzero(keep))
     if not keep.any():
         return none
@@ -272,11 +280,11 @@ def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share
     # A region of the wall's hue and smooth is kept by its shape only when no furniture
     # ("other" by geometry) lies within ``shadow_gap`` cells: a cabinet's shadow on the
     # wall beside it is a rectangle too.
-    looks = (hue_off >= hue_spreads) | (texture >= texture_spreads)
+    looks = (hue_off >= tests.hue_spreads) | (texture >= tests.texture_spreads)
     near = cv2.dilate((labels_w == OTHER).view(np.uint8),
-                      np.ones((2 * shadow_gap + 1, 2 * shadow_gap + 1), np.uint8))
+                      np.ones((2 * tests.shadow_gap + 1, 2 * tests.shadow_gap + 1), np.uint8))
     by_furniture = np.bincount(c_in, weights=near.ravel()[idx], minlength=n) > 0
-    keep &= looks | ((area >= rect_fill * box) & ~by_furniture)
+    keep &= looks | ((area >= tests.rect_fill * box) & ~by_furniture)
     if not keep.any():
         return none
     # Metric size: a rectangle's extent is sqrt(12) standard deviations of its points
@@ -298,7 +306,7 @@ def _regions(grid, colours, spread_factor, min_size_m, max_size_m, on_wall_share
         m2 = np.bincount(c_sel, weights=q * q, minlength=n) / cnt
         size.append(np.sqrt(12 * np.maximum(m2 - m1 ** 2, 0)))
     for sz in size:
-        keep &= (sz >= min_size_m) & (sz <= max_size_m)
+        keep &= (sz >= tests.min_size_m) & (sz <= tests.max_size_m)
     for i in np.nonzero(keep)[0]:
         log.debug("picture: %d cells at (%d, %d), %.2f x %.2f m", area[i], stats[i, 0],
                   stats[i, 1], size[0][i], size[1][i])
