@@ -21,8 +21,11 @@ EXAMPLES = """\
   pcseg map ../shared/data/redwood_livingroom1/clean_micro211 --no-poses \\
       --voxel-size 0.01 --ply-colors labels --out out/living_map
 
-  # faster: fuse every 3rd frame (all are labeled), unsupervised segments
+  # faster: read, label and fuse every 3rd frame and the last, unsupervised segments
   pcseg map captures/room --fuse-every 3 --labels segments --out out/room_map
+
+  # every frame: slower, for sparse captures of a few frames a second
+  pcseg map captures/room --fuse-every 1 --out out/room_map_all
 """
 
 
