@@ -10,6 +10,7 @@ dtype, an image larger than ``--max-pixels`` (from its header, before decoding:
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import logging
 import os
@@ -84,6 +85,8 @@ def _decoder_messages() -> Iterator[list[str]]:
     the command's one-line error; the text goes into the error message instead. Anything
     else written to stderr meanwhile (another thread's log line) is passed on after.
     Decodes in several threads share one redirection (the last one out restores fd 2).
+    The capture file is made once per process and emptied after each use: a new
+    temporary file per decode was about 0.03 ms, twice a frame of a sequence.
     """
     messages: list[str] = []
     with _redirect_lock:
@@ -93,9 +96,8 @@ def _decoder_messages() -> Iterator[list[str]]:
             except OSError:  # no stderr at all
                 saved = None
             if saved is not None:
-                capture = tempfile.TemporaryFile()
-                os.dup2(capture.fileno(), 2)
-                _redirect.update(saved=saved, capture=capture)
+                os.dup2(_capture_fd(), 2)
+                _redirect["saved"] = saved
         _redirect["depth"] += 1
     try:
         yield messages
@@ -103,17 +105,53 @@ def _decoder_messages() -> Iterator[list[str]]:
         with _redirect_lock:
             _redirect["depth"] -= 1
             if _redirect["depth"] == 0 and _redirect.get("saved") is not None:
-                saved, capture = _redirect.pop("saved"), _redirect.pop("capture")
+                saved = _redirect.pop("saved")
                 os.dup2(saved, 2)
                 os.close(saved)
-                capture.seek(0)
-                text = capture.read().decode("utf-8", "replace")
-                capture.close()
+                text = _take_captured()
                 lines = [ln for ln in text.splitlines() if ln]
                 messages += [ln for ln in lines if ln.startswith(_CODEC_PREFIXES)]
                 rest = [ln for ln in lines if not ln.startswith(_CODEC_PREFIXES)]
                 if rest:
                     sys.stderr.write("\n".join(rest) + "\n")
+
+
+def _capture_fd() -> int:
+    """The descriptor of this process's capture file (made at the first use, and again in
+    a forked child: a parent's file would be shared, offset and all)."""
+    capture = _redirect.get("capture")
+    if capture is None or _redirect.get("pid") != os.getpid():
+        capture = tempfile.TemporaryFile(buffering=0)
+        if "pid" not in _redirect:
+            atexit.register(_close_capture)
+        _redirect.update(capture=capture, pid=os.getpid())
+    return capture.fileno()
+
+
+def _close_capture() -> None:
+    with _redirect_lock:
+        capture = _redirect.pop("capture", None)
+        if capture is not None and _redirect["depth"] == 0:
+            capture.close()
+
+
+def _take_captured() -> str:
+    """What the capture file holds, which is then emptied (offset back to 0)."""
+    fd = _redirect["capture"].fileno()
+    size = os.lseek(fd, 0, os.SEEK_CUR)  # the codecs' writes advance the shared offset
+    if not size:
+        return ""
+    os.lseek(fd, 0, os.SEEK_SET)
+    chunks, left = [], size
+    while left > 0:
+        chunk = os.read(fd, left)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        left -= len(chunk)
+    os.ftruncate(fd, 0)
+    os.lseek(fd, 0, os.SEEK_SET)
+    return b"".join(chunks).decode("utf-8", "replace")
 
 
 log = logging.getLogger(__name__)
@@ -301,18 +339,38 @@ def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: f
         if np.isinf(raw).any():
             raise InputError(f"{name} contains infinite values; expected finite depths "
                              "(0 for missing)")
-    if (raw < 0).any():
-        raise InputError(f"{name} contains {int((raw < 0).sum())} negative values "
-                         f"(minimum {raw.min()}); expected depths >= 0 (0 for missing)")
-    # A depth_scale below float32's range, huge raw values or a depth_max_m beyond it
-    # overflow: those pixels come out non-finite and are dropped here, so numpy's
-    # warnings would say nothing new.
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        depth = raw.astype(np.float32) / np.float32(depth_scale)
-        depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0
-    for value in invalid_values:
-        if value:
-            depth[raw == value] = 0.0
+        scale = np.float32(depth_scale)
+        small_unsigned = raw.dtype.kind == "u" and raw.dtype.itemsize <= 2 and \
+            bool(np.isfinite(np.float32(np.iinfo(raw.dtype).max) / scale))
+    if small_unsigned:
+        # 8- and 16-bit samples (every depth PNG): none is negative and none overflows
+        # at this scale, so no sign or finiteness pass; the holes are compared as
+        # integers (against a float the samples are cast to float64 first, 5 times
+        # slower) and zeroed in one masked pass. About 0.36 -> 0.2 ms at 640x480, the
+        # same bits: the samples are exact in float32 and divided in float32 either way.
+        depth = raw.astype(np.float32)
+        np.divide(depth, scale, out=depth)
+        holes = depth > depth_max_m
+        top = np.iinfo(raw.dtype).max
+        for value in invalid_values:
+            # A value that is not a whole number in the samples' range matches none.
+            if value and float(value).is_integer() and 0 < value <= top:
+                holes |= raw == int(value)
+        depth[holes] = 0.0
+    else:
+        if (raw < 0).any():
+            raise InputError(f"{name} contains {int((raw < 0).sum())} negative values "
+                             f"(minimum {raw.min()}); expected depths >= 0 (0 for missing)")
+        # A depth_scale below float32's range, huge raw values or a depth_max_m beyond it
+        # overflow: those pixels come out non-finite and are dropped here, so numpy's
+        # warnings would say nothing new.
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            depth = raw.astype(np.float32) / scale
+            depth[~np.isfinite(depth) | (depth > depth_max_m)] = 0.0
+        for value in invalid_values:
+            if value:
+                depth[raw == value] = 0.0
     if not (depth > 0).any():
         raise InputError(f"{name} has no valid pixel (all zero or beyond depth_max_m="
                          f"{depth_max_m} m with depth_scale={depth_scale})")

@@ -250,7 +250,8 @@ def label_frame(frame: Frame, config: LabelConfig | None = None,
         if not supervised and r < rounds - 1:
             with timer("class models"):
                 model = model.refit(feats, result.labels)
-    log.info("%s: energy %.1f (%s), %s", frame.name, result.energy, config.solver,
-             ", ".join(f"{k} {v:.0f} ms" for k, v in timer.ms.items()))
+    if log.isEnabledFor(logging.INFO):  # the stage list is built only when it is logged
+        log.info("%s: energy %.1f (%s), %s", frame.name, result.energy, config.solver,
+                 ", ".join(f"{k} {v:.0f} ms" for k, v in timer.ms.items()))
     return FrameResult(result.labels, cloud, feats, model, result.energy, result.parts, trace,
                        timer.ms, result.level_ms)

@@ -275,6 +275,13 @@ def label_sequence_job(options: Mapping[str, Any], out: str | Path, *,
                          f"--start {o.start})")
     make_model = structure_model_maker(config, o.max_walls, prior=model) \
         if o.labels == "structure" else None
+    if make_model is not None and len(listed) > 1:
+        # A structure sequence refits its walls to a later frame (at the latest after 30
+        # frames: StructureModel.for_frame), which matches them with scipy.optimize's
+        # linear_sum_assignment; importing scipy.optimize takes about 0.09 CPU s, which
+        # stalled that frame in the middle of the sequence. Imported with the rest of the
+        # start-up instead (the same total time).
+        import scipy.optimize  # noqa: F401
     steps = label_sequence(listed, config, o.clique, model=None if make_model else model,
                            later_rounds=o.later_rounds, use_poses=not o.no_poses,
                            make_model=make_model)
@@ -357,6 +364,10 @@ class _SequenceRun:
             self.progress = tqdm(total=n_total, unit="frame", desc="pcseg sequence",
                                  file=sys.stderr)
         thumb_every = max(1, n_total // THUMBNAILS)
+        # Label PNGs are written straight into labels/ (no temporary name and rename): the
+        # run folder is staged and appears as a whole, and the files of a frame cut short
+        # by an interrupt are removed (_drop_unrecorded) before it is put in place.
+        (out / "labels").mkdir(parents=True, exist_ok=True)
         self._t_start = time.perf_counter()
         for step in steps:
             res, frame, index = step.result, step.frame, step.source_index
@@ -364,7 +375,7 @@ class _SequenceRun:
             self._writing = stem
             # A new uint16 array (the loop may reuse its label buffers): encoded off the loop.
             self.writer.submit(write_image, out / "labels" / f"{stem}.png",
-                               labels_to_png_array(res.output_labels()[0]))
+                               labels_to_png_array(res.output_labels()[0]), atomic=False)
             if o.every and (index - o.start) % o.every == 0:
                 write_label_files(out / "frames" / stem, frame, res, ply_colors=o.ply_colors)
             counts = label_counts(res.labels, res.model.n_labels)

@@ -2,6 +2,7 @@
 
 import cv2
 import numpy as np
+import pytest
 
 from pcseg.io import read_color, read_depth
 from tests.helpers import NYU, SAMPLES
@@ -128,3 +129,45 @@ def test_float64_depth_beyond_float32_is_refused_in_words(tmp_path):
     depth[1, 2] = 3.0e38  # within float32: read as a (far) depth
     np.save(tmp_path / "d.npy", depth)
     assert read_depth(tmp_path / "d.npy", depth_scale=1.0)[0, 0] == 2.0
+
+
+def test_small_unsigned_depth_converts_as_the_general_path():
+    """8- and 16-bit samples take a shorter path to metres: the same bits as the general
+    one (the same samples as float64), at any scale, range and set of sentinels."""
+    from pcseg.io.images import depth_to_metres
+
+    rng = np.random.default_rng(3)
+    for dtype in (np.uint16, np.uint8):
+        top = np.iinfo(dtype).max
+        raw = rng.integers(0, top + 1, (48, 64)).astype(dtype)
+        raw[:4], raw[4:8] = top, 0
+        for scale in (1000.0, 5000.0, 1.0, 0.01, 7.3, 1e30):
+            for depth_max in (10.0, 0.5, 1e9):
+                for invalid in ((0.0, 65535.0), (0.0,), (0.0, 255.0, 1234.0, 12.5, 1e6)):
+                    try:
+                        want = depth_to_metres(raw.astype(np.float64), scale, depth_max,
+                                               invalid_values=invalid)
+                    except Exception as exc:  # noqa: BLE001 - the same refusal expected
+                        with pytest.raises(type(exc)):
+                            depth_to_metres(raw, scale, depth_max, invalid_values=invalid)
+                        continue
+                    got = depth_to_metres(raw, scale, depth_max, invalid_values=invalid)
+                    assert got.dtype == np.float32
+                    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+def test_decoder_messages_of_one_decode_do_not_reach_the_next(tmp_path, capfd):
+    """The capture file is reused: each failed decode reports its own codec text, and a
+    good decode after a bad one reads as before, with nothing left on stderr."""
+    from pcseg.errors import InputError
+
+    good = (NYU / "depth_filled.png").read_bytes()
+    (tmp_path / "bad.png").write_bytes(good[:3000])
+    errors = []
+    for _ in range(3):
+        with pytest.raises(InputError) as info:
+            read_depth(tmp_path / "bad.png", 10000)
+        errors.append(str(info.value))
+        assert read_depth(NYU / "depth_filled.png", 10000).shape == (480, 640)
+    assert errors[0] == errors[1] == errors[2] and "could not be decoded" in errors[0]
+    assert "libpng" not in capfd.readouterr().err

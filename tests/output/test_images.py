@@ -81,3 +81,32 @@ def test_timeline_stacks_fractions_under_thumbnails():
     assert np.array_equal(picture[69:], legend)
     with pytest.raises(InputError, match="fractions have shape"):
         images.timeline_image(np.zeros(3))
+
+
+def test_labels_to_png_array_is_label_plus_one_and_checks_the_range():
+    rng = np.random.default_rng(1)
+    for dtype in (np.int32, np.int64, np.int16, np.uint16):
+        lo = 0 if np.dtype(dtype).kind == "u" else -1
+        labels = rng.integers(lo, 200, (30, 40)).astype(dtype)
+        png = images.labels_to_png_array(labels)
+        assert png.dtype == np.uint16 and png.shape == labels.shape
+        np.testing.assert_array_equal(png, (labels.astype(np.int64) + 1).astype(np.uint16))
+    top = np.full((2, 3), 65534, np.int32)
+    assert images.labels_to_png_array(top).max() == 65535
+    with pytest.raises(InputError, match="65534"):
+        images.labels_to_png_array(top + 1)
+    with pytest.raises(InputError, match="range from -2"):
+        images.labels_to_png_array(np.full((2, 3), -2, np.int32))
+    with pytest.raises(InputError, match="integer"):
+        images.labels_to_png_array(np.zeros((2, 3), np.float32))
+    assert images.labels_to_png_array(np.zeros((0, 4), np.int32)).shape == (0, 4)
+
+
+def test_write_image_without_atomic_writes_the_same_bytes(tmp_path, blocks):
+    png = images.labels_to_png_array(blocks)
+    images.write_image(tmp_path / "a.png", png)
+    images.write_image(tmp_path / "b.png", png, atomic=False)
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png"]
+    back = cv2.imread(str(tmp_path / "b.png"), cv2.IMREAD_UNCHANGED)
+    np.testing.assert_array_equal(back.astype(np.int32) - 1, blocks)
