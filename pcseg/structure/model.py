@@ -31,8 +31,9 @@ wall-j
     to a wall, in front of it, pays as far as it stands out; the CRF's colour terms and
     smoothing then make the labels follow the image. At the foot of a wall (less than
     ``skirting_m`` above the floor: a skirting board, a shadow) the walls' colour cost is
-    bounded like the floor's (``floor_color_cap``). On pictures, boards and doors flush
-    with the wall (:func:`add_picture_evidence`) the wall labels pay ``picture_cost`` more.
+    bounded like the floor's (``floor_color_cap``) and by other's. On pictures, boards
+    and doors flush with the wall (:func:`add_picture_evidence`) the wall labels pay
+    ``picture_cost`` more.
 other
     A constant ``other_cost``: what a pixel pays when no structure explains it. Its
     colour Gaussian is at least as broad as the colours of the whole frame.

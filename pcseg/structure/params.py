@@ -68,8 +68,10 @@ class StructureParams:
         Pixels less than this far above the floor plane have their wall labels' colour
         term bounded by ``floor_color_cap`` too: the foot of a wall (a skirting board,
         sockets, a shadow at the floor) differs in colour from the paint, and colour
-        alone must not take it off the wall plane. 0 disables. Chosen on synthetic rooms
-        8-23 (0.10, 0.15 and 0.20 m within 0.0003 of each other; NYU unchanged).
+        alone must not take it off the wall plane; nor more than the "other" label's
+        colour term there (when few pixels are "other", its Gaussian takes a dark
+        board's colour). 0 disables. Chosen on synthetic rooms 8-23 (0.10, 0.15 and
+        0.20 m within 0.0003 of each other; NYU unchanged).
     ceiling_min_height_m : float
         Downward-facing surfaces at least this far above the camera count as ceiling.
     max_cost : float

@@ -139,8 +139,8 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
     With ``do_foot``, a pixel at the foot of a wall (its height above the floor plane
     ``foot_plane[:4]`` below ``foot_plane[4]``, and a wall label ``>= first_wall`` of
     geometric cost below ``foot_plane[5]``, the other cost) has its colour costs capped
-    by ``foot_cap`` instead of ``color_cap`` (the skirting rule of
-    :func:`structure_unaries`).
+    by ``foot_cap`` instead of ``color_cap``, and a wall label's by the "other" label's
+    colour cost (the skirting rule of :func:`structure_unaries`).
 
     Every float input is float32 and so is the arithmetic, as in the numpy reference.
     The scratch rows (``p``, ``n`` (3, W), ``inv_n``, ``inv_d``, ``least`` (W,), ``g``,
@@ -256,10 +256,22 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                     least[q] = v if v < lq else lq
             for j in range(k):
                 cc, fc = color_cap[j], foot_cap[j]
-                for q in range(w):
-                    v = e[j, q]
-                    capped = least[q] + (fc if foot[q] else cc)
-                    g[j, q] += color_weight * (capped if v > capped else v)
+                if j >= first_wall:
+                    # At a wall's foot a wall pays no more for colour than "other" does
+                    # (selects, not branches, so that the loop stays vectorized).
+                    for q in range(w):
+                        v = e[j, q]
+                        at_foot = foot[q]
+                        capped = least[q] + (fc if at_foot else cc)
+                        ot = e[OTHER, q]
+                        lim = ot if ot < capped else capped
+                        capped = lim if at_foot else capped
+                        g[j, q] += color_weight * (capped if v > capped else v)
+                else:
+                    for q in range(w):
+                        v = e[j, q]
+                        capped = least[q] + (fc if foot[q] else cc)
+                        g[j, q] += color_weight * (capped if v > capped else v)
         for q in range(w):
             if valid[r, q]:
                 b = 0
@@ -473,8 +485,12 @@ def structure_unaries(features: Features, gravity: GravityEstimate, walls: Seque
     At the foot of the walls (valid pixels less than ``params.skirting_m`` above the
     floor plane that a wall plane explains better than "other", ``G(s, wall) <
     other_cost`` for some wall) the wall labels' colour cost is bounded like the floor's
-    (``color_caps(params, K, wall_foot=True)``): a skirting board, sockets or a shadow at
-    the floor must not take the wall's foot off the wall.
+    (``color_caps(params, K, wall_foot=True)``) and by the "other" label's colour cost
+    there: a skirting board, sockets or a shadow at the floor must not take the wall's
+    foot off the wall, also when "other" holds few pixels and its Gaussian has taken a
+    dark board's colour (synthetic room 103: the junction's blended normals leave the
+    wall a geometric cost of about 4 against other's 6, more than 6 less the floor cap's
+    2 times ``color_weight`` 2).
 
     Parameters
     ----------
@@ -511,8 +527,12 @@ def structure_unaries(features: Features, gravity: GravityEstimate, walls: Seque
     rows, cols = rows[on_wall], cols[on_wall]
     if len(rows):
         e = gaussian_cost(features.lab[rows, cols][None], color_mean, color_std)[0]
-        v = geom[rows, cols] + np.float32(params.color_weight) * capped_color_costs(
-            e, color_caps(params, k, wall_foot=True))
+        c = capped_color_costs(e, color_caps(params, k, wall_foot=True))
+        # A skirting board's colour says nothing of wall against "other": when the
+        # "other" Gaussian has taken a dark board's colour (few other pixels in the frame)
+        # the board must not leave the wall by colour, so a wall pays no more than other.
+        c[:, FIRST_WALL:] = np.minimum(c[:, FIRST_WALL:], e[:, OTHER:OTHER + 1])
+        v = geom[rows, cols] + np.float32(params.color_weight) * c
         u[rows, cols] = v
         best[rows, cols] = v.argmin(axis=1)
     return u

@@ -173,7 +173,7 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                reference_share: float = 0.05, min_plane_share: float = 0.05,
                recess_max_m: float = 0.3, top_share: float = 0.04,
                top_min_share: float = 0.03, crossing_share: float = 0.05,
-               furniture_top_m: float = 1.0) -> list[Wall]:
+               furniture_top_m: float = 1.0, behind_min_area_m2: float = 0.05) -> list[Wall]:
     """Wall directions and their planes in one frame.
 
     Parameters
@@ -191,6 +191,15 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         Smallest direction, as a share of the area of all vertical surfaces.
     min_area_m2 : float
         Smallest direction (and wall plane), in square metres.
+    behind_min_area_m2 : float
+        Smallest plane, in square metres, that lies behind every plane of its direction
+        of at least ``min_area_m2`` (and is then the reference, when it has
+        ``reference_share``): what is seen past the side of a wardrobe or a cupboard
+        front standing in the room is the wall it stands against or more of the room,
+        however little of it shows (a strip beside the wardrobe, over its top). A small
+        plane in front of a larger one stays out (a box, a drawer front). It also
+        waives ``min_plane_share`` for such a plane; 1 (or any value above both
+        thresholds) disables the rule. 0.05 m^2 is a strip 10 cm wide and 0.5 m high.
     max_planes : int
         Planes examined per direction.
     reference_share : float
@@ -289,7 +298,8 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                                           min_plane_share=min_plane_share,
                                           recess_max_m=recess_max_m, at_top=at_top,
                                           top_min_share=top_min_share,
-                                          furniture_top_m=furniture_top_m)
+                                          furniture_top_m=furniture_top_m,
+                                          behind_min_area_m2=behind_min_area_m2)
         if not len(planes):
             continue
         # The reference plane's normal, levelled, is the better direction: the azimuth
@@ -347,7 +357,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
                  floor_points=None, max_floor_behind=0.1, max_angle_deg=25.0, inlier_m=0.04,
                  reference_share=0.05, min_plane_share=0.05, recess_max_m=0.3,
                  parallel_max_deg=10.0, at_top=None, top_min_share=0.03,
-                 furniture_top_m=0.0):
+                 furniture_top_m=0.0, behind_min_area_m2=None):
     """Planes of one wall direction.
 
     Planes are extracted one after the other by RANSAC from the points whose normals are
@@ -361,6 +371,9 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     reference plane with more than ``max_floor_behind`` of the ``floor_points`` more than
     15 cm behind it is furniture, not a wall, and the direction gets no plane; so is a
     reference plane whose top edge is in view below ``furniture_top_m`` above the floor.
+    A plane under ``min_area_m2`` (or ``min_plane_share`` of the facing area) but of at
+    least ``behind_min_area_m2`` is kept when it lies behind every larger plane (a strip
+    of wall seen past a wardrobe).
 
     Returns
     -------
@@ -386,15 +399,23 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         mask[idx[inliers]] = True
         left &= ~mask
         area = float(a[mask].sum())
-        if area < max(min_plane_share * total, min_area_m2) or mask.sum() < 30:
+        least = max(min_plane_share * total, min_area_m2)
+        small_least = least if behind_min_area_m2 is None else min(least, behind_min_area_m2)
+        if area < small_least or mask.sum() < 30:
             continue
         if plane[:3] @ direction < 0:
             plane = -plane
         if angle_deg(plane[:3], direction) > max_angle_deg:
             continue
-        found.append((plane, area, mask))
-    if not found:
+        found.append((plane, area, mask, area < least))
+    large = [f for f in found if not f[3]]
+    if not large:
         return np.zeros((0, 4)), 0.0
+    # A small plane counts only behind all the large ones: past a furniture front, what
+    # is seen is the room's boundary (a strip of wall beside a wardrobe); in front of a
+    # wall or among the large planes it is a box, a drawer, a shelf's end.
+    farthest = max(f[0][3] for f in large)
+    found = [f[:3] for f in found if not f[3] or f[0][3] > farthest + inlier_m]
     best = max(f[1] for f in found)
     supported = [f for f in found if f[1] >= best * reference_share]
     reference = max(supported, key=lambda f: f[0][3])  # farthest: largest offset d

@@ -126,6 +126,22 @@ def test_structure_unaries_compiled_matches_reference(numba_backend, scene):
     valid = features.valid
     assert (fast[valid] <= plain[valid] + 1e-3).all()
     assert (fast[valid] < plain[valid] - 1e-3).any()
+    # At the foot a wall pays no more for colour than "other" (a board of any colour),
+    # also when the "other" Gaussian has taken the foot's colour (a dark board).
+    height = model.gravity.height_m(features.points)
+    foot = valid & (height < params.skirting_m) & (
+        geom[..., FIRST_WALL:].min(axis=2) < params.other_cost)
+    assert foot.sum() > 100
+    mean[OTHER] = np.median(features.lab[foot], axis=0)
+    std[OTHER] = 1.0
+    plain = combined_unaries(features, geom, mean, std, params)
+    for backend in ("numpy", "numba"):
+        with use_backend(backend):
+            u = structure_unaries(features, model.gravity, walls, mean, std, params, geom)
+        color = (u - geom)[foot]
+        assert (color[:, FIRST_WALL:] <= color[:, OTHER:OTHER + 1] + 1e-3).all()
+    before = (plain - geom)[foot]
+    assert (before[:, FIRST_WALL:] > before[:, OTHER:OTHER + 1] + 1e-3).any()  # it bites
     off = structure_unaries(features, model.gravity, walls, mean, std,
                             replace(params, skirting_m=0.0), geom)
     np.testing.assert_allclose(off, plain, rtol=1e-6, atol=1e-5)

@@ -137,3 +137,53 @@ def test_a_low_cabinet_side_with_its_top_edge_in_view_is_not_a_wall():
     assert (geometric_unaries(features, gravity, old).argmin(axis=2)[inliers] >= 3).mean() > 0.5
     wall = (sf.classes == 3) & features.valid
     assert (best[wall] >= 3).mean() > 0.9  # the room's walls stay wall
+
+
+def test_a_small_plane_behind_a_furniture_front_is_the_wall():
+    # A front 1.5 m away fills the view; past its right edge a strip of the wall 3 m
+    # away shows, under the smallest wall area: behind everything else of its direction,
+    # it is the room's boundary, and the front is not. A small plane in front of a
+    # large one (a box before the wall) does not count.
+    from pcseg.structure import OTHER, StructureParams, find_walls, geometric_unaries
+    cloud, gravity = _wall_scene([(slice(0, 120), slice(0, 154), 1.5),
+                                  (slice(50, 120), slice(154, 160), 1.5)])
+    (wall,) = find_walls(cloud, gravity)
+    assert abs(wall.planes[0][3] - 3.0) < 0.03
+    best = geometric_unaries(cloud, gravity, [wall], StructureParams()).argmin(axis=2)
+    assert (best[5:45, 155:160] == 3).mean() > 0.9    # the strip of wall
+    assert (best[10:110, 10:140] == OTHER).mean() > 0.95  # the front
+    (old,) = find_walls(cloud, gravity, behind_min_area_m2=1.0)
+    assert abs(old.planes[0][3] - 1.5) < 0.03
+    # A small box 0.5 m before the wall, mid-height, stays out of the wall's planes.
+    cloud, gravity = _wall_scene([(slice(50, 70), slice(70, 85), 2.5)])
+    (wall,) = find_walls(cloud, gravity)
+    assert [round(float(p[3]), 1) for p in wall.planes] == [3.0]
+
+
+def test_a_strip_of_wall_beside_a_wardrobe_is_wall():
+    # Synthetic room 14: a wardrobe's front (dropped as furniture: the back wall crosses
+    # it) fills the right half of the view; the wall it stands against shows as two
+    # strips, beside it and over its top, 0.15 m^2 in all: too small a plane alone, but
+    # behind the front, so the wall of that direction.
+    import numpy as np
+
+    from pcseg import synth
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
+    from pcseg.structure import find_walls, geometric_unaries
+
+    sf = next(iter(synth.make_sequence(14, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    gravity = estimate_gravity(features)
+    wall = (sf.classes == 3) & features.valid
+    ids, counts = np.unique(sf.instances[wall], return_counts=True)
+    strip = wall & (sf.instances == ids[counts.argmin()])
+    assert 1000 < strip.sum() < 3000
+    walls = find_walls(features, gravity)
+    old = find_walls(features, gravity, behind_min_area_m2=1.0)
+    assert len(walls) == len(old) + 1
+    best = geometric_unaries(features, gravity, walls).argmin(axis=2)
+    assert (best[strip] >= 3).mean() > 0.8
+    assert (geometric_unaries(features, gravity, old).argmin(axis=2)[strip] >= 3).mean() < 0.2
+    other = (sf.classes == 4) & features.valid
+    assert (best[other] < 3).mean() > 0.97  # the wardrobe and the chests stay off the walls
