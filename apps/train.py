@@ -91,6 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--structure-prior-cap", type=float, default=None, metavar="NATS",
                    help="with --structure-prior: the most by which the structure mode's "
                    "unaries may rule a label out, so that the forest can overrule them")
+    f.add_argument("--structure-prior-keep-pictures", action="store_true",
+                   help="with --structure-prior: leave the prior off the pixels that the "
+                   "structure mode's picture rule gives to other (pictures, boards, doors "
+                   "flush with a wall), where the forest would turn them back into wall")
     g = p.add_argument_group("gaussians (--model-type gaussian)")
     g.add_argument("--components", type=int, default=3,
                    help="Gaussians per class (k-means clusters of its pixels)")
@@ -113,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
             min_samples_leaf=args.min_leaf, features=features, forest_kind=args.forest_kind,
             pixels_per_frame=args.pixels_per_frame, min_pixels=args.min_pixels, seed=args.seed,
             structure_prior_weight=args.structure_prior,
-            structure_prior_cap=args.structure_prior_cap)
+            structure_prior_cap=args.structure_prior_cap,
+            structure_prior_keep_pictures=args.structure_prior_keep_pictures)
         what = f"a forest of {model.n_trees} trees"
     else:
         model, summary = training.train(frames, args.labels_kind, label_map, args.components,

@@ -44,10 +44,14 @@ over the four classes and the wall and floor IoU:
 - ``structure+forest-prior`` / ``structure+layout-forest-prior``: the untrained structure
   mode with a structure forest (without / with the layout features, trained on the two
   frames and ``--prior-synth`` rooms) as its prior (:class:`pcseg.crf.forest.ForestPrior`:
-  its unaries, their spread capped, plus w times the forest's ``-log p``), w and the cap
-  chosen inside the fold by an inner leave-one-out over its two training frames
-  (:func:`prior_rows`; the held-out frame's scores at every (w, cap) are printed beside,
-  choosing nothing); ``structure+prior`` chooses between the two forests the same way.
+  its unaries, their spread capped, plus w times the forest's ``-log p``, left off the
+  picture rule's pixels or not: ``keep_pictures``), w, the cap and ``keep_pictures``
+  chosen inside the fold by an inner leave-one-out over its two training frames and by
+  ``--val-synth`` synthetic validation rooms with pictures (seeds 100.., the rooms the
+  picture rule was designed on; each inner frame and the rooms count once)
+  (:func:`prior_rows`; the held-out frame's scores at every (w, cap, keep) are printed
+  beside, choosing nothing); ``structure+prior`` chooses between the two forests the same
+  way.
 
 ``--task structure`` runs only the structure mode, ``s-layout-forest+synth+crf`` and the
 priors (about a third of the time).
@@ -111,11 +115,14 @@ S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-fores
 #: The structure-prior rows' forests (trained on the frames and the synthetic rooms).
 PRIOR_FEATURES = {"structure+forest-prior": DEFAULT_FEATURES,
                   "structure+layout-forest-prior": LAYOUT_FEATURES}
-#: Prior weights w and caps (nats; None: none) of the structure unaries' spread tried
+#: Prior weights w, caps (nats; None: none) of the structure unaries' spread and whether
+#: the prior is left off the picture rule's pixels (ForestPrior's keep_pictures) tried
 #: inside each fold (w 0 without a cap: the structure mode alone).
 PRIOR_WEIGHTS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 PRIOR_CAPS = (None, 16.0, 8.0, 4.0)
-PRIOR_GRID = tuple((w, c) for c in PRIOR_CAPS for w in PRIOR_WEIGHTS if w > 0 or c is None)
+PRIOR_KEEP = (False, True)
+PRIOR_GRID = tuple((w, c, k) for k in PRIOR_KEEP for c in PRIOR_CAPS for w in PRIOR_WEIGHTS
+                   if w > 0 or (c is None and not k))
 S_CLASSES = {1: "floor", 2: "ceiling", 3: "wall", 4: "other"}
 TO_STRUCTURE = read_label_map("nyu13-to-structure")
 SYNTH_TO_STRUCTURE = read_label_map("synth-to-structure")
@@ -133,12 +140,13 @@ def load(data, name):
     return _CACHE[key]
 
 
-def synth_rooms(n, first_seed=1000):
-    """``n`` furnished synthetic rooms (structure labels), seeds not used for reporting."""
+def synth_rooms(n, first_seed=1000, **room_options):
+    """``n`` furnished synthetic rooms (structure labels), seeds not used for reporting
+    (``room_options`` for :func:`pcseg.synth.make_room`, e.g. ``n_pictures``)."""
     from pcseg import synth
     out = []
     for seed in range(first_seed, first_seed + n):
-        sf = next(iter(synth.make_sequence(seed, 1, 320, 240, noise=True)))
+        sf = next(iter(synth.make_sequence(seed, 1, 320, 240, noise=True, **room_options)))
         frame = dataclasses.replace(sf.frame, name=f"synth-{seed}")
         out.append(LabeledFrame(frame, sf.classes.astype(np.int32), "synth")
                    .merged(SYNTH_TO_STRUCTURE))
@@ -185,24 +193,45 @@ def structure_mode(data, name, config):
 
 
 def prior_scores(data, name, forest, config, grid):
-    """Strict structure scores of a frame labeled with a forest prior at each (w, cap)."""
+    """Strict structure scores of a frame labeled with a forest prior at each (w, cap,
+    keep_pictures)."""
     from pcseg.crf.forest import ForestPrior
     lf = load(data, name)
     mode = structure_mode(data, name, config)
     prior = ForestPrior(mode.model, forest, 0.0)
     out = {}
-    for w, cap in grid:
-        r = label_frame(lf.frame, config, model=prior.with_weight(w, cap), inputs=mode.inputs)
+    for g in grid:
+        r = label_frame(lf.frame, config, model=prior.with_weight(*g), inputs=mode.inputs)
         pred = r.model.structure_class(r.labels).astype(np.int32)
         pred[r.labels < 0] = -1
-        out[w, cap] = structure_scores(pred, lf.labels, lf.frame.depth_m > 0)
-        out[w, cap]["_pred"] = pred  # structure classes; dropped before the JSON
+        out[g] = structure_scores(pred, lf.labels, lf.frame.depth_m > 0)
+        out[g]["_pred"] = pred  # structure classes; dropped before the JSON
     return out
 
 
+def synth_prior_accuracy(rooms, forest, config, grid):
+    """Mean strict structure accuracy over synthetic validation rooms of the structure mode
+    with a forest prior at each grid point (the rooms' structure models are cached)."""
+    from pcseg.crf.forest import ForestPrior
+    acc = {g: [] for g in grid}
+    for room in rooms:
+        key = ("synth", room.frame.name)
+        if key not in _MODES:
+            _MODES[key] = mode_model(room.frame, config, "structure")
+        mode = _MODES[key]
+        gt = np.where(room.frame.depth_m > 0, room.labels, 0)
+        prior = ForestPrior(mode.model, forest, 0.0)
+        for g in grid:
+            r = label_frame(room.frame, config, model=prior.with_weight(*g), inputs=mode.inputs)
+            pred = r.model.structure_class(r.labels).astype(np.int32)
+            pred[r.labels < 0] = -1
+            acc[g].append(pixel_accuracy(pred, gt))
+    return {g: float(np.mean(v)) for g, v in acc.items()}
+
+
 def grid_key(g):
-    """'w/cap' of a (w, cap) pair (JSON keys)."""
-    return f"{g[0]:g}/{'none' if g[1] is None else f'{g[1]:g}'}"
+    """'w/cap[/k]' of a (w, cap, keep_pictures) triple (JSON keys; /k: pictures kept)."""
+    return f"{g[0]:g}/{'none' if g[1] is None else f'{g[1]:g}'}{'/k' if g[2] else ''}"
 
 
 def prior_rows(data, test, others, args, config, kw):
@@ -210,11 +239,13 @@ def prior_rows(data, test, others, args, config, kw):
 
     For each feature set of :data:`PRIOR_FEATURES`: inner leave-one-out over the fold's
     training frames (a forest on one of them and the synthetic rooms, the structure mode
-    with its prior scored on the other, at every (w, cap) of :data:`PRIOR_GRID`) picks
-    them by mean strict accuracy; the forest on both training frames and the synthetic
-    rooms then labels the held-out frame with them. ``structure+prior`` picks the feature
-    set too by the same inner score. The held-out frame's scores at every (w, cap) are
-    kept (``by_weight``) to show the curve; they choose nothing."""
+    with its prior scored on the other, at every (w, cap, keep_pictures) of
+    :data:`PRIOR_GRID`) picks them by mean strict accuracy, each inner frame and the
+    ``--val-synth`` validation rooms (scored with the fold's forest) counting once; the
+    forest on both training frames and the synthetic rooms then labels the held-out frame
+    with them. ``structure+prior`` picks the feature set too by the same inner score. The
+    held-out frame's scores at every grid point are kept (``by_weight``) to show the
+    curve; they choose nothing."""
     rows, inner = {}, {}
     for name, feats in PRIOR_FEATURES.items():
         per = []
@@ -222,15 +253,25 @@ def prior_rows(data, test, others, args, config, kw):
             m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others if n != a]
                                 + args.prior_rooms, "structure", features=feats, **kw)
             per.append(prior_scores(data, a, m, config, PRIOR_GRID))
-        inner[name] = {g: float(np.mean([p[g]["accuracy"] for p in per])) for g in PRIOR_GRID}
-        g_best = max(PRIOR_GRID, key=lambda g: inner[name][g])  # the first of equals
         m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others]
                             + args.prior_rooms, "structure", features=feats, **kw)
+        # Each validation set counts once: the inner NYU frames and, if any, the synthetic
+        # validation rooms together (scored with the fold's forest: they are not the
+        # held-out frame either).
+        val = [{g: p[g]["accuracy"] for g in PRIOR_GRID} for p in per]
+        if args.val_rooms:
+            val.append(synth_prior_accuracy(args.val_rooms, m, config, PRIOR_GRID))
+        inner[name] = {g: float(np.mean([v[g] for v in val])) for g in PRIOR_GRID}
+        g_best = max(PRIOR_GRID, key=lambda g: inner[name][g])  # the first of equals
         test_scores = prior_scores(data, test, m, config, PRIOR_GRID)
         rows[name] = {**test_scores[g_best], "weight": g_best[0], "cap": g_best[1],
+                      "keep_pictures": g_best[2],
                       "inner": {grid_key(g): v for g, v in inner[name].items()},
+                      "inner_synth": ({grid_key(g): v for g, v in val[-1].items()}
+                                      if args.val_rooms else None),
                       "by_weight": {grid_key(g): v["accuracy"] for g, v in test_scores.items()}}
-    best = max(PRIOR_FEATURES, key=lambda n: inner[n][rows[n]["weight"], rows[n]["cap"]])
+    best = max(PRIOR_FEATURES, key=lambda n: inner[n][rows[n]["weight"], rows[n]["cap"],
+                                                      rows[n]["keep_pictures"]])
     rows["structure+prior"] = {**rows[best], "features": best}
     return rows
 
@@ -381,15 +422,19 @@ def report(rows, names):
             continue
         print(f"{m}: w chosen in the folds " + ", ".join(
             f"{n} w {rows[n]['s'][m]['weight']:g} cap {rows[n]['s'][m]['cap']}"
+            + (" pictures kept" if rows[n]["s"][m]["keep_pictures"] else "")
             + (f" ({rows[n]['s'][m]['features']})"
                                                     if "features" in rows[n]["s"][m] else "")
             for n in names))
         if m in PRIOR_FEATURES:
             for n in names:
                 r = rows[n]["s"][m]
-                print(f"  {n}: acc by w/cap, inner | held-out (not used): " + " ".join(
-                    f"{grid_key(g)}:{r['inner'][grid_key(g)]:.3f}|"
-                    f"{r['by_weight'][grid_key(g)]:.3f}" for g in PRIOR_GRID))
+                syn = r.get("inner_synth")
+                print(f"  {n}: acc by w/cap[/k], inner{' (synthetic rooms)' if syn else ''} | "
+                      "held-out (not used): " + " ".join(
+                          f"{grid_key(g)}:{r['inner'][grid_key(g)]:.3f}"
+                          + (f"({syn[grid_key(g)]:.3f})" if syn else "")
+                          + f"|{r['by_weight'][grid_key(g)]:.3f}" for g in PRIOR_GRID))
     for n in names:
         r = rows[n]
         if "label_s" in r:
@@ -413,6 +458,15 @@ def main(argv=None):
                     help="synthetic rooms mixed into the structure forests' training (0: none)")
     ap.add_argument("--prior-synth", type=int, default=None,
                     help="synthetic rooms in the structure priors' forests (default --synth)")
+    ap.add_argument("--val-synth", type=int, default=8,
+                    help="synthetic validation rooms with pictures (seeds --val-synth-first..) "
+                         "that the priors' inner folds score on beside the inner NYU frame "
+                         "(0: the NYU frames alone)")
+    ap.add_argument("--val-synth-first", type=int, default=100,
+                    help="first seed of the validation rooms (100-123: the rooms the picture "
+                         "rule was designed on, never reported as unseen)")
+    ap.add_argument("--val-pictures", type=int, default=6,
+                    help="pictures on the walls of each validation room")
     ap.add_argument("--task", choices=("all", "structure"), default="all",
                     help="structure: only the structure task's rows (the untrained mode, the "
                          "layout forest with synthetic rooms and the structure priors)")
@@ -424,6 +478,8 @@ def main(argv=None):
     config = LabelConfig()
     args.rooms = synth_rooms(args.synth)
     args.prior_rooms = args.rooms if args.prior_synth is None else synth_rooms(args.prior_synth)
+    args.val_rooms = synth_rooms(args.val_synth, args.val_synth_first,
+                                 n_pictures=args.val_pictures)
     names = list(FRAMES)
     per_seed = {}
     for seed in seeds:
@@ -445,7 +501,8 @@ def main(argv=None):
                   f"({vals[:, 1].min():.3f}-{vals[:, 1].max():.3f})")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        settings = {k: v for k, v in vars(args).items() if k not in ("rooms", "prior_rooms")}
+        settings = {k: v for k, v in vars(args).items()
+                    if k not in ("rooms", "prior_rooms", "val_rooms")}
         Path(args.json).write_text(json.dumps({"args": settings, "seeds": drop_preds(per_seed)},
                                               indent=1) + "\n")
     return 0

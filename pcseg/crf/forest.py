@@ -27,7 +27,8 @@ A forest of the ``structure`` label kind can instead be a prior of the untrained
 structure mode (:class:`ForestPrior`, ``pcseg label --labels structure --model M``): its
 ``-log p`` terms, weighted by the file's ``settings.structure_prior_weight``, are added
 to the structure mode's own unaries (a product of experts), whose spread
-``settings.structure_prior_cap`` bounds.
+``settings.structure_prior_cap`` bounds; with ``settings.structure_prior_keep_pictures``
+the prior is left off the pixels of the structure mode's picture rule.
 
 Model files are ``.npz`` archives (:func:`save_forest`) of the tree arrays and one
 ``meta`` string, JSON::
@@ -158,6 +159,10 @@ class ForestModel:
             raise InputError(f"forest model unary_weight is {w!r}; expected 0 < w <= 100")
         check_prior_settings(self.settings.get("structure_prior_weight"),
                              self.settings.get("structure_prior_cap"), "forest model ")
+        keep = self.settings.get("structure_prior_keep_pictures", False)
+        if not isinstance(keep, bool):
+            raise InputError(f"forest model structure_prior_keep_pictures is {keep!r}; expected "
+                             "true or false")
         k = self.value.shape[1]
         self.names = [str(n) for n in self.names] or [f"class {i}" for i in range(k)]
         self.ids = [int(i) for i in self.ids] if len(self.ids) else list(range(k))
@@ -291,6 +296,13 @@ class ForestPrior:
     filled-in ceilings), not log-probabilities: ``cap`` (None: no cap) bounds by how much
     the base model may rule a label out, so that the forest can overrule it there.
 
+    With ``keep_pictures``, the prior is not added on the pixels where the base model's
+    picture rule (:func:`pcseg.structure.model.add_picture_evidence`: pictures, boards
+    and doors flush with a wall) raised the wall labels' cost: there the base model has
+    region-level evidence that the forest, which sees each pixel alone and learned from
+    frames with few pictures, does not, and adding it would turn the pictures back into
+    wall (NYU 0009: 1309 of the 1414 ``other`` pixels that w = 1 turns into wall).
+
     The forest is fixed; :meth:`refit` re-estimates the base model (the structure mode's
     colour Gaussians), so the rounds of :func:`pcseg.pipeline.label_frame` run as they do
     without the prior. Other attributes (``walls``, ``gravity``, ``structure_class``) are
@@ -309,6 +321,10 @@ class ForestPrior:
         :attr:`ForestModel.structure_prior_weight`.
     cap : float, optional
         Nats, > 0; default the forest's ``settings["structure_prior_cap"]`` (None: none).
+    keep_pictures : bool, optional
+        Default the forest's ``settings["structure_prior_keep_pictures"]`` (False when
+        absent: files written before it). Only for a base model with the structure
+        mode's ``gravity``, ``walls`` and ``params``; ignored for others.
 
     Raises
     ------
@@ -317,7 +333,8 @@ class ForestPrior:
     """
 
     def __init__(self, base: Any, forest: ForestModel, weight: float | None = None,
-                 cap: float | None | str = "model", _cache: dict | None = None) -> None:
+                 cap: float | None | str = "model", keep_pictures: bool | None = None,
+                 _cache: dict | None = None) -> None:
         weight = forest.structure_prior_weight if weight is None else weight
         if weight is None:
             raise InputError("prior weight is None and the forest stores none; expected "
@@ -326,6 +343,9 @@ class ForestPrior:
         cap = forest.settings.get("structure_prior_cap") if cap == "model" else cap
         check_prior_settings(weight, cap, "prior ")
         self.cap = None if cap is None else float(cap)
+        if keep_pictures is None:
+            keep_pictures = forest.settings.get("structure_prior_keep_pictures", False)
+        self.keep_pictures = bool(keep_pictures)
         ids = [int(i) for i in base.ids]
         if not set(ids) & set(forest.ids):
             raise InputError(f"forest classes {forest.ids} ({forest.names}) share no id with "
@@ -348,7 +368,8 @@ class ForestPrior:
             # A sequence carries the base model to the next frame: the prior goes along
             # (with a new cache, for the new frame's features).
             def carried(*args: Any, **kwargs: Any) -> ForestPrior:
-                return ForestPrior(attr(*args, **kwargs), self.forest, self.weight, self.cap)
+                return ForestPrior(attr(*args, **kwargs), self.forest, self.weight, self.cap,
+                                   self.keep_pictures)
             return carried
         return attr
 
@@ -384,9 +405,38 @@ class ForestPrior:
         self._cache["prior"] = (features, cost)
         return cost
 
-    def with_weight(self, weight: float, cap: float | None | str = "same") -> ForestPrior:
-        """The same prior at another weight (and cap; sharing the forest's per-frame costs)."""
+    def picture_mask(self, features: Features) -> np.ndarray | None:
+        """(H, W) bool: the pixels where the base model's picture rule raises the wall
+        labels' cost, or None (no such pixel, or a base model without the rule); once
+        per features object.
+
+        The base model's geometric costs are computed again without the rule and the
+        rule applied to a copy (the same functions its fit calls), so the mask follows
+        the rule as it is."""
+        hit = self._cache.get("pictures")
+        if hit is not None and hit[0] is features:
+            return hit[1]
+        mask = None
+        base = self.base
+        if all(hasattr(base, a) for a in ("gravity", "walls", "params")) and base.walls:
+            from pcseg.structure.model import add_picture_evidence
+            from pcseg.structure.params import FIRST_WALL
+            from pcseg.structure.unaries import geometric_costs
+            labels = np.empty(features.valid.shape, np.int32)
+            geom = geometric_costs(features, base.gravity, base.walls, base.params, labels)
+            before = geom[..., FIRST_WALL:].copy()
+            if add_picture_evidence(features, base.gravity, base.walls, base.params, geom,
+                                    labels):
+                mask = (geom[..., FIRST_WALL:] != before).any(axis=2)
+        self._cache["pictures"] = (features, mask)
+        return mask
+
+    def with_weight(self, weight: float, cap: float | None | str = "same",
+                    keep_pictures: bool | None = None) -> ForestPrior:
+        """The same prior at another weight (and cap, picture handling; sharing the
+        forest's per-frame costs)."""
         return ForestPrior(self.base, self.forest, weight, self.cap if cap == "same" else cap,
+                           self.keep_pictures if keep_pictures is None else keep_pictures,
                            self._cache)
 
     def unaries(self, features: Features) -> np.ndarray:
@@ -402,14 +452,18 @@ class ForestPrior:
         if self.cap is not None:
             u = np.minimum(u, u.min(axis=2, keepdims=True) + np.float32(self.cap))
         if self.weight > 0:
-            u = u + np.float32(self.weight) * self.prior_costs(features)
+            prior = np.float32(self.weight) * self.prior_costs(features)
+            mask = self.picture_mask(features) if self.keep_pictures else None
+            if mask is not None:
+                prior = np.where(mask[..., None], np.float32(0), prior)
+            u = u + prior
         best = np.where(features.valid, u.argmin(axis=2), -1).astype(np.int32)
         return u, best
 
     def refit(self, features: Features, labels: np.ndarray) -> ForestPrior:
         """The base model re-estimated from a labeling; the forest and weight kept."""
         return ForestPrior(self.base.refit(features, labels), self.forest, self.weight,
-                           self.cap, self._cache)
+                           self.cap, self.keep_pictures, self._cache)
 
 
 def _check_arrays(m: ForestModel, where: str) -> None:

@@ -68,3 +68,16 @@ def test_train_cli_unknown_label_kind(synth_dir, tmp_path):
     assert proc.returncode == 2
     assert "unknown label kind 'coco'; valid choices: nyu13, nyu40, structure, synth" in proc.stderr
     assert not (tmp_path / "m.json").exists()
+
+
+def test_train_cli_structure_prior_keeps_pictures(synth_dir, tmp_path):
+    from pcseg.apps import train
+    from pcseg.crf.forest import load_forest
+    out = tmp_path / "prior.npz"
+    assert train.main([str(synth_dir), "--labels-kind", "synth", "--merge",
+                       "synth-to-structure", "--trees", "2", "--max-depth", "4",
+                       "--structure-prior", "1", "--structure-prior-keep-pictures",
+                       "--out", str(out)]) == 0
+    back = load_forest(out)
+    assert back.structure_prior_weight == 1.0
+    assert back.settings["structure_prior_keep_pictures"] is True

@@ -149,6 +149,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
                  min_probability: float = 1e-3, max_walls: int = 4, seed: int = 0,
                  structure_prior_weight: float | None = None,
                  structure_prior_cap: float | None = None,
+                 structure_prior_keep_pictures: bool = False,
                  ) -> tuple[ForestModel, TrainingSummary]:
     """Fit a random forest over colour and gravity-aware geometry from labeled frames.
 
@@ -192,6 +193,10 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
     structure_prior_cap : float, optional
         With ``structure_prior_weight``: the most nats by which the structure mode's
         unaries may rule a label out (None: no cap; see :class:`pcseg.crf.forest.ForestPrior`).
+    structure_prior_keep_pictures : bool
+        With ``structure_prior_weight``: leave the prior off the pixels where the structure
+        mode's picture rule raised the wall cost (:class:`pcseg.crf.forest.ForestPrior`'s
+        ``keep_pictures``).
 
     Returns
     -------
@@ -216,6 +221,9 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
                              f"ceiling / wall / other); these are {out_kind} labels (map them "
                              "with nyu13-to-structure or nyu40-to-structure)")
     check_prior_settings(structure_prior_weight, structure_prior_cap)
+    if structure_prior_keep_pictures and structure_prior_weight is None:
+        raise InputError("structure_prior_keep_pictures without a structure_prior_weight; "
+                         "it is a setting of a structure prior")
     for name, v, lo in (("trees", trees, 1), ("max_depth", max_depth, 1),
                         ("min_samples_leaf", min_samples_leaf, 1),
                         ("pixels_per_frame", pixels_per_frame, 100), ("min_pixels", min_pixels, 1)):
@@ -232,6 +240,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         settings["structure_prior_weight"] = float(structure_prior_weight)
         settings["structure_prior_cap"] = None if structure_prior_cap is None \
             else float(structure_prior_cap)
+        settings["structure_prior_keep_pictures"] = bool(structure_prior_keep_pictures)
     summary = TrainingSummary(settings={"model": "forest", "bilateral_kernel_px":
                                         bilateral_kernel_px, "normal_smooth_px":
                                         normal_smooth_px, "trees": trees, "max_depth": max_depth,

@@ -151,3 +151,63 @@ def test_labels_structure_takes_only_a_forest_file(prior_forest, tmp_path):
     gauss.write_text("{}")
     with pytest.raises(InputError, match="exclude each other unless the model is a structure"):
         check_labels_options(SimpleNamespace(labels="structure", model=str(gauss), max_walls=4))
+
+
+def test_keep_pictures_leaves_the_prior_off_the_picture_rule_pixels(prior_forest, tmp_path):
+    # A room with six pictures: the structure mode's picture rule finds some of them.
+    sf = next(synth.make_sequence(107, 1, 160, 120, n_pictures=6))
+    config = LabelConfig()
+    mode = mode_model(sf.frame, config, "structure")
+    feats = mode.inputs.features
+    prior = ForestPrior(mode.model, prior_forest, cap=None)
+    assert not prior.keep_pictures                  # files without the setting: off
+    kept = prior.with_weight(8.0, None, True)
+    mask = kept.picture_mask(feats)
+    gt = MERGE.apply(sf.classes.astype(np.int32))
+    assert mask is not None and mask.sum() > 200
+    assert (gt[mask] == 4).mean() > 0.9             # the rule's pixels are mostly other
+    base, _ = mode.model.unaries_and_argmin(feats)
+    u_all, _ = prior.with_weight(8.0).unaries_and_argmin(feats)
+    u_kept, _ = kept.unaries_and_argmin(feats)
+    v = feats.valid
+    assert np.array_equal(u_kept[mask], base[mask])         # the base model alone there
+    assert np.array_equal(u_kept[v & ~mask], u_all[v & ~mask])
+    assert not np.allclose(u_all[mask], base[mask])
+    # A forest taught that these pixels are wall (as one from frames with few pictures
+    # would say): with the prior everywhere they turn wall, kept they stay other.
+    wrong = gt.copy()
+    wrong[mask] = 3
+    liar, _ = training.train_forest([training.LabeledFrame(sf.frame, wrong, "structure")],
+                                    "structure", trees=6, max_depth=8, pixels_per_frame=3000,
+                                    structure_prior_weight=8.0)
+    lied = ForestPrior(mode.model, liar, cap=None)
+    lab_all = structure_classes(label_frame(sf.frame, config, model=lied, inputs=mode.inputs))
+    lab_kept = structure_classes(label_frame(sf.frame, config, model=lied.with_weight(
+        8.0, None, True), inputs=mode.inputs))
+    assert (lab_all[mask] == 3).mean() > 0.1
+    assert (lab_kept[mask] == 4).mean() > 0.99
+    # A room where the rule finds nothing: no mask, the same unaries.
+    plain = mode_model(next(synth.make_sequence(106, 1, 160, 120, n_pictures=6)).frame,
+                       config, "structure")
+    assert ForestPrior(plain.model, prior_forest, 8.0, None, True).picture_mask(
+        plain.inputs.features) is None
+    # Stored in the file and checked.
+    m, _ = training.train_forest([training.LabeledFrame(sf.frame, sf.classes.astype(np.int32),
+                                                        "synth")], "synth", MERGE, trees=2,
+                                 max_depth=4, pixels_per_frame=1000, structure_prior_weight=1.0,
+                                 structure_prior_keep_pictures=True)
+    path = tmp_path / "kept.npz"
+    save_forest(path, m)
+    back = load_forest(path)
+    assert back.settings["structure_prior_keep_pictures"] is True
+    assert ForestPrior(mode.model, back).keep_pictures
+    with pytest.raises(InputError, match="keep_pictures is 'yes'"):
+        type(back)(**{k: getattr(back, k) for k in ("tree_nodes", "children_left",
+                                                    "children_right", "feature",
+                                                    "threshold", "value")},
+                   settings={"structure_prior_weight": 1.0,
+                             "structure_prior_keep_pictures": "yes"})
+    with pytest.raises(InputError, match="without a structure_prior_weight"):
+        training.train_forest([training.LabeledFrame(sf.frame, sf.classes.astype(np.int32),
+                                                     "synth")], "synth", MERGE, trees=2,
+                              structure_prior_keep_pictures=True)
