@@ -54,7 +54,7 @@ CLASSES = {1: "floor", 2: "ceiling", 3: "wall", 4: "other"}
 
 # Options of pcseg.structure.walls.find_walls in the grids (the rest are StructureParams).
 WALL_OPTIONS = ("reference_share", "min_plane_share", "recess_max_m", "top_min_share",
-                "crossing_share", "furniture_top_m", "behind_min_area_m2")
+                "crossing_share", "furniture_top_m", "behind_min_area_m2", "peak_dip")
 LOO_GRID = {
     "color_weight": [1.0, 2.0],
     "other_cost": [4.5, 6.0],
@@ -66,7 +66,7 @@ LOO_GRID = {
 ABLATION = {
     "previous defaults (all rules off)": dict(
         reference_share=1 / 3, min_plane_share=0.1, recess_max_m=0.0, top_min_share=1.0,
-        crossing_share=1.0, furniture_top_m=0.0, behind_min_area_m2=1.0,
+        crossing_share=1.0, furniture_top_m=0.0, behind_min_area_m2=1.0, peak_dip=0.0,
         wall_back_margin_m=1e9, ceiling_max_tilt_deg=90.0, plane_sigma_per_m2=0.003,
         other_cost=4.5, color_weight=1.0, floor_color_cap=12.0, skirting_m=0.0,
         picture_cost=0.0),
@@ -77,6 +77,7 @@ ABLATION = {
     "no crossing-wall (furniture front) rule": dict(crossing_share=1.0),
     "no furniture-top (low chest side) rule": dict(furniture_top_m=0.0),
     "no small-plane-behind (wall past a front) rule": dict(behind_min_area_m2=1.0),
+    "no valley rule (a weak peak near a strong one is its flank)": dict(peak_dip=0.0),
     "no back margin (recesses are wall)": dict(wall_back_margin_m=1e9),
     "ceiling on any tilt": dict(ceiling_max_tilt_deg=90.0),
     "plane noise 0.003 z^2": dict(plane_sigma_per_m2=0.003),

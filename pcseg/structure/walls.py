@@ -150,6 +150,23 @@ def horizontal_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(up, e1)
 
 
+def _shoulder(smooth, i, sep_bins, dip):
+    """True when bin ``i`` of the circular histogram ``smooth`` is the flank of a stronger
+    bin within ``sep_bins``: the histogram does not fall below ``dip`` times ``smooth[i]``
+    anywhere between them. Two walls whose normals are separated by a valley (a wall at
+    30 degrees to the next in a polygonal room) are two directions, however close the
+    stronger one's flank comes."""
+    n = len(smooth)
+    for step in (1, -1):
+        lowest = smooth[i]
+        for k in range(1, sep_bins + 1):
+            v = smooth[(i + step * k) % n]
+            lowest = min(lowest, v)
+            if v > smooth[i] and lowest >= dip * smooth[i]:
+                return True
+    return False
+
+
 def _circular_peaks(angles_deg, weights, bin_deg=2.0, smooth_deg=4.0):
     """Weighted histogram of angles on the circle, Gaussian-smoothed, and its bin size."""
     n = int(round(360 / bin_deg))
@@ -173,7 +190,8 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
                reference_share: float = 0.05, min_plane_share: float = 0.05,
                recess_max_m: float = 0.3, top_share: float = 0.04,
                top_min_share: float = 0.03, crossing_share: float = 0.05,
-               furniture_top_m: float = 1.0, behind_min_area_m2: float = 0.05) -> list[Wall]:
+               furniture_top_m: float = 1.0, behind_min_area_m2: float = 0.05,
+               peak_dip: float = 0.5) -> list[Wall]:
     """Wall directions and their planes in one frame.
 
     Parameters
@@ -185,6 +203,12 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         At most this many directions (the best supported).
     min_wall_separation_deg : float
         Peaks of the normal azimuth closer than this are one direction.
+    peak_dip : float
+        A weaker peak within ``min_wall_separation_deg`` or so of a stronger one is a
+        direction of its own when the histogram falls below this share of its height
+        between them (a valley: two walls), else it is the stronger one's flank. 0
+        treats every weaker peak near a stronger one as its flank (the behaviour
+        before); 0.3-0.9 give the same walls on the synthetic design rooms.
     max_tilt_deg : float
         Normals within this of the horizontal plane are candidates.
     min_support : float
@@ -282,7 +306,7 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
             break
         lo = np.arange(i - sep_bins, i + sep_bins + 1) % n_bins
         taken[lo] = True
-        if smooth[lo].max() > smooth[i]:
+        if _shoulder(smooth, i, sep_bins, peak_dip):
             continue  # the shoulder of a stronger direction, not a peak of its own
         centre = (i + 0.5) * bin_deg
         d_az = (az - centre + 180) % 360 - 180

@@ -187,3 +187,32 @@ def test_a_strip_of_wall_beside_a_wardrobe_is_wall():
     assert (geometric_unaries(features, gravity, old).argmin(axis=2)[strip] >= 3).mean() < 0.2
     other = (sf.classes == 4) & features.valid
     assert (best[other] < 3).mean() > 0.97  # the wardrobe and the chests stay off the walls
+
+
+def test_two_walls_at_30_degrees_are_two_directions():
+    # Synthetic room 107 (a polygonal room): two walls 32 degrees apart, the weaker one's
+    # azimuth peak within reach of the stronger one's flank but separated from it by a
+    # valley of the histogram: it is a wall direction of its own, and its pixels wall.
+    import numpy as np
+
+    from pcseg import synth
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
+    from pcseg.structure import find_walls, geometric_unaries
+
+    sf = next(iter(synth.make_sequence(107, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    gravity = estimate_gravity(features)
+    walls = find_walls(features, gravity)
+    old = find_walls(features, gravity, peak_dip=0.0)
+    assert len(walls) == len(old) + 1
+    angles = sorted(angle_deg(a.direction, b.direction) for a in walls for b in walls
+                    if a is not b)
+    assert 25 < angles[0] < 40  # the new direction is about 30 degrees from another
+    wall = (sf.classes == 3) & features.valid
+    best = geometric_unaries(features, gravity, walls).argmin(axis=2)
+    before = geometric_unaries(features, gravity, old).argmin(axis=2)
+    assert (best[wall] >= 3).mean() > 0.97
+    assert (before[wall] >= 3).mean() < 0.9
+    other = (sf.classes == 4) & features.valid
+    assert (best[other] < 3).mean() > (before[other] < 3).mean() - 0.01
