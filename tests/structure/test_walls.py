@@ -193,8 +193,6 @@ def test_two_walls_at_30_degrees_are_two_directions():
     # Synthetic room 107 (a polygonal room): two walls 32 degrees apart, the weaker one's
     # azimuth peak within reach of the stronger one's flank but separated from it by a
     # valley of the histogram: it is a wall direction of its own, and its pixels wall.
-    import numpy as np
-
     from pcseg import synth
     from pcseg.cloud.gravity import estimate_gravity
     from pcseg.pipeline.frame import frame_inputs
