@@ -225,7 +225,8 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         waives ``min_plane_share`` for such a plane; 1 (or any value above both
         thresholds) disables the rule. 0.05 m^2 is a strip 10 cm wide and 0.5 m high.
     max_planes : int
-        Planes examined per direction.
+        Planes examined per direction (large ones: up to two more attempts look for a
+        small plane behind them, ``behind_min_area_m2``).
     reference_share : float
         The reference (room boundary) plane of a direction is the farthest plane with at
         least this share of the area of the direction's best-supported plane: a window
@@ -397,7 +398,8 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     reference plane whose top edge is in view below ``furniture_top_m`` above the floor.
     A plane under ``min_area_m2`` (or ``min_plane_share`` of the facing area) but of at
     least ``behind_min_area_m2`` is kept when it lies behind every larger plane (a strip
-    of wall seen past a wardrobe).
+    of wall seen past a wardrobe); at most ``max_planes`` large planes are kept, and the
+    attempts left after them look for such small planes only.
 
     Returns
     -------
@@ -413,9 +415,20 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     top = at_top[facing] if at_top is not None else np.zeros(len(p), bool)
     total = float(a.sum())
     left = np.ones(len(p), bool)
-    found = []  # (plane, area, inlier mask)
+    found = []  # (plane, area, inlier mask, small)
+    least = max(min_plane_share * total, min_area_m2)
+    small_least = least if behind_min_area_m2 is None else min(least, behind_min_area_m2)
     for attempt in range(max_planes + 2):
-        if left.sum() < 30 or len(found) >= max_planes:
+        n_large = sum(not f[3] for f in found)
+        # With max_planes large planes the attempts left look for small planes only
+        # (the strip of wall behind a wardrobe's side, a chest and a shelf).
+        if n_large >= max_planes:
+            if small_least >= least:
+                break
+            # Only what lies behind every large plane can still count.
+            far = max((f for f in found if not f[3]), key=lambda f: f[0][3])[0]
+            left &= p @ far[:3] + far[3] < -inlier_m
+        if left.sum() < 30:
             break
         idx = np.flatnonzero(left)
         plane, inliers, _ = fit_plane(p[idx], inlier_m, 300, seed=attempt)
@@ -423,9 +436,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         mask[idx[inliers]] = True
         left &= ~mask
         area = float(a[mask].sum())
-        least = max(min_plane_share * total, min_area_m2)
-        small_least = least if behind_min_area_m2 is None else min(least, behind_min_area_m2)
-        if area < small_least or mask.sum() < 30:
+        if area < small_least or mask.sum() < 30 or (n_large >= max_planes and area >= least):
             continue
         if plane[:3] @ direction < 0:
             plane = -plane

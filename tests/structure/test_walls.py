@@ -214,3 +214,30 @@ def test_two_walls_at_30_degrees_are_two_directions():
     assert (before[wall] >= 3).mean() < 0.9
     other = (sf.classes == 4) & features.valid
     assert (best[other] < 3).mean() > (before[other] < 3).mean() - 0.01
+
+
+def test_the_strip_of_wall_behind_three_pieces_of_furniture_is_found():
+    # Synthetic room 132: in one direction a tall cupboard's side, a chest's front and a
+    # box's face are the three large planes; the wall they stand against shows as a
+    # strip 0.1 m^2 between them, 0.4 m behind the side. The attempts left after the
+    # large planes still look for it, so the side is furniture and the strip wall.
+    import numpy as np
+
+    from pcseg import synth
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
+    from pcseg.structure import find_walls, geometric_unaries
+
+    sf = next(iter(synth.make_sequence(132, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    gravity = estimate_gravity(features)
+    walls = find_walls(features, gravity)
+    best = geometric_unaries(features, gravity, walls).argmin(axis=2)
+    wall = (sf.classes == 3) & features.valid
+    other = (sf.classes == 4) & features.valid
+    ids, counts = np.unique(sf.instances[wall], return_counts=True)
+    strip = wall & (sf.instances == ids[counts.argmin()])
+    assert (best[strip] >= 3).mean() > 0.8
+    assert (best[other] < 3).mean() > 0.97
+    old = find_walls(features, gravity, behind_min_area_m2=1.0)
+    assert (geometric_unaries(features, gravity, old).argmin(axis=2)[other] < 3).mean() < 0.8
