@@ -51,6 +51,17 @@ within the noise of a shared machine: ``no_rewrites``, ``no_cfunc_wrapper``,
 take as long), IR-inlining the ICM start kernel into its sweep; LLVM level 0 saves little
 (the unoptimised code takes longer to lower and emit) and stops the caching of kernels that
 call other kernels.
+
+Each kernel costs a first run about 0.07 s whatever its size (its wrapper unpacks every
+array argument, about 6 ms each), so kernels called back to back by one caller are one
+kernel: the region renumbering is a second call of the nearest-region kernel, the box
+sums of the smoothed normals are written out in their kernel. Numba's typing looks every
+overloaded operation up in a cache keyed by the compile's flags, whose hash and equality
+read each of their ~40 options through a property; :func:`_fast_flags` gives the same
+results from the set values while a pcseg kernel compiles. Tried and left out: the ICM
+start written out in its sweep kernel (0.2 s less compile, but ICM about 1.3 % slower
+per frame at LLVM level 1), per-neighbour blocks in the ICM sweep (0.1 s, 2 % slower),
+IR-inlining the box sums (0.1 s more: numba's inliner retypes the callee).
 """
 
 from __future__ import annotations
@@ -187,19 +198,77 @@ def kernel_opt(environ: Mapping[str, str] | None = None) -> int | None:
 
 _KernelCompiler: Any = None
 _SWAP_OPT = False
+_FAST_FLAGS = False
 if AVAILABLE:
     try:  # numba internals (0.58-0.68 have them); without them numba's own level is used
         from numba.core import config as _numba_config
+        from numba.core import targetconfig as _targetconfig
         from numba.core.compiler import Compiler as _Compiler
         from numba.core.compiler_lock import global_compiler_lock as _compiler_lock
         _SWAP_OPT = hasattr(_Compiler, "_compile_core")
+        _FAST_FLAGS = (hasattr(_targetconfig, "TargetConfig")
+                       and hasattr(_targetconfig.TargetConfig, "options")
+                       and "_values" in getattr(_targetconfig.TargetConfig, "__slots__", ()))
     except ImportError:
         pass
+
+if _FAST_FLAGS:
+    _TargetConfig = _targetconfig.TargetConfig
+    _numba_flags_hash = _TargetConfig.__hash__
+    _numba_flags_eq = _TargetConfig.__eq__
+    _flag_hashes: dict[type, int] = {}
+    _flag_defaults: dict[type, dict[str, Any]] = {}
+
+    def _flags_hash(self: Any) -> int:
+        """numba's ``TargetConfig.__hash__``, ``hash(tuple(sorted(self.values())))``, is
+        the hash of the sorted option names (``sorted`` of a dict sorts its keys), the
+        same for every instance of a class, but reads all ~40 options each time: once per
+        class here."""
+        cls = type(self)
+        h = _flag_hashes.get(cls)
+        if h is None:
+            h = _flag_hashes[cls] = hash(tuple(sorted(cls.options)))
+        return h
+
+    def _flags_eq(self: Any, other: Any) -> Any:
+        """numba's ``TargetConfig.__eq__`` (``self.values() == other.values()``: every
+        option's value, set or default) from the set values and the class defaults."""
+        if self is other:
+            return True
+        cls = type(self)
+        if type(other) is not cls:
+            return _numba_flags_eq(self, other)
+        mine, theirs = self._values, other._values
+        if mine == theirs:
+            return True
+        defaults = _flag_defaults.get(cls)
+        if defaults is None:
+            defaults = _flag_defaults[cls] = {k: o.default for k, o in cls.options.items()}
+        return {**defaults, **mine} == {**defaults, **theirs}
+
+    @contextlib.contextmanager
+    def _fast_flags() -> Iterator[None]:
+        """numba's flag comparisons, the same results, faster, while a pcseg kernel
+        compiles.
+
+        Typing looks every overloaded operation up in a cache keyed by the compile's
+        flags, whose hash and equality read every option through a property: about 7000
+        look-ups for the ICM kernel, about 0.15 of its 2.5 CPU s (issue 14). Switched for
+        the compile only, under numba's compiler lock, like the LLVM level.
+        """
+        saved = _TargetConfig.__hash__, _TargetConfig.__eq__
+        _TargetConfig.__hash__, _TargetConfig.__eq__ = _flags_hash, _flags_eq
+        try:
+            yield
+        finally:
+            _TargetConfig.__hash__, _TargetConfig.__eq__ = saved
+else:
+    _fast_flags = contextlib.nullcontext  # type: ignore[assignment]
 
 if _SWAP_OPT:
     class _KernelCompiler(_Compiler):  # type: ignore[no-redef]
         """numba's compiler with :func:`kernel_opt` as the LLVM level, for pcseg's kernels
-        only (their ``pipeline_class``).
+        only (their ``pipeline_class``), and faster flag comparisons (:func:`_fast_flags`).
 
         numba reads the level from ``numba.core.config.OPT`` whenever it builds a pass
         pipeline, all of them inside ``_compile_core`` and under numba's compiler lock, so
@@ -211,9 +280,9 @@ if _SWAP_OPT:
 
         def _compile_core(self) -> Any:
             level = kernel_opt()
-            if level is None:
-                return super()._compile_core()
-            with _compiler_lock:
+            with _compiler_lock, _fast_flags():
+                if level is None:
+                    return super()._compile_core()
                 saved = _numba_config.OPT
                 _numba_config.OPT = type(saved)(level)
                 try:

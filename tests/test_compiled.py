@@ -175,3 +175,56 @@ def test_kernels_compile_at_kernel_opt_and_other_numba_code_at_its_own(tmp_path)
     # numba's level 3, which is still set.
     assert compiled.KERNEL_OPT in ours
     assert theirs == [3] and after == 3
+
+
+@pytest.mark.skipif(not compiled._FAST_FLAGS, reason="numba without TargetConfig internals")
+def test_fast_flag_comparisons_give_numbas_results():
+    from numba.core.compiler import Flags
+
+    plain, also_plain, nrt, default_set = Flags(), Flags(), Flags(), Flags()
+    nrt.nrt = True
+    default_set.nrt = False  # set explicitly to its default: equal to an unset one
+    flags = [plain, also_plain, nrt, default_set]
+    for a in flags:
+        assert compiled._flags_hash(a) == compiled._numba_flags_hash(a)
+        for b in flags:
+            assert compiled._flags_eq(a, b) == compiled._numba_flags_eq(a, b)
+    assert compiled._flags_eq(plain, default_set) and not compiled._flags_eq(plain, nrt)
+    assert compiled._flags_eq(plain, 3) is NotImplemented
+
+
+_FLAG_SWITCH = """
+import json, numpy as np
+from numba.core import targetconfig
+from pcseg import compiled
+calls = []
+fast = compiled._flags_hash
+def counted(self):
+    calls.append(1)
+    return fast(self)
+compiled._flags_hash = counted
+from pcseg.compiled import kernel
+@kernel
+def ours(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] + b[i] if a[i] > b[i] else a[i] - b[i]
+    return s
+assert ours(np.ones(3), np.zeros(3)) == 3.0
+print(json.dumps([len(calls), targetconfig.TargetConfig.__hash__ is compiled._numba_flags_hash,
+                  targetconfig.TargetConfig.__eq__ is compiled._numba_flags_eq]))
+"""
+
+
+@pytest.mark.skipif(not compiled._FAST_FLAGS, reason="numba without TargetConfig internals")
+def test_fast_flag_comparisons_serve_a_kernels_compile_only(tmp_path):
+    env = {**os.environ, "PCSEG_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("NUMBA_CACHE_DIR", None)
+    script = tmp_path / "flags.py"  # a file: numba caches only functions from files
+    script.write_text(_FLAG_SWITCH)
+    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                         text=True, timeout=120, check=True, cwd=tmp_path)
+    calls, hash_back, eq_back = json.loads(out.stdout.splitlines()[-1])
+    # The kernel's typing looked its operations up with the fast hash; after the compile
+    # numba's own methods are back for any other numba code.
+    assert calls > 0 and hash_back and eq_back

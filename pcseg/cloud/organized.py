@@ -280,46 +280,6 @@ def _orient_row_kernel(points, normals, valid, out_normals):
 
 
 @kernel
-def _box_row_kernel(padded, window, out):
-    """``out[c] = sum_{k < window} padded[c + k]`` per channel, rounded to float32.
-
-    ``padded`` is (N + window, 3) float64 (the row with its zero borders and one spare
-    zero pixel), ``out`` (N, 3) float32.
-    """
-    n = out.shape[0]
-    half = n // 2
-    # A running sum is one long chain of dependent additions; the two halves of the row
-    # run side by side so that two chains per channel overlap. Offsets into ``padded``
-    # and ``out``, not slice views of them: each view is lowered as an array of its own,
-    # which made up much of this kernel's compile time (issue 14).
-    a0 = a1 = a2 = b0 = b1 = b2 = 0.0
-    for k in range(window):
-        a0 += padded[k, 0]
-        a1 += padded[k, 1]
-        a2 += padded[k, 2]
-        b0 += padded[half + k, 0]
-        b1 += padded[half + k, 1]
-        b2 += padded[half + k, 2]
-    for c in range(half):
-        out[c, 0] = a0
-        out[c, 1] = a1
-        out[c, 2] = a2
-        out[half + c, 0] = b0
-        out[half + c, 1] = b1
-        out[half + c, 2] = b2
-        a0 += padded[c + window, 0] - padded[c, 0]
-        a1 += padded[c + window, 1] - padded[c, 1]
-        a2 += padded[c + window, 2] - padded[c, 2]
-        b0 += padded[half + window + c, 0] - padded[half + c, 0]
-        b1 += padded[half + window + c, 1] - padded[half + c, 1]
-        b2 += padded[half + window + c, 2] - padded[half + c, 2]
-    if n - half > half:
-        out[2 * half, 0] = b0
-        out[2 * half, 1] = b1
-        out[2 * half, 2] = b2
-
-
-@kernel
 def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, box_flat,
                            row_points, row_valid):
     """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``
@@ -346,6 +306,7 @@ def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, 
     # ring: the oriented normals of the last window + 1 rows; row i - window leaves the
     # vertical sum when row i enters, so both must still be held.
     slots = window + 1
+    half = w // 2
     # padded: the vertical sums with their zero borders. Float64 like OpenCV's box filter
     # on float32: adding and removing rows leaves drift far below float32 resolution.
     # The raw pass masks a copy of the row (row_points): a pixel with depth but no raw
@@ -371,7 +332,37 @@ def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, 
         # now summed) may overwrite its normals.
         r = i - after
         if r >= 0:
-            _box_row_kernel(padded, window, box)
+            # box[c] = sum_{k < window} padded[c + k] per channel, rounded to float32
+            # (written out here: a kernel of its own cost a first run about 0.1 s more,
+            # issue 14). A running sum is one long chain of dependent additions; the two
+            # halves of the row run side by side so that two chains per channel overlap.
+            # Offsets into ``padded`` and ``box``, not slice views of them: each view is
+            # lowered as an array of its own.
+            a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+            for k in range(window):
+                a0 += padded[k, 0]
+                a1 += padded[k, 1]
+                a2 += padded[k, 2]
+                b0 += padded[half + k, 0]
+                b1 += padded[half + k, 1]
+                b2 += padded[half + k, 2]
+            for c in range(half):
+                box[c, 0] = a0
+                box[c, 1] = a1
+                box[c, 2] = a2
+                box[half + c, 0] = b0
+                box[half + c, 1] = b1
+                box[half + c, 2] = b2
+                a0 += padded[c + window, 0] - padded[c, 0]
+                a1 += padded[c + window, 1] - padded[c, 1]
+                a2 += padded[c + window, 2] - padded[c, 2]
+                b0 += padded[half + window + c, 0] - padded[half + c, 0]
+                b1 += padded[half + window + c, 1] - padded[half + c, 1]
+                b2 += padded[half + window + c, 2] - padded[half + c, 2]
+            if w - half > half:
+                box[2 * half, 0] = b0
+                box[2 * half, 1] = b1
+                box[2 * half, 2] = b2
             _orient_row_kernel(p[r], box_flat, valid[r], n[r])
 
 

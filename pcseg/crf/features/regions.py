@@ -14,17 +14,27 @@ from pcseg.compiled import dispatch, kernel
 
 
 @kernel
-def _nearest_region_kernel(comp, nearest, valid, out, sizes, ids):
-    """Region of every valid pixel from its nearest inner pixel, and region sizes.
+def _nearest_region_kernel(comp, nearest, valid, out, sizes, ids, rank):
+    """Region of every valid pixel from its nearest inner pixel, and region sizes; or,
+    given ``rank``, the regions renumbered.
 
     ``comp`` (H, W) int32: component ids (1..R) of the inner pixels, 0 elsewhere.
     ``nearest`` (H, W) int32: 1-based index, in raster order, of each pixel's nearest
     inner pixel (``cv2.distanceTransformWithLabels`` with ``DIST_LABEL_PIXEL`` on the
-    non-inner mask). ``out`` (H, W) int32 receives ``comp - 1`` of that pixel, -1 where
-    not valid; ``sizes`` (R,) int64 is incremented by the valid pixels of each region.
-    ``ids`` (H * W + 1,) int32 is scratch.
+    non-inner mask). With an empty ``rank``, ``out`` (H, W) int32 receives ``comp - 1``
+    of that pixel, -1 where not valid, and ``sizes`` (R,) int64 is incremented by the
+    valid pixels of each region; ``ids`` (H * W + 1,) int32 is scratch. With ``rank``
+    (R,) int32, only ``out = rank[out]`` where ``out >= 0``, in place: the caller's
+    second call, so that one kernel is compiled for both passes (each kernel costs a
+    first run about 0.1 s whatever its size, issue 14).
     """
     h, w = comp.shape
+    if rank.shape[0] > 0:
+        for r in range(h):
+            for c in range(w):
+                j = out[r, c]
+                out[r, c] = rank[j] if j >= 0 else j
+        return
     # ids[k] = component of the k-th inner pixel. Written for every pixel and advanced
     # only past inner ones: no branch.
     # Arrays are indexed, not taken a row at a time: a row view is lowered as an array
@@ -55,26 +65,17 @@ def _nearest_region_kernel(comp, nearest, valid, out, sizes, ids):
             sizes[prev] += run
 
 
-@kernel
-def _remap_kernel(labels, table):
-    """``labels = table[labels]`` in place where ``labels >= 0``; ``labels`` (H, W)."""
-    h, w = labels.shape
-    for r in range(h):
-        for c in range(w):
-            k = labels[r, c]
-            labels[r, c] = table[k] if k >= 0 else k
-
-
 def _nearest_regions_numba(comp: np.ndarray, inner: np.ndarray, nearest: np.ndarray,
                            valid: np.ndarray, n: int) -> np.ndarray:
     regions = np.empty(valid.shape, dtype=np.int32)
     sizes = np.zeros(n - 1, dtype=np.int64)
-    _nearest_region_kernel(comp, nearest, valid, regions, sizes,
-                           np.empty(valid.size + 1, np.int32))
+    ids = np.empty(valid.size + 1, np.int32)
+    _nearest_region_kernel(comp, nearest, valid, regions, sizes, ids, ids[:0])
     order = np.argsort(-sizes, kind="stable")
     rank = np.empty(order.size, dtype=np.int32)
     rank[order] = np.arange(order.size, dtype=np.int32)
-    _remap_kernel(regions, rank)
+    # The same kernel renumbers them (n > 1 here, so rank is not empty).
+    _nearest_region_kernel(comp, nearest, valid, regions, sizes, ids, rank)
     return regions
 
 
