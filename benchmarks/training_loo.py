@@ -36,6 +36,8 @@ wall; a pixel with depth and a ground-truth class but no label is wrong), with m
 over the four classes and the wall and floor IoU:
 
 - ``structure``: the untrained structure mode;
+- ``s-most-frequent``: the training frames' most frequent structure class everywhere
+  (``--task structure`` only);
 - ``s-forest+crf``: a structure forest over colour and geometry;
 - ``s-layout-forest+crf``: the same with the structure features;
 - ``s-layout-forest+synth+crf``: the same, trained also on ``--synth`` furnished rooms of
@@ -110,19 +112,24 @@ STRUCTURE_TO_NYU = {"floor": 5, "ceiling": 3, "wall": 12}
 METHODS = ("forest+crf", "forest", "gaussian+crf", "most-frequent", "structure",
            "structure-fair", "structure+forest", "structure+prior+forest",
            "structure+prior-fair", "layout-forest+crf", "layout-forest")
-S_METHODS = ("structure", "s-forest+crf", "s-layout-forest+crf", "s-layout-forest+synth+crf",
-             "structure+forest-prior", "structure+layout-forest-prior", "structure+prior")
+S_METHODS = ("structure", "s-most-frequent", "s-forest+crf", "s-layout-forest+crf",
+             "s-layout-forest+synth+crf", "structure+forest-prior",
+             "structure+layout-forest-prior", "structure+prior")
 #: The structure-prior rows' forests (trained on the frames and the synthetic rooms).
 PRIOR_FEATURES = {"structure+forest-prior": DEFAULT_FEATURES,
                   "structure+layout-forest-prior": LAYOUT_FEATURES}
 #: Prior weights w, caps (nats; None: none) of the structure unaries' spread and whether
 #: the prior is left off the picture rule's pixels (ForestPrior's keep_pictures) tried
-#: inside each fold (w 0 without a cap: the structure mode alone).
+#: inside each fold (w 0 without a cap: the structure mode alone). Of equal inner scores
+#: the first is chosen, so the order leans to the structure mode alone: w 0 first, then
+#: every point with the pictures kept (the prior changes fewer unaries) before those
+#: without (equal wherever the rule finds no picture); within each, no cap first and
+#: smaller w first.
 PRIOR_WEIGHTS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 PRIOR_CAPS = (None, 16.0, 8.0, 4.0)
-PRIOR_KEEP = (False, True)
-PRIOR_GRID = tuple((w, c, k) for k in PRIOR_KEEP for c in PRIOR_CAPS for w in PRIOR_WEIGHTS
-                   if w > 0 or (c is None and not k))
+PRIOR_KEEP = (True, False)
+PRIOR_GRID = ((0.0, None, False),) + tuple((w, c, k) for k in PRIOR_KEEP for c in PRIOR_CAPS
+                                           for w in PRIOR_WEIGHTS if w > 0)
 S_CLASSES = {1: "floor", 2: "ceiling", 3: "wall", 4: "other"}
 TO_STRUCTURE = read_label_map("nyu13-to-structure")
 SYNTH_TO_STRUCTURE = read_label_map("synth-to-structure")
@@ -367,6 +374,19 @@ def held_out(data, test, others, args, config):
     return out
 
 
+def structure_most_frequent(data, gt13, has_depth, others):
+    """The most frequent structure class of the training frames (pixels with depth),
+    everywhere: the structure task's trivial baseline."""
+    counts = np.zeros(len(S_CLASSES) + 1, np.int64)
+    for n in others:
+        o = load(data, n)
+        s = TO_STRUCTURE.apply(o.labels)[o.frame.depth_m > 0]
+        counts += np.bincount(s[s > 0], minlength=len(counts))
+    top = int(counts.argmax())
+    return {**structure_scores(np.full(gt13.shape, top, np.int32), gt13, has_depth),
+            "class": S_CLASSES[top]}
+
+
 def structure_task(data, test, others, args, config, kw):
     """Only the structure task's rows (``--task structure``)."""
     lf = load(data, test)
@@ -377,6 +397,7 @@ def structure_task(data, test, others, args, config, kw):
     s_pred[res_s.labels < 0] = -1
     out = {"train_frames": list(others), "s": {"structure": structure_scores(s_pred, gt,
                                                                             has_depth)}}
+    out["s"]["s-most-frequent"] = structure_most_frequent(data, gt, has_depth, others)
     t0 = time.perf_counter()
     if args.rooms:
         m, _ = train_forest([load(data, n).merged(TO_STRUCTURE) for n in others] + args.rooms,
