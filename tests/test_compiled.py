@@ -160,16 +160,22 @@ print(json.dumps([sorted(k for k in mine if k), sorted(k for k in seen if k),
 """
 
 
-@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed or disabled")
-def test_kernels_compile_at_kernel_opt_and_other_numba_code_at_its_own(tmp_path):
+def _run_numba_script(tmp_path, name, text):
+    """Run ``text`` as the file ``name`` in a fresh interpreter with an empty kernel cache
+    and numba's own LLVM level; the JSON of its last output line."""
     env = {**os.environ, "PCSEG_CACHE_DIR": str(tmp_path / "cache")}
     env.pop("NUMBA_OPT", None)
     env.pop("NUMBA_CACHE_DIR", None)
-    script = tmp_path / "levels.py"  # a file: numba caches only functions from files
-    script.write_text(_OPT_LEVELS)
+    script = tmp_path / name  # a file: numba caches only functions from files
+    script.write_text(text)
     out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
                          text=True, timeout=120, check=True, cwd=tmp_path)
-    ours, theirs, after = json.loads(out.stdout.splitlines()[-1])
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed or disabled")
+def test_kernels_compile_at_kernel_opt_and_other_numba_code_at_its_own(tmp_path):
+    ours, theirs, after = _run_numba_script(tmp_path, "levels.py", _OPT_LEVELS)
     # The passes of our kernel run at KERNEL_OPT (numba's one-time runtime set-up before
     # it at its own 3, its cheap pre-pass at 0); a user's function compiled after it at
     # numba's level 3, which is still set.
@@ -218,13 +224,7 @@ print(json.dumps([len(calls), targetconfig.TargetConfig.__hash__ is compiled._nu
 
 @pytest.mark.skipif(not compiled._FAST_FLAGS, reason="numba without TargetConfig internals")
 def test_fast_flag_comparisons_serve_a_kernels_compile_only(tmp_path):
-    env = {**os.environ, "PCSEG_CACHE_DIR": str(tmp_path / "cache")}
-    env.pop("NUMBA_CACHE_DIR", None)
-    script = tmp_path / "flags.py"  # a file: numba caches only functions from files
-    script.write_text(_FLAG_SWITCH)
-    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
-                         text=True, timeout=120, check=True, cwd=tmp_path)
-    calls, hash_back, eq_back = json.loads(out.stdout.splitlines()[-1])
+    calls, hash_back, eq_back = _run_numba_script(tmp_path, "flags.py", _FLAG_SWITCH)
     # The kernel's typing looked its operations up with the fast hash; after the compile
     # numba's own methods are back for any other numba code.
     assert calls > 0 and hash_back and eq_back

@@ -81,20 +81,27 @@ def test_a_vertical_surface_high_up_is_not_ceiling():
     assert (geometric_unaries(cloud, gravity, [], old).argmin(axis=2)[high] == CEILING).any()
 
 
+def _synthetic_view(seed):
+    """The first noisy 320x240 frame of synthetic room ``seed``: the synthetic frame, its
+    features and its gravity."""
+    from pcseg import synth
+    from pcseg.cloud.gravity import estimate_gravity
+    from pcseg.pipeline.frame import frame_inputs
+
+    sf = next(iter(synth.make_sequence(seed, 1, 320, 240, noise=True)))
+    _, features, _ = frame_inputs(sf.frame)
+    return sf, features, estimate_gravity(features)
+
+
 def test_a_wardrobe_filling_the_view_with_the_wall_beside_it_is_not_a_wall():
     # Synthetic room 3: a wardrobe front fills the right half of the view, nothing of its
     # direction lies behind it; the wall it stands against is seen beside it, and goes on
     # behind the front's plane. That wall crossing the front makes it furniture.
     import numpy as np
 
-    from pcseg import synth
-    from pcseg.cloud.gravity import estimate_gravity
-    from pcseg.pipeline.frame import frame_inputs
     from pcseg.structure import OTHER, find_walls, geometric_unaries
 
-    sf = next(iter(synth.make_sequence(3, 1, 320, 240, noise=True)))
-    _, features, _ = frame_inputs(sf.frame)
-    gravity = estimate_gravity(features)
+    sf, features, gravity = _synthetic_view(3)
     other = (sf.classes == 4) & features.valid
     ids, counts = np.unique(sf.instances[other], return_counts=True)
     front = other & (sf.instances == ids[counts.argmax()])  # the wardrobe
@@ -116,14 +123,9 @@ def test_a_low_cabinet_side_with_its_top_edge_in_view_is_not_a_wall():
     # in view well below any wall's top, so it is furniture.
     import numpy as np
 
-    from pcseg import synth
-    from pcseg.cloud.gravity import estimate_gravity
-    from pcseg.pipeline.frame import frame_inputs
     from pcseg.structure import OTHER, find_walls, geometric_unaries
 
-    sf = next(iter(synth.make_sequence(22, 1, 320, 240, noise=True)))
-    _, features, _ = frame_inputs(sf.frame)
-    gravity = estimate_gravity(features)
+    sf, features, gravity = _synthetic_view(22)
     walls = find_walls(features, gravity)
     old = find_walls(features, gravity, furniture_top_m=0.0)
     assert len(old) == len(walls) + 1
@@ -167,14 +169,9 @@ def test_a_strip_of_wall_beside_a_wardrobe_is_wall():
     # behind the front, so the wall of that direction.
     import numpy as np
 
-    from pcseg import synth
-    from pcseg.cloud.gravity import estimate_gravity
-    from pcseg.pipeline.frame import frame_inputs
     from pcseg.structure import find_walls, geometric_unaries
 
-    sf = next(iter(synth.make_sequence(14, 1, 320, 240, noise=True)))
-    _, features, _ = frame_inputs(sf.frame)
-    gravity = estimate_gravity(features)
+    sf, features, gravity = _synthetic_view(14)
     wall = (sf.classes == 3) & features.valid
     ids, counts = np.unique(sf.instances[wall], return_counts=True)
     strip = wall & (sf.instances == ids[counts.argmin()])
@@ -193,14 +190,9 @@ def test_two_walls_at_30_degrees_are_two_directions():
     # Synthetic room 107 (a polygonal room): two walls 32 degrees apart, the weaker one's
     # azimuth peak within reach of the stronger one's flank but separated from it by a
     # valley of the histogram: it is a wall direction of its own, and its pixels wall.
-    from pcseg import synth
-    from pcseg.cloud.gravity import estimate_gravity
-    from pcseg.pipeline.frame import frame_inputs
     from pcseg.structure import find_walls, geometric_unaries
 
-    sf = next(iter(synth.make_sequence(107, 1, 320, 240, noise=True)))
-    _, features, _ = frame_inputs(sf.frame)
-    gravity = estimate_gravity(features)
+    sf, features, gravity = _synthetic_view(107)
     walls = find_walls(features, gravity)
     old = find_walls(features, gravity, peak_dip=0.0)
     assert len(walls) == len(old) + 1
@@ -223,14 +215,9 @@ def test_the_strip_of_wall_behind_three_pieces_of_furniture_is_found():
     # large planes still look for it, so the side is furniture and the strip wall.
     import numpy as np
 
-    from pcseg import synth
-    from pcseg.cloud.gravity import estimate_gravity
-    from pcseg.pipeline.frame import frame_inputs
     from pcseg.structure import find_walls, geometric_unaries
 
-    sf = next(iter(synth.make_sequence(132, 1, 320, 240, noise=True)))
-    _, features, _ = frame_inputs(sf.frame)
-    gravity = estimate_gravity(features)
+    sf, features, gravity = _synthetic_view(132)
     walls = find_walls(features, gravity)
     best = geometric_unaries(features, gravity, walls).argmin(axis=2)
     wall = (sf.classes == 3) & features.valid
