@@ -41,7 +41,7 @@ EXAMPLES = """\
   # structure mode's own unaries), then structure labels with it
   pcseg train data_samples/nyu_0001 --labels-kind nyu13 --merge nyu13-to-structure \
       --depth-scale 10000 --intrinsics data_samples/nyu_0001/intrinsics.json \
-      --structure-prior 1 --out prior.npz
+      --structure-prior 1 --structure-prior-keep-pictures --out prior.npz
   pcseg label --color c.png --depth d.png --intrinsics cam.json --labels structure \
       --model prior.npz --out out/s
 

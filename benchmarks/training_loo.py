@@ -248,7 +248,8 @@ def prior_rows(data, test, others, args, config, kw):
     training frames (a forest on one of them and the synthetic rooms, the structure mode
     with its prior scored on the other, at every (w, cap, keep_pictures) of
     :data:`PRIOR_GRID`) picks them by mean strict accuracy, each inner frame and the
-    ``--val-synth`` validation rooms (scored with the fold's forest) counting once; the
+    ``--val-synth`` validation rooms (scored with the fold's forest) counting once, the
+    first in the grid's order within ``--tie`` of the best; the
     forest on both training frames and the synthetic rooms then labels the held-out frame
     with them. ``structure+prior`` picks the feature set too by the same inner score. The
     held-out frame's scores at every grid point are kept (``by_weight``) to show the
@@ -269,7 +270,10 @@ def prior_rows(data, test, others, args, config, kw):
         if args.val_rooms:
             val.append(synth_prior_accuracy(args.val_rooms, m, config, PRIOR_GRID))
         inner[name] = {g: float(np.mean([v[g] for v in val])) for g in PRIOR_GRID}
-        g_best = max(PRIOR_GRID, key=lambda g: inner[name][g])  # the first of equals
+        top = max(inner[name].values())
+        # The first of the points within --tie of the best (the grid's order leans to the
+        # structure mode alone): differences of a few pixels in 10^5 decide nothing.
+        g_best = next(g for g in PRIOR_GRID if inner[name][g] >= top - args.tie)
         test_scores = prior_scores(data, test, m, config, PRIOR_GRID)
         rows[name] = {**test_scores[g_best], "weight": g_best[0], "cap": g_best[1],
                       "keep_pictures": g_best[2],
@@ -277,8 +281,9 @@ def prior_rows(data, test, others, args, config, kw):
                       "inner_synth": ({grid_key(g): v for g, v in val[-1].items()}
                                       if args.val_rooms else None),
                       "by_weight": {grid_key(g): v["accuracy"] for g, v in test_scores.items()}}
-    best = max(PRIOR_FEATURES, key=lambda n: inner[n][rows[n]["weight"], rows[n]["cap"],
-                                                      rows[n]["keep_pictures"]])
+    chosen = {n: inner[n][rows[n]["weight"], rows[n]["cap"], rows[n]["keep_pictures"]]
+              for n in PRIOR_FEATURES}
+    best = next(n for n in PRIOR_FEATURES if chosen[n] >= max(chosen.values()) - args.tie)
     rows["structure+prior"] = {**rows[best], "features": best}
     return rows
 
@@ -488,6 +493,9 @@ def main(argv=None):
                          "rule was designed on, never reported as unseen)")
     ap.add_argument("--val-pictures", type=int, default=6,
                     help="pictures on the walls of each validation room")
+    ap.add_argument("--tie", type=float, default=5e-4,
+                    help="inner scores within this of the best count as equal (the first of "
+                         "them in the prior grid's order is chosen)")
     ap.add_argument("--task", choices=("all", "structure"), default="all",
                     help="structure: only the structure task's rows (the untrained mode, the "
                          "layout forest with synthetic rooms and the structure priors)")
