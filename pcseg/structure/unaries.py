@@ -256,22 +256,18 @@ def _structure_kernel(points, normals, lab, valid, geom, planes, plane_label, on
                     least[q] = v if v < lq else lq
             for j in range(k):
                 cc, fc = color_cap[j], foot_cap[j]
-                if j >= first_wall:
-                    # At a wall's foot a wall pays no more for colour than "other" does
-                    # (selects, not branches, so that the loop stays vectorized).
-                    for q in range(w):
-                        v = e[j, q]
-                        at_foot = foot[q]
-                        capped = least[q] + (fc if at_foot else cc)
-                        ot = e[OTHER, q]
-                        lim = ot if ot < capped else capped
-                        capped = lim if at_foot else capped
-                        g[j, q] += color_weight * (capped if v > capped else v)
-                else:
-                    for q in range(w):
-                        v = e[j, q]
-                        capped = least[q] + (fc if foot[q] else cc)
-                        g[j, q] += color_weight * (capped if v > capped else v)
+                # At a wall's foot a wall pays no more for colour than "other" does
+                # (selects, not branches, so that the loop stays vectorized; one loop for
+                # all labels: less code to compile on a first run).
+                is_wall = j >= first_wall
+                for q in range(w):
+                    v = e[j, q]
+                    at_foot = foot[q]
+                    capped = least[q] + (fc if at_foot else cc)
+                    ot = e[OTHER, q]
+                    lim = ot if ot < capped else capped
+                    capped = lim if at_foot and is_wall else capped
+                    g[j, q] += color_weight * (capped if v > capped else v)
         for q in range(w):
             if valid[r, q]:
                 b = 0
