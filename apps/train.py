@@ -41,7 +41,7 @@ EXAMPLES = """\
   # structure mode's own unaries), then structure labels with it
   pcseg train data_samples/nyu_0001 --labels-kind nyu13 --merge nyu13-to-structure \
       --depth-scale 10000 --intrinsics data_samples/nyu_0001/intrinsics.json \
-      --structure-prior 1 --structure-prior-keep-pictures --out prior.npz
+      --structure-prior 1 --out prior.npz
   pcseg label --color c.png --depth d.png --intrinsics cam.json --labels structure \
       --model prior.npz --out out/s
 
@@ -91,10 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--structure-prior-cap", type=float, default=None, metavar="NATS",
                    help="with --structure-prior: the most by which the structure mode's "
                    "unaries may rule a label out, so that the forest can overrule them")
-    f.add_argument("--structure-prior-keep-pictures", action="store_true",
+    f.add_argument("--structure-prior-keep-pictures", action=argparse.BooleanOptionalAction,
+                   default=None,
                    help="with --structure-prior: leave the prior off the pixels that the "
                    "structure mode's picture rule gives to other (pictures, boards, doors "
-                   "flush with a wall), where the forest would turn them back into wall")
+                   "flush with a wall), where the forest would turn them back into wall "
+                   "(default: on with --structure-prior, as leave-one-frame-out chose)")
     g = p.add_argument_group("gaussians (--model-type gaussian)")
     g.add_argument("--components", type=int, default=3,
                    help="Gaussians per class (k-means clusters of its pixels)")

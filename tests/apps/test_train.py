@@ -76,8 +76,13 @@ def test_train_cli_structure_prior_keeps_pictures(synth_dir, tmp_path):
     out = tmp_path / "prior.npz"
     assert train.main([str(synth_dir), "--labels-kind", "synth", "--merge",
                        "synth-to-structure", "--trees", "2", "--max-depth", "4",
-                       "--structure-prior", "1", "--structure-prior-keep-pictures",
-                       "--out", str(out)]) == 0
+                       "--structure-prior", "1", "--out", str(out)]) == 0
     back = load_forest(out)
     assert back.structure_prior_weight == 1.0
-    assert back.settings["structure_prior_keep_pictures"] is True
+    assert back.settings["structure_prior_keep_pictures"] is True  # the default
+    off = tmp_path / "everywhere.npz"
+    assert train.main([str(synth_dir), "--labels-kind", "synth", "--merge",
+                       "synth-to-structure", "--trees", "2", "--max-depth", "4",
+                       "--structure-prior", "1", "--no-structure-prior-keep-pictures",
+                       "--out", str(off)]) == 0
+    assert load_forest(off).settings["structure_prior_keep_pictures"] is False

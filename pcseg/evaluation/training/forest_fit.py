@@ -149,7 +149,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
                  min_probability: float = 1e-3, max_walls: int = 4, seed: int = 0,
                  structure_prior_weight: float | None = None,
                  structure_prior_cap: float | None = None,
-                 structure_prior_keep_pictures: bool = False,
+                 structure_prior_keep_pictures: bool | None = None,
                  ) -> tuple[ForestModel, TrainingSummary]:
     """Fit a random forest over colour and gravity-aware geometry from labeled frames.
 
@@ -193,10 +193,11 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
     structure_prior_cap : float, optional
         With ``structure_prior_weight``: the most nats by which the structure mode's
         unaries may rule a label out (None: no cap; see :class:`pcseg.crf.forest.ForestPrior`).
-    structure_prior_keep_pictures : bool
+    structure_prior_keep_pictures : bool, optional
         With ``structure_prior_weight``: leave the prior off the pixels where the structure
         mode's picture rule raised the wall cost (:class:`pcseg.crf.forest.ForestPrior`'s
-        ``keep_pictures``).
+        ``keep_pictures``). Default (None): True with a weight, the choice of every fold
+        of ``benchmarks/training_loo.py --task structure``.
 
     Returns
     -------
@@ -240,7 +241,7 @@ def train_forest(frames: Iterable[LabeledFrame], kind: str, label_map: LabelMap 
         settings["structure_prior_weight"] = float(structure_prior_weight)
         settings["structure_prior_cap"] = None if structure_prior_cap is None \
             else float(structure_prior_cap)
-        settings["structure_prior_keep_pictures"] = bool(structure_prior_keep_pictures)
+        settings["structure_prior_keep_pictures"] = structure_prior_keep_pictures is not False
     summary = TrainingSummary(settings={"model": "forest", "bilateral_kernel_px":
                                         bilateral_kernel_px, "normal_smooth_px":
                                         normal_smooth_px, "trees": trees, "max_depth": max_depth,

@@ -24,7 +24,8 @@ def other_room():
 def prior_forest(other_room):
     model, _ = training.train_forest([other_room], "synth", MERGE, trees=6, max_depth=8,
                                      pixels_per_frame=3000, structure_prior_weight=2.0,
-                                     structure_prior_cap=20.0)
+                                     structure_prior_cap=20.0,
+                                     structure_prior_keep_pictures=False)
     return model
 
 
@@ -160,7 +161,7 @@ def test_keep_pictures_leaves_the_prior_off_the_picture_rule_pixels(prior_forest
     mode = mode_model(sf.frame, config, "structure")
     feats = mode.inputs.features
     prior = ForestPrior(mode.model, prior_forest, cap=None)
-    assert not prior.keep_pictures                  # files without the setting: off
+    assert not prior.keep_pictures                  # trained with the prior everywhere
     kept = prior.with_weight(8.0, None, True)
     mask = kept.picture_mask(feats)
     gt = MERGE.apply(sf.classes.astype(np.int32))
@@ -179,7 +180,8 @@ def test_keep_pictures_leaves_the_prior_off_the_picture_rule_pixels(prior_forest
     wrong[mask] = 3
     liar, _ = training.train_forest([training.LabeledFrame(sf.frame, wrong, "structure")],
                                     "structure", trees=6, max_depth=8, pixels_per_frame=3000,
-                                    structure_prior_weight=8.0)
+                                    structure_prior_weight=8.0,
+                                    structure_prior_keep_pictures=False)
     lied = ForestPrior(mode.model, liar, cap=None)
     lab_all = structure_classes(label_frame(sf.frame, config, model=lied, inputs=mode.inputs))
     lab_kept = structure_classes(label_frame(sf.frame, config, model=lied.with_weight(
@@ -194,13 +196,16 @@ def test_keep_pictures_leaves_the_prior_off_the_picture_rule_pixels(prior_forest
     # Stored in the file and checked.
     m, _ = training.train_forest([training.LabeledFrame(sf.frame, sf.classes.astype(np.int32),
                                                         "synth")], "synth", MERGE, trees=2,
-                                 max_depth=4, pixels_per_frame=1000, structure_prior_weight=1.0,
-                                 structure_prior_keep_pictures=True)
+                                 max_depth=4, pixels_per_frame=1000, structure_prior_weight=1.0)
     path = tmp_path / "kept.npz"
     save_forest(path, m)
     back = load_forest(path)
     assert back.settings["structure_prior_keep_pictures"] is True
     assert ForestPrior(mode.model, back).keep_pictures
+    arrays = {k: getattr(back, k) for k in ("tree_nodes", "children_left", "children_right",
+                                            "feature", "threshold", "value")}
+    older = type(back)(**arrays, settings={"structure_prior_weight": 1.0})
+    assert not ForestPrior(mode.model, older).keep_pictures  # files without the setting
     with pytest.raises(InputError, match="keep_pictures is 'yes'"):
         type(back)(**{k: getattr(back, k) for k in ("tree_nodes", "children_left",
                                                     "children_right", "feature",
