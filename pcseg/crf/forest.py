@@ -410,24 +410,28 @@ class ForestPrior:
         labels' cost, or None (no such pixel, or a base model without the rule); once
         per features object.
 
-        The base model's geometric costs are computed again without the rule and the
-        rule applied to a copy (the same functions its fit calls), so the mask follows
-        the rule as it is."""
+        On the frame the base model was fitted to, the mask its fit kept; on another (a
+        sequence's tracked frame), the base model's geometric costs are computed again
+        and the rule applied to them (the same functions its fit calls), so the mask
+        follows the rule as it is."""
         hit = self._cache.get("pictures")
         if hit is not None and hit[0] is features:
             return hit[1]
         mask = None
         base = self.base
-        if all(hasattr(base, a) for a in ("gravity", "walls", "params")) and base.walls:
+        # The frame the base model was fitted to: its fit kept the rule's pixels.
+        fitted = getattr(base, "_cache", {}).get("pictures")
+        if fitted is not None and fitted[0] is features:
+            mask = fitted[1]
+        elif all(hasattr(base, a) for a in ("gravity", "walls", "params")) and base.walls:
             from pcseg.structure.model import add_picture_evidence
-            from pcseg.structure.params import FIRST_WALL
             from pcseg.structure.unaries import geometric_costs
             labels = np.empty(features.valid.shape, np.int32)
             geom = geometric_costs(features, base.gravity, base.walls, base.params, labels)
-            before = geom[..., FIRST_WALL:].copy()
+            found = np.zeros(features.valid.shape, bool)
             if add_picture_evidence(features, base.gravity, base.walls, base.params, geom,
-                                    labels):
-                mask = (geom[..., FIRST_WALL:] != before).any(axis=2)
+                                    labels, found):
+                mask = found
         self._cache["pictures"] = (features, mask)
         return mask
 

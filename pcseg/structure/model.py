@@ -278,13 +278,16 @@ class StructureModel:
                                                         len(walls) - n_old, axis=0)])
         labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
         geom = geometric_costs(features, gravity, walls, self.params, labels)
-        add_picture_evidence(features, gravity, walls, self.params, geom, labels)
+        pictures = np.zeros(features.valid.shape, bool)
+        n_pictures = add_picture_evidence(features, gravity, walls, self.params, geom, labels,
+                                          pictures)
         if len(walls) > n_old:
             fit_mean, fit_std = fit_colors(features.lab, labels, len(mean), mean, std)
             new = slice(FIRST_WALL + n_old, None)
             mean[new], std[new] = fit_mean[new], fit_std[new]
         model = StructureModel(gravity, walls, mean, std, self.params, max_walls=self.max_walls)
         model._cache["geom"] = (features, geom)
+        model._cache["pictures"] = (features, pictures if n_pictures else None)
         return model
 
     def to_json(self) -> dict[str, Any]:
@@ -321,7 +324,7 @@ geometric_unaries = geometric_costs
 
 def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Sequence[Wall],
                          params: StructureParams, geom: np.ndarray,
-                         labels: np.ndarray) -> int:
+                         labels: np.ndarray, found_out: np.ndarray | None = None) -> int:
     """Add ``params.picture_cost`` to the wall labels' geometric cost, in place, on the
     pictures, boards and doors flush with a wall
     (:func:`pcseg.structure.pictures.picture_mask`), and relabel those pixels by the
@@ -337,6 +340,8 @@ def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Se
         Geometric costs; changed in place.
     labels : (H, W) int32
         Their argmin (-1 where invalid); changed in place.
+    found_out : (H, W) bool, optional
+        False on entry; set True on the pixels whose wall costs were raised.
 
     Returns
     -------
@@ -356,7 +361,10 @@ def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Se
     g[..., FIRST_WALL:] += np.where(found, np.float32(params.picture_cost),
                                     np.float32(0))[..., None]
     lbl[found] = g.argmin(axis=2)[found]
+    if found_out is not None:
+        found_out[rows, cols] = found
     return int(np.count_nonzero(found))
+
 
 
 def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
@@ -451,11 +459,14 @@ def structure_model(features: Features, gravity: GravityEstimate, max_walls: int
     walls = find_walls(features, gravity, max_walls=int(max_walls), **options)
     labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
     geom = geometric_costs(features, gravity, walls, params, labels)
-    add_picture_evidence(features, gravity, walls, params, geom, labels)
+    pictures = np.zeros(features.valid.shape, bool)
+    n_pictures = add_picture_evidence(features, gravity, walls, params, geom, labels, pictures)
     k = FIRST_WALL + len(walls)
     mean, std = fit_colors(features.lab, labels, k)
     model = StructureModel(gravity, walls, mean, std, params, max_walls=int(max_walls))
     model._cache["geom"] = (features, geom)
+    # The pixels the picture rule raised, for a prior left off them (ForestPrior).
+    model._cache["pictures"] = (features, pictures if n_pictures else None)
     log.info("structure: %d wall direction(s) %s; floor %s, ceiling %s", len(walls),
              [round(w.area_m2, 2) for w in walls],
              "found" if gravity.floor_plane is not None else "not found",

@@ -1,5 +1,7 @@
 """A forest as a prior of the structure mode (pcseg.crf.forest.ForestPrior), end to end."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -166,6 +168,9 @@ def test_keep_pictures_leaves_the_prior_off_the_picture_rule_pixels(prior_forest
     mask = kept.picture_mask(feats)
     gt = MERGE.apply(sf.classes.astype(np.int32))
     assert mask is not None and mask.sum() > 200
+    # The mask the base model's fit kept is the one the rule gives when run again.
+    again = ForestPrior(replace(mode.model, _cache={}), prior_forest, 8.0, None, True)
+    assert np.array_equal(again.picture_mask(feats), mask)
     assert (gt[mask] == 4).mean() > 0.9             # the rule's pixels are mostly other
     base, _ = mode.model.unaries_and_argmin(feats)
     u_all, _ = prior.with_weight(8.0).unaries_and_argmin(feats)
