@@ -29,6 +29,8 @@ import logging
 import os
 import secrets
 import shutil
+import signal
+import threading
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
@@ -293,9 +295,17 @@ class RunFolder:
         InputError
             When, since the check, something that is not a pcseg output appeared under
             ``out`` (and ``overwrite`` is false); the written folder is removed.
+        KeyboardInterrupt, pcseg.errors.Interrupted
+            For SIGINT / SIGTERM received during the swap: held back until the swap is
+            done, then raised with the new output in place.
         """
         if not self.staged:
             return self.out
+        with _signals_held():
+            self._swap()
+        return self.out
+
+    def _swap(self) -> None:
         try:
             if os.path.lexists(self.out):
                 if not self.overwrite and self.out.is_dir() and os.listdir(self.out) \
@@ -316,13 +326,37 @@ class RunFolder:
         if os.path.lexists(self._old):
             shutil.rmtree(self._old, ignore_errors=True)
         self._open = False
-        return self.out
 
     def discard(self) -> None:
         """Remove the written folder; ``out`` keeps its previous state."""
         if self.staged and self._open:
             shutil.rmtree(self.path, ignore_errors=True)
             self._open = False
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back until the block is done, then deliver the first one.
+
+    The swap and the removal of the earlier output are short; cut in the middle, they leave
+    ``out`` missing (until the next run) or the earlier output's remains beside it. A signal
+    that arrives meanwhile is raised as the block ends, so the command still stops with its
+    exit status (130 / 143), with the new output in place. Signal handlers can only be set
+    in the main thread; elsewhere the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    before = {s: signal.signal(s, lambda n, _frame: held.append(n)) for s in sigs}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+    if held:
+        signal.raise_signal(held[0])
 
 
 @contextlib.contextmanager

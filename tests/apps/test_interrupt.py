@@ -93,8 +93,10 @@ def _kill_at_random_moments(tmp_path, command, args, check):
             assert summary["pcseg_output"] == 1
             if proc.returncode == -sig:  # stopped after its work: the complete run
                 assert summary["status"] == "complete", (sig, proc.returncode)
-            elif proc.returncode != 0:
-                assert summary["status"] == "interrupted", (sig, proc.returncode)
+            elif proc.returncode != 0 and summary["status"] != "interrupted":
+                # the signal came during the swap (held back until the new output was in
+                # place) or after it: the command stops with the signal's status, its run whole
+                assert summary["status"] == "complete", (sig, proc.returncode)
             check(set(now), summary)
             previous = now
         if sig == signal.SIGKILL:

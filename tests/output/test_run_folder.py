@@ -2,6 +2,7 @@
 
 import json
 import os
+import signal
 
 import pytest
 
@@ -116,6 +117,24 @@ def test_failure_or_interrupt_leaves_the_previous_state(tmp_path):
     with pytest.raises(RuntimeError), staged_folder(tmp_path / "new") as folder:
         raise RuntimeError("x")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def test_a_signal_during_the_swap_comes_after_it(tmp_path, monkeypatch):
+    out = _pcseg_output(tmp_path / "o", ("old.png",))
+    run = RunFolder(out)
+    _pcseg_output(run.open(), ("new.png",))
+    rename = os.rename
+
+    def interrupted_rename(src, dst):  # Ctrl-C between the two renames
+        if not os.path.lexists(dst) and str(src).endswith("o"):
+            signal.raise_signal(signal.SIGINT)
+        rename(src, dst)
+    monkeypatch.setattr(run_folder.os, "rename", interrupted_rename)
+    with pytest.raises(KeyboardInterrupt):
+        run.commit()
+    assert _tree(out) == ["new.png", "summary.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # the old copy removed too
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_commit_refuses_a_folder_filled_during_the_run(tmp_path):
