@@ -49,7 +49,16 @@ LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 
 
 class Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Shows defaults and keeps the examples' line breaks."""
+    """Shows defaults and keeps the examples' line breaks.
+
+    No "(default: None)": an option without a value by default either needs none or says in
+    its help what happens without it; nor "(default: False)" after a plain flag.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or (action.const is True and action.default is False):
+            return action.help
+        return super()._get_help_string(action)
 
 
 class Parser(argparse.ArgumentParser):

@@ -27,6 +27,22 @@ def test_usage_lists_every_command():
         assert f"  {name} " in proc.stdout
 
 
+@pytest.mark.parametrize("name", ["label", "sequence", "map", "train", "eval", "ablation",
+                                  "synth", "bench", "batch"])
+def test_help_shows_only_defaults_worth_reading(name):
+    """Every option with a default value shows it; none says "(default: None)"."""
+    import importlib
+
+    from pcseg.apps.main import COMMANDS
+    parser = importlib.import_module(COMMANDS[name][0]).build_parser()
+    text = parser.format_help()
+    assert "(default: None)" not in text and "(default: False)" not in text
+    shown = [a for a in parser._actions if a.default not in (None, False, "==SUPPRESS==")]
+    assert shown and all(f"(default: {a.default})" in " ".join(text.split())
+                         or "%(default)" in (a.help or "") for a in shown
+                         if a.help != "==SUPPRESS=="), name
+
+
 def test_no_command_is_a_usage_error():
     proc = run()
     assert proc.returncode == 2 and "usage: pcseg" in proc.stdout
