@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import sys
 import time
 from collections.abc import Mapping
@@ -97,7 +98,13 @@ def _fuse(o: Any, on_step: Any = None) -> tuple[FusedCapture, Any]:
     # The frames between keyframes are left out of the listing: never read nor decoded.
     # The first and the last frame are keyframes, so there are two.
     listed = keyframe_listing(listed, o.fuse_every)
-    make_model = structure_model_maker(config, o.max_walls, prior=model) \
+    # The map's structure frames are refitted only when the tracked planes stop explaining
+    # a frame (and every 30 frames), not after each turn of 10 degrees as in `pcseg
+    # sequence`: its keyframes turn further than that apart, so each would be refitted, and
+    # the validation maps (rooms 11-14, 40-49, 3 fps, every 2nd frame) lost with it (class
+    # agreement 98.999 -> 98.96 %, room 43 99.47 -> 97.63); the map's layout does the rest.
+    make_model = structure_model_maker(config, o.max_walls, prior=model,
+                                       max_turn_deg=math.inf) \
         if o.labels == "structure" else None
     model = None if make_model else model  # a structure prior goes with make_model
     progress = None

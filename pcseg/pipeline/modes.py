@@ -139,7 +139,8 @@ def with_structure_prior(model: LabelModel, prior: object) -> LabelModel:
 
 
 def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = True,
-                          prior: object = None) -> Callable[[Frame, FrameInputs], LabelModel]:
+                          prior: object = None, max_turn_deg: float = 10.0
+                          ) -> Callable[[Frame, FrameInputs], LabelModel]:
     """``make_model`` for :func:`pcseg.pipeline.label_sequence`: the structure model of the
     first frame's gravity.
 
@@ -152,6 +153,12 @@ def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = Tru
         only when they stop explaining a frame
         (:class:`pcseg.structure.tracking.TrackedStructureModel`); False: found again in
         every frame (:meth:`pcseg.structure.StructureModel.for_frame`).
+    prior : optional
+        A structure prior (:func:`with_structure_prior`).
+    max_turn_deg : float, degrees
+        With ``track``: refit once the camera has turned by more than this since the last
+        refit (:class:`pcseg.structure.tracking.TrackedStructureModel`; ``math.inf``: only
+        when the model stops explaining the frame, and every 30 frames).
 
     Returns
     -------
@@ -163,7 +170,7 @@ def structure_model_maker(config: LabelConfig, max_walls: int, track: bool = Tru
 
     def make_model(frame: Frame, inputs: FrameInputs) -> LabelModel:
         model = prepare_structure(frame, config, max_walls=max_walls, inputs=inputs)[0]
-        model = tracked(model, inputs.features) if track else model
+        model = tracked(model, inputs.features, max_turn_deg=max_turn_deg) if track else model
         return model if prior is None else with_structure_prior(model, prior)
 
     return make_model

@@ -8,10 +8,19 @@ is a :class:`pcseg.structure.StructureModel` that, at each new frame
 still explains the frame: the mean over valid pixels of the least geometric cost
 (:func:`explained_cost`, computed on a regular sample of the pixels only,
 :func:`sampled_cost`) must not grow by more than ``max_cost_growth`` over its value
-at the last refit. Otherwise (and when the motion failed, and every ``max_age`` frames,
-so that surfaces coming into view are picked up) it is refitted as
+at the last refit. Otherwise (and when the motion failed, every ``max_age`` frames, and
+once the camera has turned by more than ``max_turn_deg`` since the last refit, so that
+surfaces coming into view are picked up) it is refitted as
 :meth:`pcseg.structure.StructureModel.for_frame` does: gravity with the tracked up as the
 prior, the walls found and matched. Label indices are kept either way.
+
+Why the turn: a wall that comes into view is ``other`` to the tracked geometry (it has no
+plane yet), and where the last refit saw mostly furniture, which is ``other`` by geometry
+too, the mean cost hardly moves, so only ``max_age`` would pick the wall up. On the
+synthetic validation sequences (rooms 8-23, 40 frames at 3 fps, about 8 degrees of turn a
+frame), the mean per-frame strict accuracy is 0.947 without the turn test, 0.968 at 30 or
+20 degrees, 0.984 at 10 and 0.975 when every frame is refitted; on real 30 fps captures it
+adds a few refits (Redwood's 211 frames: 7 -> 12; 7-Scenes' first 100: 3 either way).
 """
 
 from __future__ import annotations
@@ -30,8 +39,8 @@ if TYPE_CHECKING:
     from pcseg.crf.features import Features
     from pcseg.temporal import Motion
 
-__all__ = ["moved_plane", "moved_gravity", "moved_wall", "explained_cost", "sampled_cost",
-           "TrackedStructureModel", "tracked"]
+__all__ = ["moved_plane", "moved_gravity", "moved_wall", "rotation_deg", "explained_cost",
+           "sampled_cost", "TrackedStructureModel", "tracked"]
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +98,23 @@ def moved_wall(wall: Wall, transform: np.ndarray) -> Wall:
     rot = np.asarray(transform, np.float64)[:3, :3]
     planes = np.array([moved_plane(p, transform) for p in wall.planes]).reshape(-1, 4)
     return Wall(wall.name, rot @ np.asarray(wall.direction, np.float64), planes, wall.area_m2)
+
+
+def rotation_deg(transform: np.ndarray) -> float:
+    """The angle of a rigid motion's rotation.
+
+    Parameters
+    ----------
+    transform : (4, 4) float
+        ``p' = R p + t``.
+
+    Returns
+    -------
+    float, degrees
+        In [0, 180]: ``arccos((trace(R) - 1) / 2)``.
+    """
+    rot = np.asarray(transform, np.float64)[:3, :3]
+    return float(np.degrees(np.arccos(np.clip((np.trace(rot) - 1.0) / 2.0, -1.0, 1.0))))
 
 
 def explained_cost(geometric: np.ndarray, valid: np.ndarray, step_px: int = 4) -> float:
@@ -171,6 +197,10 @@ class TrackedStructureModel(StructureModel):
         Refit at least every this many frames.
     refits : int
         Refits so far (the first frame's fit not counted).
+    max_turn_deg : float, degrees
+        Refit once the camera's rotations since the last refit add up to more than this.
+    turned_deg : float, degrees
+        Those rotations so far (each motion's rotation angle, summed).
     """
 
     reference_cost: float = 0.0
@@ -178,6 +208,8 @@ class TrackedStructureModel(StructureModel):
     max_cost_growth: float = 0.15
     max_age: int = 30
     refits: int = 0
+    max_turn_deg: float = 10.0
+    turned_deg: float = 0.0
 
     def track(self, features: Features, motion: Motion | None = None) -> TrackedStructureModel:
         """This model in the next frame: moved by ``motion``, refitted when it must be.
@@ -196,22 +228,26 @@ class TrackedStructureModel(StructureModel):
             (``label_frame``'s unaries compute the frame's in the same pass as the
             colour's); or refitted, with the frame's geometric costs cached.
         """
-        if motion is not None and motion.ok and self.age < self.max_age:
+        turn = 0.0 if motion is None or not motion.ok else rotation_deg(motion.transform)
+        if motion is not None and motion.ok and self.age < self.max_age and \
+                self.turned_deg + turn <= self.max_turn_deg:
             gravity = moved_gravity(self.gravity, motion.transform)
             walls = [moved_wall(w, motion.transform) for w in self.walls]
             cost = sampled_cost(features, gravity, walls, self.params)
             if cost <= self.reference_cost * (1.0 + self.max_cost_growth):
                 return replace(self, gravity=gravity, walls=walls, age=self.age + 1,
-                               _cache={})
+                               turned_deg=self.turned_deg + turn, _cache={})
             log.debug("structure no longer explains the frame (cost %.3f vs %.3f): refit",
                       cost, self.reference_cost)
         refitted = StructureModel.for_frame(self, features)
         return tracked(refitted, features, max_cost_growth=self.max_cost_growth,
-                       max_age=self.max_age, refits=self.refits + 1)
+                       max_age=self.max_age, refits=self.refits + 1,
+                       max_turn_deg=self.max_turn_deg)
 
 
 def tracked(model: StructureModel, features: Features, max_cost_growth: float = 0.15,
-            max_age: int = 30, refits: int = 0) -> TrackedStructureModel:
+            max_age: int = 30, refits: int = 0,
+            max_turn_deg: float = 10.0) -> TrackedStructureModel:
     """``model`` (fitted on ``features``) as a :class:`TrackedStructureModel`.
 
     Parameters
@@ -219,7 +255,7 @@ def tracked(model: StructureModel, features: Features, max_cost_growth: float = 
     model : StructureModel
     features : pcseg.crf.features.Features
         The frame it was fitted on (its geometric unaries become the reference).
-    max_cost_growth, max_age, refits
+    max_cost_growth, max_age, refits, max_turn_deg
         See :class:`TrackedStructureModel`.
 
     Returns
@@ -228,7 +264,7 @@ def tracked(model: StructureModel, features: Features, max_cost_growth: float = 
     """
     base = {f.name: getattr(model, f.name) for f in fields(StructureModel)}
     out = TrackedStructureModel(**base, max_cost_growth=max_cost_growth, max_age=max_age,
-                                refits=refits)
+                                refits=refits, max_turn_deg=max_turn_deg)
     geom = out.geometric_unaries(features)
     out.reference_cost = explained_cost(geom, features.valid)
     return out

@@ -1,6 +1,8 @@
 """pcseg.structure.tracking: gravity and planes carried by the camera motion, refitted only
 when they stop explaining the frame."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate
@@ -11,6 +13,7 @@ from pcseg.structure.tracking import (
     explained_cost,
     moved_gravity,
     moved_plane,
+    rotation_deg,
     sampled_cost,
     tracked,
 )
@@ -112,6 +115,28 @@ def test_tracked_model_follows_the_camera_without_refitting():
     theirs = label_frame(second.frame, config, model=again)
     agree = (moved.structure_class(ours.labels) == again.structure_class(theirs.labels)).mean()
     assert agree > 0.98
+
+
+def test_tracked_model_refits_once_the_camera_has_turned_far_enough():
+    """Two turns of 6 degrees: the first is tracked, the second (12 in all, over the
+    default 10) refits, so a wall coming into view gets its plane."""
+    config = LabelConfig(rounds=1)
+    first, result = _first(config)
+    assert result.model.max_turn_deg == 10.0
+    views = [box_room(yaw_deg=yaw, width=160, height=120) for yaw in (76, 82)]
+    model, previous = result.model, first
+    for view, refits in zip(views, (0, 1)):
+        _, features, _ = frame_inputs(view.frame, config)
+        motion = _motion(previous, view)
+        assert abs(rotation_deg(motion.transform) - 6.0) < 0.5
+        model, previous = model.track(features, motion), view
+        assert model.refits == refits
+    assert model.turned_deg == 0.0 and model.age == 0
+    # Without the turn test the same second frame is tracked.
+    _, features, _ = frame_inputs(views[1].frame, config)
+    loose = replace(result.model, max_turn_deg=1e9).track(
+        frame_inputs(views[0].frame, config)[1], _motion(first, views[0]))
+    assert loose.track(features, _motion(views[0], views[1])).refits == 0
 
 
 def test_tracked_model_refits_without_motion_or_when_the_motion_is_wrong():
