@@ -31,7 +31,7 @@ from pcseg.errors import InputError
 from pcseg.io import Frame, Intrinsics, read_intrinsics
 from pcseg.pipeline import FrameResult, LabelConfig, label_frame
 from pcseg.pipeline.modes import mode_model, sequence_config, structure_model_maker
-from pcseg.pipeline.options import check_labels_options, check_option_values
+from pcseg.pipeline.options import SEQUENCE_MAX_WALLS, check_labels_options, check_option_values
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -340,7 +340,8 @@ def _frame(color, depth, intrinsics, depth_scale, depth_max_m, name) -> Frame:
 
 
 def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "segments",
-                   model: Any = None, max_walls: int = 4, clique: str = "warped",
+                   model: Any = None, max_walls: int = SEQUENCE_MAX_WALLS,
+                   clique: str = "warped",
                    later_rounds: int = 1, use_poses: bool = True, start: int = 0,
                    max_frames: int | None = None, format: str = "auto",
                    intrinsics: str | PathLike | None = None, depth_scale: float | None = None,
@@ -354,8 +355,11 @@ def label_sequence(source: str | PathLike | Iterable[Frame], *, labels: str = "s
         A sequence folder in any layout :func:`pcseg.io.open_sequence` reads (``format``,
         ``intrinsics``, ``depth_scale``, ``color_glob``, ``depth_glob`` and
         ``depth_max_m`` as for ``pcseg sequence``), or frames.
-    labels, model, max_walls
+    labels, model
         As for :func:`label`.
+    max_walls : int
+        Most wall directions with ``labels="structure"``, added as the sequence comes to
+        see them (default 8; :func:`label`'s is 4).
     clique : {"warped", "same-pixel", "none"}
         Inter-frame cliques.
     later_rounds : int

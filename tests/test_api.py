@@ -145,6 +145,24 @@ def test_label_sequence_yields_results_in_order():
     assert all(r.names == results[0].names for r in results)
 
 
+def test_structure_sequence_labels_every_wall_of_a_room_with_cut_corners():
+    """Synthetic room 9 has six walls; 40 frames at 3 fps go round it. With the sequence
+    defaults each wall that comes into view gets a label of its own (at max_walls 4 the
+    last walls seen stayed `other`: frame accuracy down to 0.47)."""
+    from pcseg import synth
+    from pcseg.evaluation import pixel_accuracy
+    frames = list(synth.make_sequence(9, 40, 320, 240, noise=True, fps=3))
+    worst, walls = 1.0, 0
+    for f, r in zip(frames, pcseg.label_sequence([f.frame for f in frames],
+                                                 labels="structure")):
+        model = r.result.model
+        pred = model.structure_class(r.labels).astype(np.int32)
+        pred[r.labels < 0] = -1
+        truth = np.where(f.frame.depth_m > 0, f.classes.astype(np.int32), 0)
+        worst, walls = min(worst, pixel_accuracy(pred, truth)), len(model.walls)
+    assert walls > 4 and worst > 0.9, (walls, worst)
+
+
 def test_readme_python_example_runs(tmp_path):
     """The README's "Python" section, run as written from the project root (in a
     subprocess: it renders offscreen)."""

@@ -29,7 +29,8 @@ from typing import Any
 from pcseg.errors import InputError
 from pcseg.pipeline.config import PRESETS, LabelConfig
 
-__all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "MAX_PIXELS", "options_of",
+__all__ = ["Option", "OPTIONS", "COMMANDS", "LABEL_MODES", "OUT", "MAX_PIXELS",
+           "SEQUENCE_MAX_WALLS", "options_of",
            "resolve", "check_option_values", "label_config", "check_labels_options",
            "intrinsics_from_options"]
 
@@ -41,6 +42,8 @@ COMMANDS = ("label", "sequence", "map")
 LABEL_MODES = ("segments", "structure")
 #: The output folder: an option of both commands, but a job's own argument.
 OUT = "out"
+#: Default of ``pcseg sequence --max-walls`` (``pcseg label`` and ``pcseg map``: 4).
+SEQUENCE_MAX_WALLS = 8
 #: Default of ``--max-pixels``: the largest image (width x height) read, checked from the
 #: file's header before decoding.
 MAX_PIXELS = 40_000_000
@@ -268,8 +271,14 @@ OPTIONS: tuple[Option, ...] = (
     Option("labels", str, "structure", group="model", choices=_label_modes, commands=_MAP,
            help="structure (floor, ceiling, wall-1..wall-N, other; the layout decided on the "
                 "map) or segments (unsupervised or --model classes)"),
-    Option("max_walls", int, 4, group="model", minimum=1, maximum=16,
+    Option("max_walls", int, 4, group="model", minimum=1, maximum=16, commands=_LABEL + _MAP,
            help="most wall directions (wall-1..wall-N) with --labels structure"),
+    # A sequence adds the wall directions it comes to see: a room with cut corners has 5 or
+    # 6, and at 4 the rest stayed `other` (README, "Labeling a sequence").
+    Option("max_walls", int, SEQUENCE_MAX_WALLS, group="model", minimum=1, maximum=16,
+           commands=_SEQUENCE,
+           help="most wall directions (wall-1..wall-N) with --labels structure, as the "
+                "sequence comes to see them"),
     Option("preset", str, _CONFIG["preset"], group="model", choices=lambda: tuple(PRESETS),
            help="parameters: {choices} (default: the Gaussian unaries tempered, chosen on "
                 "validation data; paper: Hamedani & Harati's scale); options given win"),

@@ -18,9 +18,10 @@ Why the turn: a wall that comes into view is ``other`` to the tracked geometry (
 plane yet), and where the last refit saw mostly furniture, which is ``other`` by geometry
 too, the mean cost hardly moves, so only ``max_age`` would pick the wall up. On the
 synthetic validation sequences (rooms 8-23, 40 frames at 3 fps, about 8 degrees of turn a
-frame), the mean per-frame strict accuracy is 0.947 without the turn test, 0.968 at 30 or
-20 degrees, 0.984 at 10 and 0.975 when every frame is refitted; on real 30 fps captures it
-adds a few refits (Redwood's 211 frames: 7 -> 12; 7-Scenes' first 100: 3 either way).
+frame, 4 walls), the mean per-frame strict accuracy is 0.947 without the turn test, 0.968
+at 30 degrees, 0.969 at 20, 0.984 at 10 and 0.975 when every frame is refitted; at 30 fps
+0.9960 without, 0.9959 at 10. On real 30 fps captures it adds a few refits (Redwood's 211
+frames: 7 -> 12; 7-Scenes' first 100: 3 either way).
 """
 
 from __future__ import annotations
