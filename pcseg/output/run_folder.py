@@ -5,7 +5,9 @@ hidden sibling, ``.<name>.pcseg-tmp-<pid>-<token>``, the command writes everythi
 (summary.json last) and :meth:`RunFolder.commit` puts it in place: an earlier pcseg output
 under ``--out`` is renamed aside to ``.<name>.pcseg-old-<pid>-<token>``, the new folder is
 renamed in, and the old one is removed. So ``--out`` always holds one whole run: the
-previous one, the new one or (for an instant of a killed swap) none, never a mix.
+previous one, the new one or (for an instant of a killed swap) none, never a mix. SIGINT
+and SIGTERM that arrive during the swap are held back until it is done (a SIGKILL cannot
+be).
 
 What is refused, before any work (:func:`check_out`, one line each, :class:`InputError`):
 ``--out`` that is a file or lies under one, whose parent cannot be written, that holds the
