@@ -9,19 +9,22 @@ still explains the frame: the mean over valid pixels of the least geometric cost
 (:func:`explained_cost`, computed on a regular sample of the pixels only,
 :func:`sampled_cost`) must not grow by more than ``max_cost_growth`` over its value
 at the last refit. Otherwise (and when the motion failed, every ``max_age`` frames, and
-once the camera has turned by more than ``max_turn_deg`` since the last refit, so that
-surfaces coming into view are picked up) it is refitted as
+once the camera has turned by more than ``max_turn_deg`` since the last refit in frames of
+at least ``min_turn_step_deg`` each, so that surfaces coming into view are picked up) it is
+refitted as
 :meth:`pcseg.structure.StructureModel.for_frame` does: gravity with the tracked up as the
 prior, the walls found and matched. Label indices are kept either way.
 
 Why the turn: a wall that comes into view is ``other`` to the tracked geometry (it has no
 plane yet), and where the last refit saw mostly furniture, which is ``other`` by geometry
-too, the mean cost hardly moves, so only ``max_age`` would pick the wall up. On the
-synthetic validation sequences (rooms 8-23, 40 frames at 3 fps, about 8 degrees of turn a
-frame, 4 walls), the mean per-frame strict accuracy is 0.947 without the turn test, 0.968
-at 30 degrees, 0.969 at 20, 0.984 at 10 and 0.975 when every frame is refitted; at 30 fps
-0.9960 without, 0.9959 at 10. On real 30 fps captures it adds a few refits (Redwood's 211
-frames: 7 -> 12; 7-Scenes' first 100: 3 either way).
+too, the mean cost hardly moves, so only ``max_age`` would pick the wall up: 30 frames, 10 s
+of a 3 fps capture. On the synthetic validation sequences (rooms 8-23, 40 frames at 3 fps,
+about 8 degrees of turn a frame, 4 walls), the mean per-frame strict accuracy is 0.947
+without the turn test, 0.968 at 30 degrees, 0.969 at 20, 0.984 at 10 and 0.975 when every
+frame is refitted. At 30 fps (rooms 8-15, 120 frames, 8 walls) counting every frame's turn
+refitted 56 -> 75 times for 0.9902 -> 0.9896, so frames under ``min_turn_step_deg`` do
+not count: the same refits and labels as without the test there; at 10 fps (60 frames)
+0.9892 -> 0.9899.
 """
 
 from __future__ import annotations
@@ -202,6 +205,11 @@ class TrackedStructureModel(StructureModel):
         Refit once the camera's rotations since the last refit add up to more than this.
     turned_deg : float, degrees
         Those rotations so far (each motion's rotation angle, summed).
+    min_turn_step_deg : float, degrees
+        A frame's rotation counts towards ``turned_deg`` only from this angle on: a dense
+        capture (7-Scenes and Redwood at 30 fps: 0.3 and 0.7 degrees a frame in the
+        median, at most 1.6) sees a wall come into view over many frames, where refitting
+        on the turn changed nothing but the time.
     """
 
     reference_cost: float = 0.0
@@ -211,6 +219,7 @@ class TrackedStructureModel(StructureModel):
     refits: int = 0
     max_turn_deg: float = 10.0
     turned_deg: float = 0.0
+    min_turn_step_deg: float = 2.0
 
     def track(self, features: Features, motion: Motion | None = None) -> TrackedStructureModel:
         """This model in the next frame: moved by ``motion``, refitted when it must be.
@@ -230,6 +239,8 @@ class TrackedStructureModel(StructureModel):
             colour's); or refitted, with the frame's geometric costs cached.
         """
         turn = 0.0 if motion is None or not motion.ok else rotation_deg(motion.transform)
+        if turn < self.min_turn_step_deg:
+            turn = 0.0
         if motion is not None and motion.ok and self.age < self.max_age and \
                 self.turned_deg + turn <= self.max_turn_deg:
             gravity = moved_gravity(self.gravity, motion.transform)
@@ -243,12 +254,14 @@ class TrackedStructureModel(StructureModel):
         refitted = StructureModel.for_frame(self, features)
         return tracked(refitted, features, max_cost_growth=self.max_cost_growth,
                        max_age=self.max_age, refits=self.refits + 1,
-                       max_turn_deg=self.max_turn_deg)
+                       max_turn_deg=self.max_turn_deg,
+                       min_turn_step_deg=self.min_turn_step_deg)
 
 
 def tracked(model: StructureModel, features: Features, max_cost_growth: float = 0.15,
             max_age: int = 30, refits: int = 0,
-            max_turn_deg: float = 10.0) -> TrackedStructureModel:
+            max_turn_deg: float = 10.0,
+            min_turn_step_deg: float = 2.0) -> TrackedStructureModel:
     """``model`` (fitted on ``features``) as a :class:`TrackedStructureModel`.
 
     Parameters
@@ -256,7 +269,7 @@ def tracked(model: StructureModel, features: Features, max_cost_growth: float = 
     model : StructureModel
     features : pcseg.crf.features.Features
         The frame it was fitted on (its geometric unaries become the reference).
-    max_cost_growth, max_age, refits, max_turn_deg
+    max_cost_growth, max_age, refits, max_turn_deg, min_turn_step_deg
         See :class:`TrackedStructureModel`.
 
     Returns
@@ -265,7 +278,8 @@ def tracked(model: StructureModel, features: Features, max_cost_growth: float = 
     """
     base = {f.name: getattr(model, f.name) for f in fields(StructureModel)}
     out = TrackedStructureModel(**base, max_cost_growth=max_cost_growth, max_age=max_age,
-                                refits=refits, max_turn_deg=max_turn_deg)
+                                refits=refits, max_turn_deg=max_turn_deg,
+                                min_turn_step_deg=min_turn_step_deg)
     geom = out.geometric_unaries(features)
     out.reference_cost = explained_cost(geom, features.valid)
     return out

@@ -132,6 +132,10 @@ def test_tracked_model_refits_once_the_camera_has_turned_far_enough():
         model, previous = model.track(features, motion), view
         assert model.refits == refits
     assert model.turned_deg == 0.0 and model.age == 0
+    # A dense capture's small turns do not count.
+    small = box_room(yaw_deg=71, width=160, height=120)
+    _, features1, _ = frame_inputs(small.frame, config)
+    assert result.model.track(features1, _motion(first, small)).turned_deg == 0.0
     # Without the turn test the same second frame is tracked.
     _, features, _ = frame_inputs(views[1].frame, config)
     loose = replace(result.model, max_turn_deg=1e9).track(
