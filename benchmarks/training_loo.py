@@ -199,6 +199,13 @@ def structure_mode(data, name, config):
     return _MODES[key]
 
 
+def structure_prediction(result):
+    """Structure class ids (1 floor .. 4 other) of a structure-mode labeling, -1 unlabeled."""
+    pred = result.model.structure_class(result.labels).astype(np.int32)
+    pred[result.labels < 0] = -1
+    return pred
+
+
 def prior_scores(data, name, forest, config, grid):
     """Strict structure scores of a frame labeled with a forest prior at each (w, cap,
     keep_pictures)."""
@@ -208,9 +215,8 @@ def prior_scores(data, name, forest, config, grid):
     prior = ForestPrior(mode.model, forest, 0.0)
     out = {}
     for g in grid:
-        r = label_frame(lf.frame, config, model=prior.with_weight(*g), inputs=mode.inputs)
-        pred = r.model.structure_class(r.labels).astype(np.int32)
-        pred[r.labels < 0] = -1
+        pred = structure_prediction(label_frame(lf.frame, config, model=prior.with_weight(*g),
+                                                inputs=mode.inputs))
         out[g] = structure_scores(pred, lf.labels, lf.frame.depth_m > 0)
         out[g]["_pred"] = pred  # structure classes; dropped before the JSON
     return out
@@ -230,9 +236,7 @@ def synth_prior_accuracy(rooms, forest, config, grid):
         prior = ForestPrior(mode.model, forest, 0.0)
         for g in grid:
             r = label_frame(room.frame, config, model=prior.with_weight(*g), inputs=mode.inputs)
-            pred = r.model.structure_class(r.labels).astype(np.int32)
-            pred[r.labels < 0] = -1
-            acc[g].append(pixel_accuracy(pred, gt))
+            acc[g].append(pixel_accuracy(structure_prediction(r), gt))
     return {g: float(np.mean(v)) for g, v in acc.items()}
 
 
@@ -348,8 +352,7 @@ def held_out(data, test, others, args, config):
     ids_l = np.asarray(layout.ids, np.int32)[pl.argmax(axis=2)]
     out["layout-forest"] = scores(np.where(inputs.features.valid, ids_l, -1), gt, has_depth)
 
-    s_pred = res_s.model.structure_class(res_s.labels).astype(np.int32)
-    s_pred[res_s.labels < 0] = -1
+    s_pred = structure_prediction(res_s)
     out["s"] = {"structure": structure_scores(s_pred, gt, has_depth)}
     nyu_s = [load(data, n).merged(TO_STRUCTURE) for n in others]
     for name, feats, extra in (("s-forest+crf", DEFAULT_FEATURES, []),
@@ -398,8 +401,7 @@ def structure_task(data, test, others, args, config, kw):
     gt, has_depth = lf.labels, lf.frame.depth_m > 0
     mode = structure_mode(data, test, config)
     res_s = label_frame(lf.frame, config, model=mode.model, inputs=mode.inputs)
-    s_pred = res_s.model.structure_class(res_s.labels).astype(np.int32)
-    s_pred[res_s.labels < 0] = -1
+    s_pred = structure_prediction(res_s)
     out = {"train_frames": list(others), "s": {"structure": structure_scores(s_pred, gt,
                                                                             has_depth)}}
     out["s"]["s-most-frequent"] = structure_most_frequent(data, gt, has_depth, others)

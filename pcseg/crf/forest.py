@@ -424,14 +424,8 @@ class ForestPrior:
         if fitted is not None and fitted[0] is features:
             mask = fitted[1]
         elif all(hasattr(base, a) for a in ("gravity", "walls", "params")) and base.walls:
-            from pcseg.structure.model import add_picture_evidence
-            from pcseg.structure.unaries import geometric_costs
-            labels = np.empty(features.valid.shape, np.int32)
-            geom = geometric_costs(features, base.gravity, base.walls, base.params, labels)
-            found = np.zeros(features.valid.shape, bool)
-            if add_picture_evidence(features, base.gravity, base.walls, base.params, geom,
-                                    labels, found):
-                mask = found
+            from pcseg.structure.model import geometric_labeling
+            mask = geometric_labeling(features, base.gravity, base.walls, base.params)[2]
         self._cache["pictures"] = (features, mask)
         return mask
 

@@ -276,18 +276,14 @@ class StructureModel:
                                                           len(walls) - n_old, axis=0)])
         std = np.concatenate([self.color_std, np.repeat(self.color_std[OTHER:OTHER + 1],
                                                         len(walls) - n_old, axis=0)])
-        labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
-        geom = geometric_costs(features, gravity, walls, self.params, labels)
-        pictures = np.zeros(features.valid.shape, bool)
-        n_pictures = add_picture_evidence(features, gravity, walls, self.params, geom, labels,
-                                          pictures)
+        geom, labels, pictures = geometric_labeling(features, gravity, walls, self.params)
         if len(walls) > n_old:
             fit_mean, fit_std = fit_colors(features.lab, labels, len(mean), mean, std)
             new = slice(FIRST_WALL + n_old, None)
             mean[new], std[new] = fit_mean[new], fit_std[new]
         model = StructureModel(gravity, walls, mean, std, self.params, max_walls=self.max_walls)
         model._cache["geom"] = (features, geom)
-        model._cache["pictures"] = (features, pictures if n_pictures else None)
+        model._cache["pictures"] = (features, pictures)
         return model
 
     def to_json(self) -> dict[str, Any]:
@@ -365,6 +361,33 @@ def add_picture_evidence(features: Features, gravity: GravityEstimate, walls: Se
         found_out[rows, cols] = found
     return int(np.count_nonzero(found))
 
+
+def geometric_labeling(features: Features, gravity: GravityEstimate, walls: Sequence[Wall],
+                       params: StructureParams
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The geometric costs of a frame with the picture rule applied, their labeling, and
+    the pixels the rule raised.
+
+    Parameters
+    ----------
+    features, gravity, walls, params
+        As :func:`add_picture_evidence`.
+
+    Returns
+    -------
+    geom : (H, W, K) float32
+        :func:`pcseg.structure.unaries.geometric_costs`, plus ``params.picture_cost`` on
+        the wall labels of the pictures' pixels.
+    labels : (H, W) int32
+        Their argmin, -1 where invalid.
+    pictures : (H, W) bool or None
+        The pixels the rule raised (None when it raised none).
+    """
+    labels = np.empty(features.valid.shape, np.int32)
+    geom = geometric_costs(features, gravity, walls, params, labels)
+    pictures = np.zeros(features.valid.shape, bool)
+    found = add_picture_evidence(features, gravity, walls, params, geom, labels, pictures)
+    return geom, labels, pictures if found else None
 
 
 def fit_colors(lab: np.ndarray, labels: np.ndarray, n_labels: int,
@@ -457,16 +480,13 @@ def structure_model(features: Features, gravity: GravityEstimate, max_walls: int
         raise InputError(f"max_walls is {max_walls}; expected an integer from 1 to 16")
     params = params or StructureParams()
     walls = find_walls(features, gravity, max_walls=int(max_walls), **options)
-    labels = np.empty(features.valid.shape, np.int32)  # -1 where invalid
-    geom = geometric_costs(features, gravity, walls, params, labels)
-    pictures = np.zeros(features.valid.shape, bool)
-    n_pictures = add_picture_evidence(features, gravity, walls, params, geom, labels, pictures)
+    geom, labels, pictures = geometric_labeling(features, gravity, walls, params)
     k = FIRST_WALL + len(walls)
     mean, std = fit_colors(features.lab, labels, k)
     model = StructureModel(gravity, walls, mean, std, params, max_walls=int(max_walls))
     model._cache["geom"] = (features, geom)
     # The pixels the picture rule raised, for a prior left off them (ForestPrior).
-    model._cache["pictures"] = (features, pictures if n_pictures else None)
+    model._cache["pictures"] = (features, pictures)
     log.info("structure: %d wall direction(s) %s; floor %s, ceiling %s", len(walls),
              [round(w.area_m2, 2) for w in walls],
              "found" if gravity.floor_plane is not None else "not found",

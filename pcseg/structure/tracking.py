@@ -238,11 +238,10 @@ class TrackedStructureModel(StructureModel):
             (``label_frame``'s unaries compute the frame's in the same pass as the
             colour's); or refitted, with the frame's geometric costs cached.
         """
-        turn = 0.0 if motion is None or not motion.ok else rotation_deg(motion.transform)
-        if turn < self.min_turn_step_deg:
-            turn = 0.0
-        if motion is not None and motion.ok and self.age < self.max_age and \
-                self.turned_deg + turn <= self.max_turn_deg:
+        moved = motion is not None and motion.ok
+        turn = rotation_deg(motion.transform) if moved else 0.0
+        turn = turn if turn >= self.min_turn_step_deg else 0.0
+        if moved and self.age < self.max_age and self.turned_deg + turn <= self.max_turn_deg:
             gravity = moved_gravity(self.gravity, motion.transform)
             walls = [moved_wall(w, motion.transform) for w in self.walls]
             cost = sampled_cost(features, gravity, walls, self.params)
