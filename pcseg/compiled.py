@@ -179,21 +179,30 @@ if AVAILABLE:
 KERNEL_OPT = 1
 
 
-def kernel_opt(environ: Mapping[str, str] | None = None) -> int | None:
-    """The optimisation level pcseg's kernels compile at, or None for numba's own.
+#: The attribute of a kernel's Python function that holds its own level (``kernel(opt=)``).
+_OWN_OPT = "_pcseg_kernel_opt"
+
+
+def kernel_opt(environ: Mapping[str, str] | None = None, own: int | None = None) -> int | None:
+    """The optimisation level a pcseg kernel compiles at, or None for numba's own.
 
     Parameters
     ----------
     environ : mapping, optional
         The environment to read (default ``os.environ``).
+    own : int, optional
+        The kernel's own level (``kernel(opt=...)``), instead of :data:`KERNEL_OPT`.
 
     Returns
     -------
     int or None
-        :data:`KERNEL_OPT`, or None when ``NUMBA_OPT`` is set or numba is unavailable.
+        ``own`` or :data:`KERNEL_OPT`, or None when ``NUMBA_OPT`` is set or numba is
+        unavailable.
     """
     env = os.environ if environ is None else environ
-    return None if not AVAILABLE or "NUMBA_OPT" in env else KERNEL_OPT
+    if not AVAILABLE or "NUMBA_OPT" in env:
+        return None
+    return KERNEL_OPT if own is None else own
 
 
 _KernelCompiler: Any = None
@@ -279,7 +288,7 @@ if _SWAP_OPT:
         """
 
         def _compile_core(self) -> Any:
-            level = kernel_opt()
+            level = kernel_opt(own=getattr(self.state.func_id.func, _OWN_OPT, None))
             with _compiler_lock, _fast_flags():
                 if level is None:
                     return super()._compile_core()
@@ -335,15 +344,19 @@ def use_backend(name: str) -> Iterator[str]:
         _active = previous
 
 
-def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
+def kernel(func: Callable | None = None, *, inline: bool = False,
+           opt: int | None = None) -> Any:
     """Compile ``func`` with ``numba.njit(cache=True, nogil=True)``; None without numba.
 
     Compiled at its first call (for the argument types of that call), so a run compiles
     only the kernels it uses; cached in :data:`CACHE_DIR`; at LLVM level
     :func:`kernel_opt`.
 
-    Use as ``@kernel`` or ``@kernel(inline=True)``; ``inline=True`` is for small
-    per-pixel helpers called by other kernels, so that the call costs nothing.
+    Use as ``@kernel``, ``@kernel(inline=True)`` or ``@kernel(opt=3)``; ``inline=True`` is
+    for small per-pixel helpers called by other kernels, so that the call costs nothing;
+    ``opt`` is the kernel's own LLVM level, for the few kernels that run measurably
+    faster at another than :data:`KERNEL_OPT` (a user's ``NUMBA_OPT`` still applies to
+    all).
 
     Returns
     -------
@@ -353,6 +366,8 @@ def kernel(func: Callable | None = None, *, inline: bool = False) -> Any:
     def compile_(f: Callable) -> Callable | None:
         if not AVAILABLE:
             return None
+        if opt is not None:
+            setattr(f, _OWN_OPT, int(opt))
         return numba.njit(cache=CACHE_DIR is not None, nogil=True,
                           inline="always" if inline else "never",
                           **({"pipeline_class": _KernelCompiler} if _KernelCompiler else {}))(f)

@@ -133,7 +133,9 @@ def test_a_users_numba_function_without_a_module_still_compiles():
 def test_kernel_opt_yields_to_numba_opt():
     if compiled.AVAILABLE:
         assert compiled.kernel_opt({}) == compiled.KERNEL_OPT
+        assert compiled.kernel_opt({}, own=3) == 3
     assert compiled.kernel_opt({"NUMBA_OPT": "3"}) is None
+    assert compiled.kernel_opt({"NUMBA_OPT": "1"}, own=3) is None
 
 
 _OPT_LEVELS = """
@@ -151,12 +153,17 @@ def ours(a):
     return a.sum()
 ours(np.ones(3))
 mine, seen = dict(seen), collections.Counter()
+@kernel(opt=2)
+def own(a):
+    return a.sum()
+own(np.ones(3))
+own_levels, seen = dict(seen), collections.Counter()
 @numba.njit
 def theirs(a):
     return a.sum()
 theirs(np.ones(3))
 print(json.dumps([sorted(k for k in mine if k), sorted(k for k in seen if k),
-                  int(numba.core.config.OPT)]))
+                  int(numba.core.config.OPT), sorted(k for k in own_levels if k)]))
 """
 
 
@@ -175,11 +182,13 @@ def _run_numba_script(tmp_path, name, text):
 
 @pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed or disabled")
 def test_kernels_compile_at_kernel_opt_and_other_numba_code_at_its_own(tmp_path):
-    ours, theirs, after = _run_numba_script(tmp_path, "levels.py", _OPT_LEVELS)
+    ours, theirs, after, own = _run_numba_script(tmp_path, "levels.py", _OPT_LEVELS)
     # The passes of our kernel run at KERNEL_OPT (numba's one-time runtime set-up before
-    # it at its own 3, its cheap pre-pass at 0); a user's function compiled after it at
-    # numba's level 3, which is still set.
+    # it at its own 3, its cheap pre-pass at 0), those of a kernel with its own level at
+    # that level; a user's function compiled after them at numba's level 3, which is
+    # still set.
     assert compiled.KERNEL_OPT in ours
+    assert own == [2]
     assert theirs == [3] and after == 3
 
 

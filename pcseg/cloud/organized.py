@@ -279,7 +279,7 @@ def _orient_row_kernel(points, normals, valid, out_normals):
         out_normals[j + 2] = sign * np.divide(nz, norm) if ok else zero
 
 
-@kernel
+@kernel(opt=3)  # faster at level 3 for little more compile (issue 14)
 def _smoothed_cloud_kernel(p, n, depth, window, valid, ring, padded, vsum, box, box_flat,
                            row_points, row_valid):
     """Orient, normalise and mask the normals, sum them over a ``window`` x ``window``

@@ -189,7 +189,9 @@ def gaussian_cost(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarra
     return out
 
 
-@kernel
+# LLVM level 3: about twice as fast as at KERNEL_OPT (1) for 0.1 s more of a first run's
+# compile (7-Scenes frames, issue 14).
+@kernel(opt=3)
 def _gaussian_unaries_kernel(x, y, valid, mean, inv2var, const, out, best, z, row, least):
     """``out[s, k] = sum_c (z_sc - mean_kc)^2 * inv2var_kc + const_k`` on valid pixels,
     with z the 6 channels of x (H, W, 3) and y (H, W, 3); 0 elsewhere. ``out`` is the

@@ -221,7 +221,7 @@ def upsample_labels(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.ascontiguousarray(up[:shape[0], :shape[1]])
 
 
-@kernel
+@kernel(opt=3)  # faster at level 3 for little more compile (issue 14)
 def _block_majority_kernel(labels, valid, n_labels, out, votes):
     """Majority valid label of each 2x2 block (lowest label on ties), -1 for empty blocks;
     ``votes`` (4,) int32 scratch."""

@@ -45,15 +45,21 @@ def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_
     for v in range(h2):
         for u in range(w2):
             out[v, u] = -1
+    # The motion in locals: read from its arrays in the loop, each element is loaded
+    # again after every store to out / zbuf (they might alias), about a third of the
+    # kernel's time.
+    r00, r01, r02, t0 = rot[0, 0], rot[0, 1], rot[0, 2], trans[0]
+    r10, r11, r12, t1 = rot[1, 0], rot[1, 1], rot[1, 2], trans[1]
+    r20, r21, r22, t2 = rot[2, 0], rot[2, 1], rot[2, 2], trans[2]
     for r in range(h):
         for c in range(w):
             lab = labels[r, c]
             if lab < 0:
                 continue
             px, py, pz = points[r, c, 0], points[r, c, 1], points[r, c, 2]
-            x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + trans[0]
-            y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + trans[1]
-            z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + trans[2]
+            x = r00 * px + r01 * py + r02 * pz + t0
+            y = r10 * px + r11 * py + r12 * pz + t1
+            z = r20 * px + r21 * py + r22 * pz + t2
             if z <= 1e-6:
                 continue
             u = int(np.rint(fx * x / z + cx))
