@@ -208,18 +208,69 @@ def kernel_opt(environ: Mapping[str, str] | None = None, own: int | None = None)
 _KernelCompiler: Any = None
 _SWAP_OPT = False
 _FAST_FLAGS = False
+_MEMO_CALLS = False
 if AVAILABLE:
     try:  # numba internals (0.58-0.68 have them); without them numba's own level is used
         from numba.core import config as _numba_config
         from numba.core import targetconfig as _targetconfig
+        from numba.core import types as _numba_types
         from numba.core.compiler import Compiler as _Compiler
         from numba.core.compiler_lock import global_compiler_lock as _compiler_lock
+        from numba.core.typing import context as _typing_context
         _SWAP_OPT = hasattr(_Compiler, "_compile_core")
         _FAST_FLAGS = (hasattr(_targetconfig, "TargetConfig")
                        and hasattr(_targetconfig.TargetConfig, "options")
                        and "_values" in getattr(_targetconfig.TargetConfig, "__slots__", ()))
+        _MEMO_CALLS = all(hasattr(_typing_context.BaseContext, name) for name in (
+            "resolve_function_type", "_lookup_global"))
     except ImportError:
         pass
+
+if _MEMO_CALLS:
+    _numba_resolve = _typing_context.BaseContext.resolve_function_type
+    _call_memo: dict[Any, Any] | None = None
+
+    def _memo_resolve(self: Any, func: Any, args: Any, kws: Any) -> Any:
+        """numba's ``resolve_function_type``, remembering its signatures for plain
+        function types (operators, numpy and math functions, builtins) for the rest of a
+        kernel's compile. numba remembers only failures: each ``a[i, j]`` or ``x < y`` of
+        a kernel tried every template of its operator again (the ICM kernel types about
+        1600 such calls of fewer than 100 kinds)."""
+        fnty = func
+        if not isinstance(func, _numba_types.Type):
+            fnty = self._lookup_global(func)
+        if _call_memo is None or not isinstance(fnty, _numba_types.Function):
+            return _numba_resolve(self, func, args, kws)
+        try:
+            key = (self, func, tuple(args), tuple(sorted(kws.items())) if kws else ())
+            sig = _call_memo.get(key)
+        except TypeError:  # an unhashable argument type: not remembered
+            return _numba_resolve(self, func, args, kws)
+        if sig is None:
+            sig = _numba_resolve(self, func, args, kws)
+            if sig is not None:
+                _call_memo[key] = sig
+        return sig
+
+    @contextlib.contextmanager
+    def _memo_calls() -> Iterator[None]:
+        """:func:`_memo_resolve` while a pcseg kernel compiles (a kernel compiled inside
+        another's compile shares its memo), numba's own method after it (issue 14: about
+        15 % less compile for the ICM, pyramid and unaries kernels, the same machine code).
+        """
+        global _call_memo
+        outer = _call_memo is not None
+        if not outer:
+            _call_memo = {}
+            _typing_context.BaseContext.resolve_function_type = _memo_resolve
+        try:
+            yield
+        finally:
+            if not outer:
+                _typing_context.BaseContext.resolve_function_type = _numba_resolve
+                _call_memo = None
+else:
+    _memo_calls = contextlib.nullcontext  # type: ignore[assignment]
 
 if _FAST_FLAGS:
     _TargetConfig = _targetconfig.TargetConfig
@@ -277,7 +328,8 @@ else:
 if _SWAP_OPT:
     class _KernelCompiler(_Compiler):  # type: ignore[no-redef]
         """numba's compiler with :func:`kernel_opt` as the LLVM level, for pcseg's kernels
-        only (their ``pipeline_class``), and faster flag comparisons (:func:`_fast_flags`).
+        only (their ``pipeline_class``), faster flag comparisons (:func:`_fast_flags`) and
+        remembered call signatures (:func:`_memo_calls`).
 
         numba reads the level from ``numba.core.config.OPT`` whenever it builds a pass
         pipeline, all of them inside ``_compile_core`` and under numba's compiler lock, so
@@ -289,7 +341,7 @@ if _SWAP_OPT:
 
         def _compile_core(self) -> Any:
             level = kernel_opt(own=getattr(self.state.func_id.func, _OWN_OPT, None))
-            with _compiler_lock, _fast_flags():
+            with _compiler_lock, _fast_flags(), _memo_calls():
                 if level is None:
                     return super()._compile_core()
                 saved = _numba_config.OPT

@@ -237,3 +237,39 @@ def test_fast_flag_comparisons_serve_a_kernels_compile_only(tmp_path):
     # The kernel's typing looked its operations up with the fast hash; after the compile
     # numba's own methods are back for any other numba code.
     assert calls > 0 and hash_back and eq_back
+
+
+_MEMO_SWITCH = """
+import json, numpy as np
+from numba.core.typing import context
+from pcseg import compiled
+remembered = []
+memo = compiled._memo_resolve
+def counted(self, func, args, kws):
+    sig = memo(self, func, args, kws)
+    remembered.append(len(compiled._call_memo or {}))
+    return sig
+compiled._memo_resolve = counted
+from pcseg.compiled import kernel
+@kernel
+def ours(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i] if a[i] > b[i] else a[i] - b[i]
+        s += a[i] * b[i] if a[i] > b[i] else a[i] - b[i]
+    return s
+assert ours(np.arange(4.0), np.ones(4)) == 2 * (-1 + 0 + 2 + 3)
+print(json.dumps([len(remembered), max(remembered),
+                  context.BaseContext.resolve_function_type is compiled._numba_resolve,
+                  compiled._call_memo is None]))
+"""
+
+
+@pytest.mark.skipif(not compiled._MEMO_CALLS, reason="numba without these typing internals")
+def test_call_signatures_are_remembered_during_a_kernels_compile_only(tmp_path):
+    calls, remembered, numba_back, cleared = _run_numba_script(tmp_path, "memo.py",
+                                                               _MEMO_SWITCH)
+    # The kernel's repeated operations were typed through the memo, fewer kinds than
+    # calls; after the compile numba's own method is back and the memo is gone.
+    assert calls > remembered > 0
+    assert numba_back and cleared
