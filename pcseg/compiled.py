@@ -40,7 +40,12 @@ an array of its own (bounds, shape, strides, reference counts): kernels index th
 caller's arrays with offsets instead (the edge strength compiled about 30 % faster that
 way, with the same speed and bits). Where a few OpenCV calls do the same (LBP codes),
 they replace the kernel. The kernels compile at LLVM level :data:`KERNEL_OPT` (1, not
-numba's 3; see :class:`_KernelCompiler`).
+numba's 3; see :class:`_KernelCompiler`), except the few that run measurably faster at
+level 3 for little more compile, which say so (``@kernel(opt=3)``: the Gaussian unaries
+about twice as fast, the smoothed normals and the block majority about 10 %). Loop-
+invariant values read from a small array inside a loop that stores to other arrays are
+loaded again after every store (numba's arrays may alias), so kernels hold them in locals
+(the warp's motion: the kernel about twice as fast).
 
 Where a first run's seconds go (7-Scenes, structure mode, numba's pipeline timings): about
 45 % LLVM (function passes, module passes and machine code about equally), the rest
@@ -336,7 +341,8 @@ if _SWAP_OPT:
         swapping it for that call leaves the user's other numba code at its own level
         (``NUMBA_OPT`` in the environment would change it for all of it). At level 1 the
         first run of a 7-Scenes sequence compiles about 10 % less, with the same per-frame
-        time (issue 14).
+        time for most kernels (issue 14); a kernel's own level (``kernel(opt=...)``)
+        replaces it for that kernel.
         """
 
         def _compile_core(self) -> Any:
