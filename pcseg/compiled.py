@@ -57,6 +57,13 @@ take as long), IR-inlining the ICM start kernel into its sweep; LLVM level 0 sav
 (the unoptimised code takes longer to lower and emit) and stops the caching of kernels that
 call other kernels.
 
+Two shortcuts save a first run about 1.5 s more, with the same LLVM IR for every kernel:
+numba's typing remembers the signature of each operator and function it resolved in a
+kernel (:func:`_memo_calls`; numba remembers only failures), and a kernel's compile skips
+the passes for closures and whole-array expressions (:data:`_SKIPPED_PASSES`), which
+kernels do not use. Tried and left out: numba's Python and C wrappers dropped for kernels
+only kernels call (about 0.1 s, but calling one from Python crashes the interpreter).
+
 Each kernel costs a first run about 0.07 s whatever its size (its wrapper unpacks every
 array argument, about 6 ms each), so kernels called back to back by one caller are one
 kernel: the region renumbering is a second call of the nearest-region kernel, the box
@@ -221,7 +228,9 @@ if AVAILABLE:
         from numba.core import types as _numba_types
         from numba.core.compiler import Compiler as _Compiler
         from numba.core.compiler_lock import global_compiler_lock as _compiler_lock
+        from numba.core.typed_passes import NopythonRewrites as _NopythonRewrites
         from numba.core.typing import context as _typing_context
+        from numba.core.untyped_passes import InlineClosureLikes as _InlineClosureLikes
         _SWAP_OPT = hasattr(_Compiler, "_compile_core")
         _FAST_FLAGS = (hasattr(_targetconfig, "TargetConfig")
                        and hasattr(_targetconfig.TargetConfig, "options")
@@ -331,6 +340,14 @@ else:
     _fast_flags = contextlib.nullcontext  # type: ignore[assignment]
 
 if _SWAP_OPT:
+    #: numba passes a pcseg kernel's compile skips: inlining closures, lambdas and
+    #: comprehensions, and the rewrites after typing (whole-array expressions, string-keyed
+    #: items, constant arrays). Kernels are loops over elements and use none of them;
+    #: without the two passes every 7-Scenes kernel has the same LLVM IR, for about 0.7 s
+    #: less of a first run's compile (issue 14). A kernel that defines a closure or a
+    #: comprehension fails to compile instead (tests run every kernel).
+    _SKIPPED_PASSES = (_InlineClosureLikes, _NopythonRewrites)
+
     class _KernelCompiler(_Compiler):  # type: ignore[no-redef]
         """numba's compiler with :func:`kernel_opt` as the LLVM level, for pcseg's kernels
         only (their ``pipeline_class``), faster flag comparisons (:func:`_fast_flags`) and
@@ -344,6 +361,15 @@ if _SWAP_OPT:
         time for most kernels (issue 14); a kernel's own level (``kernel(opt=...)``)
         replaces it for that kernel.
         """
+
+        def define_pipelines(self) -> Any:
+            """numba's pipeline without the passes for closures and whole-array
+            expressions, which pcseg's kernels do not use (see :data:`_SKIPPED_PASSES`)."""
+            pipelines = super().define_pipelines()
+            for pm in pipelines:
+                if isinstance(getattr(pm, "passes", None), list):
+                    pm.passes = [p for p in pm.passes if p[0] not in _SKIPPED_PASSES]
+            return pipelines
 
         def _compile_core(self) -> Any:
             level = kernel_opt(own=getattr(self.state.func_id.func, _OWN_OPT, None))

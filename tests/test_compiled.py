@@ -273,3 +273,29 @@ def test_call_signatures_are_remembered_during_a_kernels_compile_only(tmp_path):
     # calls; after the compile numba's own method is back and the memo is gone.
     assert calls > remembered > 0
     assert numba_back and cleared
+
+
+_PASSES = """
+import json, numba, numpy as np
+from pcseg.compiled import kernel
+def total(a):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i]
+    return s
+ours, theirs = kernel(total), numba.njit(total)
+assert ours(np.ones(3)) == theirs(np.ones(3)) == 3.0
+def passes(d):
+    return sorted(p.split("_", 1)[1] for p in
+                  d.get_metadata(d.signatures[0])["pipeline_times"]["nopython"])
+print(json.dumps([passes(ours), passes(theirs)]))
+"""
+
+
+@pytest.mark.skipif(not compiled._SWAP_OPT, reason="numba without its compiler internals")
+def test_kernels_skip_the_closure_and_array_expression_passes(tmp_path):
+    ours, theirs = _run_numba_script(tmp_path, "passes.py", _PASSES)
+    skipped = {"inline_closure_likes", "nopython_rewrites"}
+    assert skipped <= set(theirs)
+    assert not skipped & set(ours)
+    assert set(ours) == set(theirs) - skipped
