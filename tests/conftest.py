@@ -1,9 +1,19 @@
 """Fixtures shared by every test folder; plain helpers live in :mod:`tests.helpers`."""
 
+import signal
+
 import pytest
 
 from pcseg import compiled
 from tests import helpers
+
+
+def pytest_configure(config):
+    # A shell without job control starts background commands with Ctrl-C ignored
+    # (`make test &`), and the commands they start inherit that: the tests that interrupt
+    # a run, or deliver a held Ctrl-C, then saw none. Tests run as from a terminal.
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture
