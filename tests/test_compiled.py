@@ -299,3 +299,32 @@ def test_kernels_skip_the_closure_and_array_expression_passes(tmp_path):
     assert skipped <= set(theirs)
     assert not skipped & set(ours)
     assert set(ours) == set(theirs) - skipped
+
+
+_NO_REFCOUNTS = """
+import json, numpy as np
+from pcseg.compiled import kernel
+@kernel
+def scaled(a, out):
+    row = a[0]  # a view of the argument: no reference count to keep
+    for i in range(row.shape[0]):
+        out[i] = 2.0 * row[i]
+@kernel
+def allocates(n):
+    return np.empty(n).shape[0]
+out = np.zeros(3)
+scaled(np.arange(6.0).reshape(2, 3), out)
+try:
+    allocates(3)
+    refused = False
+except Exception:
+    refused = True
+print(json.dumps([out.tolist(), refused]))
+"""
+
+
+@pytest.mark.skipif(not compiled._NO_NRT, reason="numba without the _nrt option")
+def test_kernels_run_without_reference_counts_and_cannot_allocate(tmp_path):
+    out, refused = _run_numba_script(tmp_path, "nrt.py", _NO_REFCOUNTS)
+    assert out == [0.0, 2.0, 4.0]
+    assert refused  # kernels take their arrays from the caller
