@@ -351,7 +351,8 @@ def depth_to_metres(raw: np.ndarray, depth_scale: float = 1000.0, depth_max_m: f
         # same bits: the samples are exact in float32 and divided in float32 either way.
         depth = raw.astype(np.float32)
         np.divide(depth, scale, out=depth)
-        holes = depth > depth_max_m
+        with np.errstate(over="ignore"):  # a depth_max_m beyond float32's range: none
+            holes = depth > depth_max_m
         top = np.iinfo(raw.dtype).max
         for value in invalid_values:
             # A value that is not a whole number in the samples' range matches none.

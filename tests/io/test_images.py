@@ -1,5 +1,7 @@
 """Tests of pcseg.io.images: colour and depth files, stored depth samples to metres."""
 
+import warnings
+
 import cv2
 import numpy as np
 import pytest
@@ -142,7 +144,7 @@ def test_small_unsigned_depth_converts_as_the_general_path():
         raw = rng.integers(0, top + 1, (48, 64)).astype(dtype)
         raw[:4], raw[4:8] = top, 0
         for scale in (1000.0, 5000.0, 1.0, 0.01, 7.3, 1e30):
-            for depth_max in (10.0, 0.5, 1e9):
+            for depth_max in (10.0, 0.5, 1e9, 1e300):
                 for invalid in ((0.0, 65535.0), (0.0,), (0.0, 255.0, 1234.0, 12.5, 1e6)):
                     try:
                         want = depth_to_metres(raw.astype(np.float64), scale, depth_max,
@@ -151,7 +153,9 @@ def test_small_unsigned_depth_converts_as_the_general_path():
                         with pytest.raises(type(exc)):
                             depth_to_metres(raw, scale, depth_max, invalid_values=invalid)
                         continue
-                    got = depth_to_metres(raw, scale, depth_max, invalid_values=invalid)
+                    with warnings.catch_warnings():  # no overflow warning either
+                        warnings.simplefilter("error")
+                        got = depth_to_metres(raw, scale, depth_max, invalid_values=invalid)
                     assert got.dtype == np.float32
                     np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
 
