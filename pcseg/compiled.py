@@ -62,8 +62,9 @@ numba's typing remembers the signature of each operator and function it resolved
 kernel (:func:`_memo_calls`; numba remembers only failures), and a kernel's compile skips
 the passes for closures and whole-array expressions (:data:`_SKIPPED_PASSES`), which
 kernels do not use. Kernels compile without numba's reference counting (``_nrt=False``):
-about 0.7 s less, the same results; a kernel that allocates an array fails to compile. Tried and left out: numba's Python and C wrappers dropped for kernels
-only kernels call (about 0.1 s, but calling one from Python crashes the interpreter).
+about 0.7 s less, the same results; a kernel that allocates an array fails to compile.
+Tried and left out: numba's Python and C wrappers dropped for kernels only kernels call
+(about 0.1 s, but calling one from Python crashes the interpreter).
 
 Each kernel costs a first run about 0.07 s whatever its size (its wrapper unpacks every
 array argument, about 6 ms each), so kernels called back to back by one caller are one
