@@ -137,8 +137,7 @@ class Case:
                                 params=StructureParams(**values), **walls)
         result = label_frame(self.frame, self.config, model=model, inputs=self.inputs)
         seconds = self.prep_s + time.perf_counter() - t0
-        pred = result.model.structure_class(result.labels).astype(np.int32)
-        pred[result.labels < 0] = -1
+        pred = result.model.class_prediction(result.labels)
         iou = per_class_iou(pred, self.gt)
         row = {"size": f"{self.frame.shape[1]}x{self.frame.shape[0]}",
                "accuracy": pixel_accuracy(pred, self.gt),

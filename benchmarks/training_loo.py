@@ -201,9 +201,7 @@ def structure_mode(data, name, config):
 
 def structure_prediction(result):
     """Structure class ids (1 floor .. 4 other) of a structure-mode labeling, -1 unlabeled."""
-    pred = result.model.structure_class(result.labels).astype(np.int32)
-    pred[result.labels < 0] = -1
-    return pred
+    return result.model.class_prediction(result.labels)
 
 
 def prior_scores(data, name, forest, config, grid):

@@ -42,7 +42,7 @@ way, with the same speed and bits). Where a few OpenCV calls do the same (LBP co
 they replace the kernel. The kernels compile at LLVM level :data:`KERNEL_OPT` (1, not
 numba's 3; see :class:`_KernelCompiler`), except the few that run measurably faster at
 level 3 for little more compile, which say so (``@kernel(opt=3)``: the Gaussian unaries
-about twice as fast, the smoothed normals and the block majority about 10 %). Loop-
+about twice as fast, the smoothed normals and the block majority 10-25 %). Loop-
 invariant values read from a small array inside a loop that stores to other arrays are
 loaded again after every store (numba's arrays may alias), so kernels hold them in locals
 (the warp's motion: the kernel about twice as fast).
@@ -258,7 +258,7 @@ if _MEMO_CALLS:
         fnty = func
         if not isinstance(func, _numba_types.Type):
             fnty = self._lookup_global(func)
-        if _call_memo is None or not isinstance(fnty, _numba_types.Function):
+        if not isinstance(fnty, _numba_types.Function):
             return _numba_resolve(self, func, args, kws)
         try:
             key = (self, func, tuple(args), tuple(sorted(kws.items())) if kws else ())

@@ -156,8 +156,7 @@ def test_structure_sequence_labels_every_wall_of_a_room_with_cut_corners():
     for f, r in zip(frames, pcseg.label_sequence([f.frame for f in frames],
                                                  labels="structure")):
         model = r.result.model
-        pred = model.structure_class(r.labels).astype(np.int32)
-        pred[r.labels < 0] = -1
+        pred = model.class_prediction(r.labels)
         truth = np.where(f.frame.depth_m > 0, f.classes.astype(np.int32), 0)
         worst, walls = min(worst, pixel_accuracy(pred, truth)), len(model.walls)
     assert walls > 4 and worst > 0.9, (walls, worst)

@@ -158,6 +158,23 @@ class StructureModel:
         lut = np.array([0] + self.ids, dtype=np.uint8)
         return lut[np.asarray(labels) + 1]
 
+    def class_prediction(self, labels: np.ndarray) -> np.ndarray:
+        """Label indices -> class ids as the scorers take them (:mod:`pcseg.evaluation`).
+
+        Parameters
+        ----------
+        labels : (H, W) int
+            Label indices, -1 where invalid.
+
+        Returns
+        -------
+        (H, W) int32
+            :meth:`structure_class`, -1 where unlabeled.
+        """
+        pred = self.structure_class(labels).astype(np.int32)
+        pred[np.asarray(labels) < 0] = -1
+        return pred
+
     def geometric_unaries(self, features: Features) -> np.ndarray:
         """(H, W, K) float32 geometric costs G(s, k) (cached per features object: a
         sequence computes them once per frame, in :meth:`for_frame` or ``track``)."""

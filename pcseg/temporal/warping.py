@@ -46,7 +46,7 @@ def _warp_zbuffer_kernel(labels, points, rot, trans, fx, fy, cx, cy, depth, tol_
         for u in range(w2):
             out[v, u] = -1
     # The motion in locals: read from its arrays in the loop, each element is loaded
-    # again after every store to out / zbuf (they might alias), about a third of the
+    # again after every store to out / zbuf (they might alias): about half of the
     # kernel's time.
     r00, r01, r02, t0 = rot[0, 0], rot[0, 1], rot[0, 2], trans[0]
     r10, r11, r12, t1 = rot[1, 0], rot[1, 1], rot[1, 2], trans[1]

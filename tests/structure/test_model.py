@@ -25,6 +25,11 @@ def test_model_protocol_and_refit_keeps_geometry():
     floor = room.classes == FLOOR
     # The floor's colour Gaussian follows the floor's (brown) pixels.
     assert np.abs(refit.color_mean[0] - features.lab[floor & features.valid].mean(0)).max() < 3
+    # Class ids for the scorers: the model's ids on labeled pixels, -1 on the others.
+    pred = model.class_prediction(labels)
+    assert pred.dtype == np.int32
+    assert np.array_equal(pred[labels < 0], np.full(int((labels < 0).sum()), -1))
+    assert np.array_equal(pred[labels >= 0], np.asarray(model.ids)[labels[labels >= 0]])
 
 
 def test_sequence_keeps_wall_names_and_label_indices(wall_purity):

@@ -32,9 +32,7 @@ def prior_forest(other_room):
 
 
 def structure_classes(result):
-    cls = result.model.structure_class(result.labels).astype(np.int32)
-    cls[result.labels < 0] = -1
-    return cls
+    return result.model.class_prediction(result.labels)
 
 
 def test_unaries_add_the_forest_term_to_every_label_of_its_class(synth_frame, prior_forest):
