@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike
 
 from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
+from pcseg.cloud.vectors import masked_rows, norms
 from pcseg.errors import InputError
 
 if TYPE_CHECKING:
@@ -159,8 +160,8 @@ def _sample(points, normals, valid, max_samples):
     idx = np.flatnonzero(valid.ravel())
     if idx.size > max_samples:
         idx = idx[np.linspace(0, idx.size - 1, max_samples).astype(np.int64)]
-    return (points.reshape(-1, 3)[idx].astype(np.float64),
-            normals.reshape(-1, 3)[idx].astype(np.float64))
+    return (np.take(points.reshape(-1, 3), idx, axis=0).astype(np.float64),
+            np.take(normals.reshape(-1, 3), idx, axis=0).astype(np.float64))
 
 
 def far_outliers(points: np.ndarray, valid: np.ndarray, factor: float = 3.0,
@@ -184,7 +185,7 @@ def far_outliers(points: np.ndarray, valid: np.ndarray, factor: float = 3.0,
     (...) bool
         True for valid points that are far outliers.
     """
-    r = np.linalg.norm(np.asarray(points, np.float32), axis=-1)
+    r = norms(np.asarray(points, np.float32))
     valid = np.asarray(valid, bool)
     if not valid.any():
         return np.zeros(valid.shape, bool)
@@ -280,7 +281,7 @@ def _horizontal_plane(points, normals, up, side, min_points, band_m, clearance_f
     near = cand & (np.abs(h - level) < band_m)
     if near.sum() < min_points:
         return None, 0, f"{int(near.sum())} points on the plane"
-    plane, inliers, _ = fit_plane(points[near], 0.02, 300, seed)
+    plane, inliers, _ = fit_plane(masked_rows(points, near), 0.02, 300, seed)
     n = plane[:3]
     # Orient into the room: up for the floor, down for the ceiling.
     if n @ up * side > 0:

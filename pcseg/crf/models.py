@@ -50,6 +50,7 @@ import numpy as np
 from scipy.cluster.vq import kmeans2
 
 from pcseg.atomic import write_text
+from pcseg.cloud.vectors import masked_rows
 from pcseg.compiled import dispatch, kernel
 from pcseg.crf.model_checks import check_model_data
 from pcseg.errors import InputError
@@ -292,7 +293,8 @@ def unaries(model: ClassModel, lab: np.ndarray, normals: np.ndarray, valid: np.n
 
 
 def _stack(lab: np.ndarray, normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    return np.concatenate([lab[valid], normals[valid]], axis=1).astype(np.float64)
+    return np.concatenate([masked_rows(lab, valid), masked_rows(normals, valid)],
+                          axis=1).astype(np.float64)
 
 
 @kernel

@@ -16,6 +16,7 @@ import numpy as np
 from pcseg.cloud.gravity import GravityEstimate
 from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
+from pcseg.cloud.vectors import masked_rows
 from pcseg.errors import InputError
 
 if TYPE_CHECKING:
@@ -99,7 +100,8 @@ def wall_floor_check(labels: np.ndarray, names: Sequence[str],
         failures.append(f"the floor label has {int(sel.sum())} points; expected at least "
                         f"{t['min_points']}")
     else:
-        p, n = points[sel].astype(np.float64), normals[sel].astype(np.float64)
+        p = masked_rows(points, sel).astype(np.float64)
+        n = masked_rows(normals, sel).astype(np.float64)
         plane, _, _ = fit_plane(p, t["floor_distance_m"], 300)
         if plane[:3] @ up < 0:
             plane = -plane
@@ -127,7 +129,8 @@ def wall_floor_check(labels: np.ndarray, names: Sequence[str],
         sel = valid & (labels == k)
         if sel.sum() < t["min_points"]:
             continue
-        p, n = points[sel].astype(np.float64), normals[sel].astype(np.float64)
+        p = masked_rows(points, sel).astype(np.float64)
+        n = masked_rows(normals, sel).astype(np.float64)
         plane, _, _ = fit_plane(p, 0.03, 300)
         angle = angle_deg(plane[:3], reference)
         mixed = float((n @ up > cos_mixed).mean())

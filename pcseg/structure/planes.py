@@ -19,6 +19,7 @@ import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate
 from pcseg.cloud.planes import angle_deg, fit_plane
+from pcseg.cloud.vectors import masked_rows
 from pcseg.errors import InputError
 from pcseg.output.components import label_components
 
@@ -201,7 +202,7 @@ def region_planes(labels: np.ndarray, names: Sequence[str], cloud: OrganizedClou
         name = str(names[label]) if label < len(names) else f"label {label}"
         if not is_structure_name(name):
             continue
-        pts = cloud.points[sel].astype(np.float64)
+        pts = masked_rows(cloud.points, sel).astype(np.float64)
         z = float(np.median(pts[:, 2]))
         thr = threshold_m + threshold_per_m2 * z * z
         plane, inliers, rms = fit_plane(pts, thr, 300, seed=region)

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pcseg.cloud.gravity import GravityEstimate
+from pcseg.cloud.vectors import masked_rows
 from pcseg.errors import InputError, check_choice
 from pcseg.output import render
 from pcseg.output.palette import label_palette
@@ -67,7 +68,7 @@ def cutaway_mask(labels: np.ndarray, names: Sequence[str], cloud: OrganizedCloud
         sel = keep & (labels == k)
         if not sel.any():
             continue
-        mean = cloud.normals[sel].astype(np.float64).mean(axis=0)
+        mean = masked_rows(cloud.normals, sel).astype(np.float64).mean(axis=0)
         if np.linalg.norm(mean) > 1e-6 and mean @ forward / np.linalg.norm(mean) > cos:
             keep &= ~sel
     return keep

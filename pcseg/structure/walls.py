@@ -28,6 +28,7 @@ import numpy as np
 from pcseg.cloud.gravity import GravityEstimate, far_outliers
 from pcseg.cloud.organized import cloud_arrays
 from pcseg.cloud.planes import angle_deg, fit_plane
+from pcseg.cloud.vectors import masked_rows, norms
 from pcseg.errors import InputError
 
 if TYPE_CHECKING:
@@ -124,7 +125,7 @@ def pixel_area_m2(points: np.ndarray, normals: np.ndarray, valid: np.ndarray) ->
     """
     fxi, fyi = _focal_inverse(points, valid)
     z = points[..., 2]
-    r = np.linalg.norm(points, axis=2)
+    r = norms(points)
     cos = np.abs(np.einsum("hwc,hwc->hw", normals, points)) / np.maximum(r, 1e-6)
     area = z ** 3 * abs(fxi * fyi) / np.maximum(r * np.maximum(cos, 0.2), 1e-9)
     return np.where(valid, area, 0.0).astype(np.float32)
@@ -273,15 +274,16 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
     vertical = valid & (np.abs(c) < np.sin(np.radians(max_tilt_deg)))
     if vertical.sum() < 50:
         return []
-    nv = normals[vertical].astype(np.float64)
+    nv = masked_rows(normals, vertical).astype(np.float64)
     av = area[vertical].astype(np.float64)
     hv = nv - np.outer(nv @ up, up)
-    hv /= np.linalg.norm(hv, axis=1, keepdims=True)
+    hv /= norms(hv)[:, None]
     e1, e2 = horizontal_basis(up)
     az = np.degrees(np.arctan2(hv @ e2, hv @ e1)) % 360
     smooth, bin_deg = _circular_peaks(az, av)
     total = av.sum()
-    pa, na = points[valid].astype(np.float64), normals[valid].astype(np.float64)
+    pa = masked_rows(points, valid).astype(np.float64)
+    na = masked_rows(normals, valid).astype(np.float64)
     aa = area[valid].astype(np.float64)
     # Which points are seen at the top edge of the image (a surface cut off by the view).
     top_rows = max(2, int(round(top_share * valid.shape[0])))
@@ -292,7 +294,7 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
     floor_points = None
     if gravity.floor_plane is not None:
         on_floor = (np.abs(ha) < 0.05) & (na @ up > np.cos(np.radians(20.0)))
-        floor_points = pa[on_floor]
+        floor_points = masked_rows(pa, on_floor)
     ceiling_h = None
     if gravity.ceiling_plane is not None:
         ceiling_h = float(gravity.height_m(-gravity.ceiling_plane[3] * gravity.ceiling_plane[:3]))
@@ -314,7 +316,7 @@ def find_walls(features: Features | OrganizedCloud, gravity: GravityEstimate,
         near = np.abs(d_az) < min(12.0, min_wall_separation_deg / 2)
         if av[near].sum() < max(min_support * total, min_area_m2):
             continue
-        direction = (hv[near] * av[near, None]).sum(axis=0)
+        direction = (masked_rows(hv, near) * av[near, None]).sum(axis=0)
         direction -= (direction @ up) * up
         direction /= np.linalg.norm(direction)
         planes, plane_area = _wall_planes(pa, na, aa, ha, direction, up, ceiling_h,
@@ -411,7 +413,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
     facing = (nv @ direction) > np.cos(np.radians(max_angle_deg))
     if facing.sum() < 30:
         return np.zeros((0, 4)), 0.0
-    p, a, h = pv[facing], av[facing], heights[facing]
+    p, a, h = masked_rows(pv, facing), av[facing], heights[facing]
     top = at_top[facing] if at_top is not None else np.zeros(len(p), bool)
     total = float(a.sum())
     left = np.ones(len(p), bool)
@@ -431,7 +433,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         if left.sum() < 30:
             break
         idx = np.flatnonzero(left)
-        plane, inliers, _ = fit_plane(p[idx], inlier_m, 300, seed=attempt)
+        plane, inliers, _ = fit_plane(np.take(p, idx, axis=0), inlier_m, 300, seed=attempt)
         mask = np.zeros(len(p), bool)
         mask[idx[inliers]] = True
         left &= ~mask
