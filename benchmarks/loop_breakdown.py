@@ -2,9 +2,9 @@
 
 Runs ``pcseg sequence`` in this process on a 7-Scenes sequence (beside the checkout, else
 the 3 shipped frames), pinned to one CPU, with a CPU timer (``time.thread_time``, so that
-a reader or writer thread's work counts once, in its own thread) around every call of the
-OpenCV and Open3D functions the pipeline uses and of every pcseg kernel called from
-Python. A frame's cost is the difference of a long and a one-frame run over the frames
+a reader or writer thread's work counts once, in its own thread) around every call of an
+OpenCV function, of the Open3D image methods the pipeline uses and of every pcseg kernel
+called from Python. A frame's cost is the difference of a long and a one-frame run over the frames
 between them, after a warm-up run that compiles every kernel; "the rest" is the process's
 CPU time minus both (pcseg's Python and numpy code, numba's call overhead, the timers).
 
@@ -34,10 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SEVEN = ROOT.parent / "shared" / "data" / "sevenscenes_redkitchen"
 SHIPPED = ROOT / "data_samples" / "sevenscenes_3"
 
-#: The OpenCV functions pcseg's frame pipeline calls.
-CV2_CALLS = ("imdecode", "imencode", "cvtColor", "Canny", "GaussianBlur", "connectedComponents",
-             "distanceTransformWithLabels", "calcHist", "minMaxLoc")
-#: The Open3D image methods it calls.
+#: The Open3D image methods the frame pipeline calls (every OpenCV function is timed).
 O3D_CALLS = ("filter_bilateral", "create_vertex_map", "create_normal_map")
 
 _totals: dict[tuple[str, str], float] = defaultdict(float)
@@ -60,8 +57,10 @@ def _instrument() -> None:
     would find a wrapper instead)."""
     from numba.core.dispatcher import Dispatcher
 
-    for name in CV2_CALLS:
-        setattr(cv2, name, _timed("OpenCV", name, getattr(cv2, name)))
+    for name in dir(cv2):
+        func = getattr(cv2, name)
+        if name[:1].islower() and isinstance(func, type(cv2.imdecode)):
+            setattr(cv2, name, _timed("OpenCV", name, func))
     image = o3d.t.geometry.Image
     for name in O3D_CALLS:
         setattr(image, name, _timed("Open3D", name, getattr(image, name)))
