@@ -57,9 +57,10 @@ def _instrument() -> None:
     would find a wrapper instead)."""
     from numba.core.dispatcher import Dispatcher
 
+    builtin = type(cv2.imdecode)  # OpenCV's functions (its classes are types)
     for name in dir(cv2):
         func = getattr(cv2, name)
-        if name[:1].islower() and isinstance(func, type(cv2.imdecode)):
+        if isinstance(func, builtin):
             setattr(cv2, name, _timed("OpenCV", name, func))
     image = o3d.t.geometry.Image
     for name in O3D_CALLS:
