@@ -433,7 +433,7 @@ def _wall_planes(pv, nv, av, heights, direction, up, ceiling_h, min_area_m2, max
         if left.sum() < 30:
             break
         idx = np.flatnonzero(left)
-        plane, inliers, _ = fit_plane(np.take(p, idx, axis=0), inlier_m, 300, seed=attempt)
+        plane, inliers, _ = fit_plane(masked_rows(p, left), inlier_m, 300, seed=attempt)
         mask = np.zeros(len(p), bool)
         mask[idx[inliers]] = True
         left &= ~mask
