@@ -268,10 +268,12 @@ def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
     """
     verbose = getattr(args, "verbose", 0) or 0
     install_signal_handlers()
+    helper = None
     try:
         out = getattr(args, "out", None)
         if isinstance(out, (str, Path)):
             check_out_writable(out, folder=prog not in FILE_OUTPUTS)
+        helper = _start_helper(prog, args)
         return func(args)
     except InputError as exc:
         print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
@@ -305,3 +307,26 @@ def run(prog: str, func: Callable[[Any], int], args: Any) -> int:
         print(f"{prog}: internal error: {type(exc).__name__}: {_one_line(exc)}{hint}",
               file=sys.stderr)
         return EXIT_FAILED
+    finally:
+        if helper is not None:
+            from pcseg import precompile
+            precompile.stop(helper)
+
+
+#: The commands that label frames, and so compile kernels (see :mod:`pcseg.precompile`).
+LABELING = ("pcseg label", "pcseg sequence", "pcseg map")
+
+
+def precompile_key(prog: str, args: Any) -> str:
+    """The command as :mod:`pcseg.precompile` lists its kernels: ``"sequence structure
+    icm"`` (the command, its label mode and solver)."""
+    return " ".join([prog.split()[-1], str(getattr(args, "labels", "")),
+                     str(getattr(args, "solver", ""))])
+
+
+def _start_helper(prog: str, args: Any) -> Any:
+    """A first run's helper compiling the command's kernels ahead, or None."""
+    if prog not in LABELING:
+        return None
+    from pcseg import precompile
+    return precompile.start(precompile_key(prog, args))

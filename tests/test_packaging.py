@@ -50,6 +50,7 @@ def test_wheel_has_only_pcseg_at_the_top(wheel):
         tops = {name.split("/")[0] for name in z.namelist()}
         assert "pcseg/apps/main.py" in z.namelist()
         assert "pcseg/py.typed" in z.namelist()
+        assert "pcseg/precompile_kernels.json" in z.namelist()  # the helper's list
     assert {t for t in tops if not t.endswith(".dist-info")} == {"pcseg"}
 
 

@@ -190,7 +190,9 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     happens once per run and would only add to the start-up. Every run is pinned to
     ``threads`` CPUs (``sched_setaffinity``), so that "one core" holds for the helper
     threads too (the sequence's read-ahead and PNG writer): on one core they overlap
-    nothing, on more they would.
+    nothing, on more they would. Where this process may use more CPUs than that, the
+    first run is also measured on all of them, against a warm short run on all of them:
+    there a second process compiles half the kernels (:mod:`pcseg.precompile`).
 
     Parameters
     ----------
@@ -209,11 +211,13 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
     Returns
     -------
     dict
-        ``threads``, ``cpus`` (those the runs were pinned to), ``repeats``, ``source``,
+        ``threads``, ``cpus`` (those the runs were pinned to), ``all_cpus`` (how many
+        this process may use), ``repeats``, ``source``,
         ``numba`` and ``modes``: by name,
         ``command`` (the long run's command line), ``frames``, ``short_frames``,
         ``per_frame_ms``, ``per_frame_cpu_ms``, ``short_s``, ``long_s`` (medians),
-        ``first_run_s``, ``first_run_extra_s``, ``first_run_extra_cpu_s``, ``peak_rss_mb``
+        ``first_run_s``, ``first_run_extra_s``, ``first_run_extra_cpu_s``, ``peak_rss_mb``,
+        ``first_run_all_cpus_extra_s`` (where ``all_cpus`` > ``threads``)
         and ``baseline`` (and ``fuse_every`` for ``pcseg map``: 1 input frame in that many
         is labeled); or ``skipped`` with the reason.
     """
@@ -223,8 +227,10 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 "NUMBA_NUM_THREADS"):
         env[var] = str(threads)
     env.pop("NUMBA_CACHE_DIR", None)
-    cpus = set(sorted(os.sched_getaffinity(0))[:threads])
-    out: dict[str, Any] = {"threads": threads, "cpus": sorted(cpus), "repeats": repeats,
+    every = set(os.sched_getaffinity(0))
+    cpus = set(sorted(every)[:threads])
+    out: dict[str, Any] = {"threads": threads, "cpus": sorted(cpus), "all_cpus": len(every),
+                           "repeats": repeats,
                            "source": str(source), "numba": compiled.AVAILABLE, "modes": {}}
     with tempfile.TemporaryDirectory(prefix="pcseg-bench-") as tmp:
         runs = 0
@@ -249,7 +255,14 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 longs.append(run_process(argv(mode, n), env, cpus=cpus))
             fresh = run_process(argv(mode, mode.short), {**env, "PCSEG_CACHE_DIR": str(
                 Path(tmp) / f"cache{runs}")}, cpus=cpus)
-            failed = [r for r in (*ones, *longs, fresh) if r.returncode != 0]
+            # A first run may use the other CPUs (pcseg.precompile's helper): measured on
+            # all of them too, against a warm run on all of them.
+            spread = []
+            if len(every) > len(cpus):
+                spread = [run_process(argv(mode, mode.short), env, cpus=every),
+                          run_process(argv(mode, mode.short), {**env, "PCSEG_CACHE_DIR": str(
+                              Path(tmp) / f"cache{runs}")}, cpus=every)]
+            failed = [r for r in (*ones, *longs, fresh, *spread) if r.returncode != 0]
             if failed:
                 out["modes"][mode.name] = {"skipped": f"exit {failed[0].returncode}: "
                                            + failed[0].stderr_tail.strip()[-300:]}
@@ -268,6 +281,9 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                 "first_run_extra_s": fresh.seconds - one,
                 "first_run_extra_cpu_s": fresh.cpu_s - one_cpu,
                 "peak_rss_mb": max(r.peak_rss_mb for r in longs), "baseline": mode.baseline}
+            if spread:
+                out["modes"][mode.name]["first_run_all_cpus_extra_s"] = (
+                    spread[1].seconds - spread[0].seconds)
             if mode.command == "map":
                 out["modes"][mode.name]["fuse_every"] = _fuse_every(mode.options)
     return out
@@ -301,14 +317,17 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
     str
         A header line, the table, one line per skipped mode; no final newline.
     """
+    spread = any("first_run_all_cpus_extra_s" in r for r in results["modes"].values())
+    spread_head = (f" first-run extra on all {results['all_cpus']} CPUs (s) |" if spread
+                   else "")
     lines = [f"Whole `pcseg` processes on {Path(results['source']).name}, "
              f"{results['threads']} thread(s){_pinned(results)}, medians of "
              f"{results['repeats']} runs; per "
              "frame = (time for n frames - time for k frames) / (n - k), k = 1 (4 for a map); "
              "CPU = user + system time of the process.", "",
              "| mode | ms / frame | CPU ms / frame | first run, empty cache (s) "
-             "| first-run extra (s, CPU s) | peak RSS (MiB) |",
-             "|---|---:|---:|---:|---:|---:|"]
+             "| first-run extra (s, CPU s) | peak RSS (MiB) |" + spread_head,
+             "|---|---:|---:|---:|---:|---:|" + "---:|" * bool(spread_head)]
     base = next((r for r in results["modes"].values() if r.get("baseline") and
                  "skipped" not in r), None)
     notes, keyframes = [], []
@@ -326,7 +345,9 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
             ms += " ✓" if r["per_frame_ms"] <= goal_ms else f" (goal {goal_ms:.0f})"
         lines.append(f"| {name} | {ms} | {r['per_frame_cpu_ms']:.0f} | {r['first_run_s']:.1f} | "
                      f"{r['first_run_extra_s']:+.1f}, {r['first_run_extra_cpu_s']:+.1f} | "
-                     f"{r['peak_rss_mb']:.0f} |")
+                     f"{r['peak_rss_mb']:.0f} |"
+                     + (f" {r['first_run_all_cpus_extra_s']:+.1f} |"
+                        if "first_run_all_cpus_extra_s" in r else " |" * spread))
     notes = keyframes + notes
     return "\n".join(lines + ([""] + notes if notes else []))
 

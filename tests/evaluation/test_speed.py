@@ -82,3 +82,18 @@ def test_process_table_is_markdown_with_the_baseline_ratio_and_the_goal():
     assert lines[5].startswith("| structure | 60 (x0.10 of the baseline) (goal 33) |")
     assert lines[6] == "| expansion | 600 | 29 | 12.0 | +7.0, +6.5 | 500 |"
     assert lines[-1] == "map: skipped (no pcseg map command)"
+
+
+def test_process_table_has_the_first_run_on_all_cpus_where_measured():
+    row = {"command": "pcseg sequence x", "frames": 40, "short_s": 5.0, "long_s": 6.0,
+           "first_run_s": 12.0, "first_run_extra_s": 7.0, "first_run_extra_cpu_s": 6.5,
+           "per_frame_cpu_ms": 29.0, "peak_rss_mb": 500.0, "per_frame_ms": 30.0}
+    results = {"source": "/data/sevenscenes_redkitchen", "threads": 1, "repeats": 3,
+               "all_cpus": 2,
+               "modes": {"segments": {**row, "baseline": False, "first_run_all_cpus_extra_s": 4.5},
+                         "expansion": {**row, "baseline": True}}}
+    lines = speed.process_table(results).splitlines()
+    assert lines[2].endswith("| peak RSS (MiB) | first-run extra on all 2 CPUs (s) |")
+    assert lines[3].count("|") == lines[2].count("|")
+    assert lines[4].endswith("| 500 | +4.5 |")
+    assert lines[5].endswith("| 500 | |") and lines[5].count("|") == lines[2].count("|")
