@@ -2,8 +2,9 @@
 
 By default every label mode runs as a whole ``pcseg sequence`` / ``pcseg map`` process on
 the 7-Scenes frames (:func:`pcseg.evaluation.speed.process_bench`): per-frame ms, the
-first run with an empty kernel cache, peak RSS and single-scale alpha-expansion as the
-baseline; the table is printed as markdown. ``--stages`` runs the in-process suite
+first run with an empty kernel cache (on one core, and on all the CPUs where there are
+more), peak RSS and single-scale alpha-expansion as the baseline; the table is printed as
+markdown. ``--stages`` runs the in-process suite
 instead. Every figure is a median over ``--repeats`` runs. In ``--stages``, baselines are
 measured in the same process on the same frames, and reported as ratios:
 

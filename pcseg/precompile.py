@@ -5,18 +5,20 @@ compiles its kernels one after the other (about 7 s for ``pcseg sequence`` on on
 When the command may use more than one CPU, :func:`start` has a helper process (a fork of
 the command) compile the same kernels into the same cache from the last the command will
 need back to the first, while the command compiles them from the first on as it meets
-them. numba looks a kernel up in its on-disk cache before it
-compiles it, so each process loads what the other has finished; they meet in the middle,
-and at most the kernel one of them is compiling then is compiled twice. Nothing depends on
-the helper: it changes when a kernel is compiled, never what the command computes, and a
-command whose helper is slow, gone or out of date compiles what it misses itself.
+them. numba looks a kernel up in its on-disk cache before it compiles it, so each process
+loads what the other has finished; they meet in the middle, and at most the kernel one of
+them is compiling then is compiled twice. Nothing depends on the helper: it changes when a
+kernel is compiled, never what the command computes, and a command whose helper is slow,
+gone or out of date compiles what it misses itself.
 
 The kernels and their argument types are recorded per command in
 ``precompile_kernels.json``, in the order of first use, by
 ``benchmarks/kernel_manifest.py`` from runs on the shipped frames (a test checks it
 against fresh runs). The helper starts only when a listed kernel is missing from the
-cache, never on one CPU (the process's affinity: it would only take turns with the
-command) and not with ``PCSEG_COMPILE_AHEAD=0``; the command stops it when it ends.
+cache, on Linux, never on one CPU (the process's affinity: it would only take turns with
+the command) and not with ``PCSEG_COMPILE_AHEAD=0``; the command stops it when it ends.
+``pcseg.apps.common.run`` starts it for ``pcseg label``, ``sequence`` and ``map``; the
+library never does on its own.
 """
 
 from __future__ import annotations
@@ -120,10 +122,7 @@ def missing(calls: Sequence[KernelCall]) -> list[KernelCall]:
 
 
 def _cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    return len(os.sched_getaffinity(0))
 
 
 def start(command: str, environ: dict[str, str] | None = None) -> Any:
@@ -146,14 +145,15 @@ def start(command: str, environ: dict[str, str] | None = None) -> Any:
     -------
     multiprocessing.Process or None
         None without numba or a cache folder, with ``PCSEG_COMPILE_AHEAD=0``, on one CPU,
-        where processes cannot be forked, for a command the manifest does not list and
-        when the cache holds all its kernels. Pass it to :func:`stop` when the command
+        on systems other than Linux (forking a process with macOS's frameworks loaded is
+        not safe), for a command the manifest does not list and when the cache holds all
+        its kernels. Pass it to :func:`stop` when the command
         ends.
     """
     env = os.environ if environ is None else environ
     if (not compiled.AVAILABLE or compiled.CACHE_DIR is None or env.get(SWITCH) == "0"
-            or compiled.backend() != "numba" or _cpus() < 2
-            or "fork" not in multiprocessing.get_all_start_methods()):
+            or compiled.backend() != "numba" or not sys.platform.startswith("linux")
+            or _cpus() < 2):
         return None
     try:
         calls = manifest().get(command)
