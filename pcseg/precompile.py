@@ -147,8 +147,7 @@ def start(command: str, environ: dict[str, str] | None = None) -> Any:
         None without numba or a cache folder, with ``PCSEG_COMPILE_AHEAD=0``, on one CPU,
         on systems other than Linux (forking a process with macOS's frameworks loaded is
         not safe), for a command the manifest does not list and when the cache holds all
-        its kernels. Pass it to :func:`stop` when the command
-        ends.
+        its kernels. Pass it to :func:`stop` when the command ends.
     """
     env = os.environ if environ is None else environ
     if (not compiled.AVAILABLE or compiled.CACHE_DIR is None or env.get(SWITCH) == "0"
