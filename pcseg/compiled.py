@@ -165,28 +165,40 @@ if AVAILABLE:
         """Says once per process, when a pcseg kernel is compiled rather than loaded
         from the cache, that this happens once."""
 
-        def __init__(self) -> None:
-            self.said = False
-            self.lock = threading.Lock()
-
         def on_start(self, event: Any) -> None:
             func = getattr(event.data.get("dispatcher"), "py_func", None)
             # `or ""`: a function made by exec() without a __name__ has __module__ None,
             # and this listener sees every numba compile of the process, not only ours.
-            if self.said or not (getattr(func, "__module__", None) or "").startswith("pcseg"):
+            if not (getattr(func, "__module__", None) or "").startswith("pcseg"):
                 return
-            with self.lock:
-                if self.said:
-                    return
-                self.said = True
-            where = f"cached in {CACHE_DIR}" if CACHE_DIR else "not cached: no writable folder"
-            log.info("compiling the numba kernels once (some seconds; %s, later runs "
-                     "load them)", where)
+            say_compiling()
 
         def on_end(self, event: Any) -> None:
             pass
 
     _numba_event.register("numba:compile", _FirstCompile())
+
+_said_compiling = False
+_said_lock = threading.Lock()
+
+
+def say_compiling(helper: str = "") -> None:
+    """Say in one INFO line, once per process, that the kernels are being compiled, once.
+
+    Parameters
+    ----------
+    helper : str
+        What a helper process does meanwhile (:mod:`pcseg.precompile`), for the same line.
+    """
+    global _said_compiling
+    with _said_lock:
+        if _said_compiling:
+            return
+        _said_compiling = True
+    where = f"cached in {CACHE_DIR}" if CACHE_DIR else "not cached: no writable folder"
+    log.info("compiling the numba kernels once (some seconds%s; %s, later runs load them)",
+             f", {helper}" if helper else "", where)
+
 
 #: LLVM optimisation level of pcseg's kernels (numba's default is 3), unless the user
 #: sets ``NUMBA_OPT``, which then applies to them as to any numba code.

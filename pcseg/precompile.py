@@ -162,8 +162,8 @@ def start(command: str, environ: dict[str, str] | None = None) -> Any:
         return None
     if not todo:
         return None
-    log.info("first run: a second process compiles %d of the kernels ahead, from the "
-             "last used back", len(todo))
+    compiled.say_compiling(f"{len(todo)} of them by a second process, from the last used "
+                           "back")
     # A fork copies unwritten output buffers, and the child would write them again.
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):

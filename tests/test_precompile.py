@@ -124,7 +124,8 @@ def test_a_first_run_with_its_helper_labels_as_one_without(tmp_path):
     run = _sequence(cache, tmp_path / "helped")
     assert run.returncode == 0, run.stderr
     listed = len(precompile.manifest()[KEY])
-    assert f"second process compiles {listed} of the kernels ahead" in run.stderr
+    said = [line for line in run.stderr.splitlines() if "compiling the numba kernels" in line]
+    assert len(said) == 1 and f"{listed} of them by a second process" in said[0]
     # The warp is first in the helper's order and a one-frame run never calls it: only the
     # helper can have compiled it.
     warp = [c for c in precompile.manifest()[KEY] if c.name == "_warp_zbuffer_kernel"]

@@ -302,7 +302,8 @@ def _pinned(results: dict[str, Any]) -> str:
     return f" pinned to {len(cpus)} CPU(s)" if cpus else ""
 
 
-def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
+def process_table(results: dict[str, Any], goal_ms: float = 33.0,
+                  first_run_goal_s: float = 5.0) -> str:
     """The results of :func:`process_bench` as a markdown table (for the README).
 
     Parameters
@@ -311,6 +312,8 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
         As :func:`process_bench` returns it (or read back from its JSON).
     goal_ms : float
         The camera-rate goal per frame the modes are set against.
+    first_run_goal_s : float
+        The most a first run may take beyond a warm one (wall time): met where a ✓ says so.
 
     Returns
     -------
@@ -343,10 +346,14 @@ def process_table(results: dict[str, Any], goal_ms: float = 33.0) -> str:
             ms += f" (x{r['per_frame_ms'] / base['per_frame_ms']:.2f} of the baseline)"
         if not r["baseline"]:
             ms += " ✓" if r["per_frame_ms"] <= goal_ms else f" (goal {goal_ms:.0f})"
+        def met(extra_s: float, baseline: bool = r["baseline"]) -> str:
+            return " ✓" if not baseline and extra_s <= first_run_goal_s else ""
+
         lines.append(f"| {name} | {ms} | {r['per_frame_cpu_ms']:.0f} | {r['first_run_s']:.1f} | "
-                     f"{r['first_run_extra_s']:+.1f}, {r['first_run_extra_cpu_s']:+.1f} | "
-                     f"{r['peak_rss_mb']:.0f} |"
-                     + (f" {r['first_run_all_cpus_extra_s']:+.1f} |"
+                     f"{r['first_run_extra_s']:+.1f}, {r['first_run_extra_cpu_s']:+.1f}"
+                     f"{met(r['first_run_extra_s'])} | {r['peak_rss_mb']:.0f} |"
+                     + (f" {r['first_run_all_cpus_extra_s']:+.1f}"
+                        f"{met(r['first_run_all_cpus_extra_s'])} |"
                         if "first_run_all_cpus_extra_s" in r else " |" * spread))
     notes = keyframes + notes
     return "\n".join(lines + ([""] + notes if notes else []))

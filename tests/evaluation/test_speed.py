@@ -95,5 +95,5 @@ def test_process_table_has_the_first_run_on_all_cpus_where_measured():
     lines = speed.process_table(results).splitlines()
     assert lines[2].endswith("| peak RSS (MiB) | first-run extra on all 2 CPUs (s) |")
     assert lines[3].count("|") == lines[2].count("|")
-    assert lines[4].endswith("| 500 | +4.5 |")
+    assert lines[4].endswith("| +7.0, +6.5 | 500 | +4.5 ✓ |")  # the 5 s goal of a first run
     assert lines[5].endswith("| 500 | |") and lines[5].count("|") == lines[2].count("|")
