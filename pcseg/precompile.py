@@ -201,7 +201,8 @@ def _helper(calls: Sequence[KernelCall]) -> None:
     Ctrl-C at once, behind the command where the two compete for a CPU."""
     logging.disable(logging.CRITICAL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # ignored as the command is
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
     with contextlib.suppress(OSError):
         os.nice(5)
     compile_ahead(calls)
