@@ -88,6 +88,16 @@ def recorded() -> dict:
             "commands": calls}
 
 
+def _dumps(manifest: dict) -> str:
+    """The manifest as JSON with one kernel call a line (diffs show what changed)."""
+    blocks = []
+    for key, calls in manifest["commands"].items():
+        rows = ",\n".join(f"   {json.dumps(call)}" for call in calls)
+        blocks.append(f"  {json.dumps(key)}: [\n{rows}\n  ]")
+    body = ",\n".join(blocks)
+    return (f'{{\n "about": {json.dumps(manifest["about"])},\n "commands": {{\n{body}\n }}\n}}\n')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true",
@@ -104,7 +114,7 @@ def main() -> int:
             return 1
         print(f"{MANIFEST.name} is current ({len(old)} commands)")
         return 0
-    MANIFEST.write_text(json.dumps(now, indent=1) + "\n")
+    MANIFEST.write_text(_dumps(now))
     print(f"wrote {MANIFEST} ({sum(map(len, now['commands'].values()))} kernel calls)")
     return 0
 
