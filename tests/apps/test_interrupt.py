@@ -135,10 +135,12 @@ def test_interrupt_while_labeling_keeps_the_frames_done(tmp_path, sig):
     seq = sequence_args(small_sequence(tmp_path / "seq", frames=60, width=160))
     out = tmp_path / "o"
     proc = _start("sequence", *seq, *FAST, "--no-progress", "--out", out)
-    # wait for the second frame's labels in the temporary folder, then stop the run
+    # Wait for the third frame's labels in the temporary folder, then stop the run. A
+    # frame's PNG is written before the frame is recorded (a signal in between drops it),
+    # so the third one's shows that the first two are recorded.
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None:
-        if any(p.name == "000001.png" for p in tmp_path.glob(".o.pcseg-tmp-*/labels/*")):
+        if any(p.name == "000002.png" for p in tmp_path.glob(".o.pcseg-tmp-*/labels/*")):
             break
         time.sleep(0.05)
     proc.send_signal(sig)
