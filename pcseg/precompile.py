@@ -58,7 +58,7 @@ class KernelCall(NamedTuple):
 
 
 def manifest(path: Path = MANIFEST) -> dict[str, list[KernelCall]]:
-    """The kernels each command compiles, by command (``"sequence segments"``, ...).
+    """The kernels each command compiles, by command (``"sequence segments icm"``, ...).
 
     Parameters
     ----------
