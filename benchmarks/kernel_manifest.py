@@ -23,21 +23,19 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLES = ROOT / "data_samples"
+# The shipped frames' command lines, as label_hashes.py (beside this script) runs them.
+from label_hashes import NYU, ROOT, SEVEN
+
 MANIFEST = ROOT / "pcseg" / "precompile_kernels.json"
-NYU = ["--color", f"{SAMPLES}/nyu_0001/rgb.png", "--depth", f"{SAMPLES}/nyu_0001/depth_filled.png",
-       "--depth-scale", "10000", "--intrinsics", f"{SAMPLES}/nyu_0001/intrinsics.json"]
-SEVEN = str(SAMPLES / "sevenscenes_3")
 
 #: Manifest key (command, label mode, solver: see ``pcseg.apps.common.run``) -> command line.
 RUNS = {
     "label segments icm": ["label", *NYU],
     "label segments expansion": ["label", *NYU, "--solver", "expansion"],
     "label structure icm": ["label", *NYU, "--labels", "structure"],
-    "sequence segments icm": ["sequence", SEVEN],
-    "sequence structure icm": ["sequence", SEVEN, "--labels", "structure"],
-    "map structure icm": ["map", SEVEN],
+    "sequence segments icm": ["sequence", str(SEVEN)],
+    "sequence structure icm": ["sequence", str(SEVEN), "--labels", "structure"],
+    "map structure icm": ["map", str(SEVEN)],
 }
 
 # Runs inside the recording process: numba's compile events of pcseg's kernels, in order

@@ -27,8 +27,10 @@ missing; items done with the same hash are kept, and so are items that failed wi
 same hash (they would fail again) unless ``retry_failed``, which reruns the failed items
 and only those. When a rerun of a done item fails, its earlier outputs leave ``items/``
 before the failure is recorded. An item folder that a killed run renamed into place but
-did not record is adopted from its ``item.json`` instead of being run again. A worker left
-over from a killed run never renames an item into place (it checks the run token first).
+did not record is adopted from its ``item.json`` instead of being run again; an
+interrupted run adopts those of its own workers before it stops (a worker past its
+run-token check when the run stopped). A worker left over from a killed run never renames
+an item into place (it checks the run token first).
 """
 
 from __future__ import annotations
@@ -169,20 +171,7 @@ def run_batch(items: list[BatchItem], out: str | Path, engine: str = "local",
         write_run_token(out, run_id)
 
         # Adopt item folders that a killed run put in place but did not record.
-        recovered = []
-        for item in items:
-            found = read_item_json(out / ITEMS / item.id)
-            if not found or found.get("id") != item.id:
-                continue
-            prev = records.get(item.id)
-            if prev is None or (prev.get("attempt") != found.get("attempt")
-                                and str(found.get("finished", ""))
-                                > str(prev.get("finished", ""))):
-                found["recovered"] = True
-                results.append(found)
-                records[item.id] = found
-                recovered.append(item.id)
-                log.info("%s: adopted items/%s, finished by an interrupted run", item.id, item.id)
+        recovered = _adopt(items, records, results, out)
         # An item whose latest attempt failed has no folder saying done (older runs left one).
         for item in items:
             prev = records.get(item.id)
@@ -255,6 +244,9 @@ def run_batch(items: list[BatchItem], out: str | Path, engine: str = "local",
             if eng is not None:  # interrupted: stop the workers, drop their temporary folders
                 eng.close(kill=True)
                 clean_stale(out)
+                # A worker past its run-token check when the token changed has put its
+                # item in place: recorded now, so that folders and records agree.
+                _adopt(items, records, results, out)
             elif engine == "ray":  # interrupted while the cluster was starting
                 stop_ray()
             if results is not None:
@@ -263,6 +255,26 @@ def run_batch(items: list[BatchItem], out: str | Path, engine: str = "local",
         finally:
             if masked:
                 signal.pthread_sigmask(signal.SIG_UNBLOCK, masked)
+
+
+def _adopt(items: list[BatchItem], records: dict[str, dict[str, Any]], results: ResultsLog,
+           out: Path) -> list[str]:
+    """Record the done item folders under ``items/`` that no record (or an older one) names:
+    their ``item.json`` becomes their record, marked ``recovered``; their ids."""
+    recovered = []
+    for item in items:
+        found = read_item_json(out / ITEMS / item.id)
+        if not found or found.get("id") != item.id:
+            continue
+        prev = records.get(item.id)
+        if prev is None or (prev.get("attempt") != found.get("attempt")
+                            and str(found.get("finished", "")) > str(prev.get("finished", ""))):
+            found["recovered"] = True
+            results.append(found)
+            records[item.id] = found
+            recovered.append(item.id)
+            log.info("%s: adopted items/%s, finished by an interrupted run", item.id, item.id)
+    return recovered
 
 
 def _block_signals() -> set[int]:

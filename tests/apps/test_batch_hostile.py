@@ -86,9 +86,7 @@ def label_digests(out):
 def assert_consistent(out, temporaries_ok=False):
     """Every folder under items/ is the done item of its latest record; no temporary ones
     (a stopped batch may leave the hidden temporary of an item cut short: the next run
-    removes it). With ``temporaries_ok`` (a stopped batch), also a done item without a
-    record: a worker that checked the run token just before the batch stopped renames its
-    item into place after it, and the next run adopts it from its item.json."""
+    removes it)."""
     recs = latest(out)
     items = out / batch.ITEMS
     for folder in items.iterdir() if items.exists() else ():
@@ -96,9 +94,6 @@ def assert_consistent(out, temporaries_ok=False):
             continue
         assert not folder.name.startswith("."), folder
         item = json.loads((folder / batch.ITEM_JSON).read_text())
-        if temporaries_ok and folder.name not in recs:
-            assert item["status"] == "done", item
-            continue
         assert recs[folder.name]["status"] == "done"
         assert item["attempt"] == recs[folder.name]["attempt"]
     if (out / batch.FAILED).exists():

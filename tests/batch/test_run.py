@@ -209,6 +209,26 @@ def test_unrecorded_item_folder_is_adopted(tmp_path):
     assert run.ran == ["f"] and run.reasons["f"] == "output folder missing"
 
 
+def test_an_interrupted_run_records_the_items_its_workers_put_in_place(tmp_path, monkeypatch):
+    # Ctrl-C after a worker put its item in place but before the batch recorded it (a
+    # worker past its run-token check): the run records it itself before it stops.
+    import pcseg.batch.run as batch_run
+    m = write_jsonl(tmp_path / "m.jsonl", [{"id": "f", **FRAME}])
+    out = tmp_path / "out"
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(batch_run, "_record", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        batch.run_batch(batch.read_manifest(m), out, workers=1, progress=False)
+    recs = records(out)
+    item = json.loads((out / "items" / "f" / batch.ITEM_JSON).read_text())
+    assert [r["id"] for r in recs] == ["f"] and recs[0]["status"] == "done"
+    assert recs[0]["attempt"] == item["attempt"] and recs[0]["recovered"]
+    no_leftovers(out)
+
+
 def test_cli_bad_manifest_and_options(tmp_path):
     m = tmp_path / "m.csv"
     m.write_text("id,input,segmnts\na,s,3\n")
