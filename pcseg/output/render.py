@@ -21,10 +21,15 @@ Views, in the camera frame of the captured image (x right, y down, z forward):
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import functools
 import logging
+import os
+import re
 import subprocess
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -62,6 +67,42 @@ def _unavailable(reason: str) -> RenderError:
         f"offscreen rendering is unavailable ({reason}); Open3D's OffscreenRenderer needs "
         f"the system packages {' '.join(SYSTEM_PACKAGES)} (Debian/Ubuntu: apt-get install "
         f"{' '.join(SYSTEM_PACKAGES)}, or `make syslibs`)")
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+@contextlib.contextmanager
+def _stdout_to_log(notes: list[str]):
+    """Standard output (file descriptor 1) into ``notes`` and the DEBUG log meanwhile.
+
+    Creating a renderer makes Filament and Open3D print about ten start-up notes (the GLFW
+    fallback to headless, the Vulkan device, Filament's feature levels) on the process's
+    standard output, where they mix with a command's own output (``pcseg batch``'s table)
+    and defeat ``-q``. Only fd 1: the Python log and progress bars of other threads go to
+    fd 2 and are left alone.
+    """
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no standard output to redirect
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 1)
+        try:
+            yield
+        finally:
+            # C stdio keeps its own buffer for fd 1; flush it into the file, not after.
+            with contextlib.suppress(OSError, AttributeError, TypeError):
+                ctypes.CDLL(None).fflush(None)
+            os.dup2(saved, 1)
+            os.close(saved)
+            tmp.seek(0)
+            for line in tmp.read().decode(errors="replace").splitlines():
+                if line.strip():
+                    notes.append(_ANSI.sub("", line).strip())
+                    log.debug("renderer: %s", notes[-1])
 
 
 @functools.cache
@@ -161,12 +202,14 @@ class CloudRenderer:
         reason = _probe_failure()
         if reason:
             raise _unavailable(reason)
+        notes: list[str] = []
         try:
             import open3d as o3d
             from open3d.visualization import rendering
-            self._renderer = rendering.OffscreenRenderer(self.width, self.height)
+            with _stdout_to_log(notes):
+                self._renderer = rendering.OffscreenRenderer(self.width, self.height)
         except (ImportError, OSError, RuntimeError) as exc:
-            raise _unavailable(str(exc)) from exc
+            raise _unavailable(" | ".join([str(exc), *notes[-3:]])) from exc
         self._o3d, self._rendering = o3d, rendering
         scene = self._renderer.scene
         scene.set_background([*(np.asarray(background_rgb, float) / 255.0), 1.0])

@@ -15,11 +15,25 @@ BASE = ["--color", str(NYU / "rgb.png"), "--depth", str(NYU / "depth_filled.png"
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
+def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
     proc = pcseg("label", *BASE, "--solver", "expansion", "--per-region", "--out", out)
     assert proc.returncode == 0, proc.stderr
-    return out
+    return out, proc
+
+
+@pytest.fixture(scope="module")
+def demo(demo_run):
+    return demo_run[0]
+
+
+def test_rendering_prints_nothing_of_its_own(demo_run):
+    # Filament and Open3D print their start-up notes on stdout when a renderer is made;
+    # they go to the DEBUG log instead (the run above renders).
+    out, proc = demo_run
+    assert (out / "render.png").stat().st_size > 0
+    assert proc.stdout == ""
+    assert "FEngine" not in proc.stderr and "Open3D" not in proc.stderr, proc.stderr
 
 
 def test_all_outputs_written(demo):
