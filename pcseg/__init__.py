@@ -22,6 +22,10 @@ from __future__ import annotations
 import importlib
 
 from pcseg.errors import InputError
+from pcseg.open3d_import import defer_plotly
+
+# Before anything imports Open3D: its plotly and dash imports wait until they are used.
+defer_plotly()
 
 __version__ = "0.1.0"
 
