@@ -6,7 +6,7 @@ import sys
 import pytest
 
 
-def _run(code: str) -> str:
+def _run(code: str) -> list[str]:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr

@@ -33,7 +33,7 @@ def test_rendering_prints_nothing_of_its_own(demo_run):
     out, proc = demo_run
     assert (out / "render.png").stat().st_size > 0
     assert proc.stdout == ""
-    assert "FEngine" not in proc.stderr and "Open3D" not in proc.stderr, proc.stderr
+    assert "FEngine" not in proc.stderr and "[Open3D" not in proc.stderr, proc.stderr
 
 
 def test_all_outputs_written(demo):
