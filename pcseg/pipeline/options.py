@@ -297,7 +297,8 @@ OPTIONS: tuple[Option, ...] = (
     Option("warm_levels", int, _CONFIG["warm_levels"], group="model", minimum=1, maximum=8,
            help="pyramid levels for frames with the previous frame's labels "
                 "(default: 1 for sequences and maps with --labels structure, else --levels; "
-                "1 reaches camera rate, about 31 ms a 640x480 frame on one core)"),
+                "1 is the fastest: pcseg bench, 640x480, one core, quiet, about 38 ms a frame "
+                "against 40 at 3 levels)"),
     Option("beta", float, _CONFIG["beta"], help="region Potts weight", group="model",
            minimum=0, maximum=1e6),
     Option("beta2", float, _CONFIG["beta2"], help="inter-scale weight", group="model",
