@@ -56,6 +56,10 @@ class KernelCall(NamedTuple):
     name: str
     args: tuple[str, ...]
 
+    def signature(self) -> tuple[Any, ...]:
+        """The numba types of the arguments (:func:`numba_type` of each)."""
+        return tuple(numba_type(a) for a in self.args)
+
 
 def manifest(path: Path = MANIFEST) -> dict[str, list[KernelCall]]:
     """The kernels each command compiles, by command (``"sequence segments icm"``, ...).
@@ -114,8 +118,7 @@ def missing(calls: Sequence[KernelCall]) -> list[KernelCall]:
     out = []
     for call in calls:
         d = _dispatcher(call)
-        sig = tuple(numba_type(a) for a in call.args)
-        key = d._cache._index_key(sig, d.targetctx.codegen())
+        key = d._cache._index_key(call.signature(), d.targetctx.codegen())
         if key not in d._cache._cache_file._load_index():
             out.append(call)
     return out
@@ -193,7 +196,7 @@ def stop(helper: Any) -> None:
 def compile_ahead(calls: Sequence[KernelCall]) -> None:
     """Compile (or load from the cache) the kernels of ``calls``, the last first."""
     for call in reversed(calls):
-        _dispatcher(call).compile(tuple(numba_type(a) for a in call.args))
+        _dispatcher(call).compile(call.signature())
 
 
 def _helper(calls: Sequence[KernelCall]) -> None:

@@ -242,6 +242,14 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
                     "--max-frames", str(n), "--no-render", "--no-progress", "-q",
                     "--out", str(Path(tmp) / f"run{runs}")]
 
+        caches = 0
+
+        def empty_cache() -> dict[str, str]:
+            """``env`` with a kernel cache folder of its own, still empty."""
+            nonlocal caches
+            caches += 1
+            return {**env, "PCSEG_CACHE_DIR": str(Path(tmp) / f"cache{caches}")}
+
         for mode in modes:
             if not _command_exists(mode.command, env):
                 out["modes"][mode.name] = {"skipped": f"no pcseg {mode.command} command"}
@@ -253,15 +261,13 @@ def process_bench(frames: int = 40, repeats: int = 3, threads: int = 1,
             for _ in range(repeats):
                 ones.append(run_process(argv(mode, mode.short), env, cpus=cpus))
                 longs.append(run_process(argv(mode, n), env, cpus=cpus))
-            fresh = run_process(argv(mode, mode.short), {**env, "PCSEG_CACHE_DIR": str(
-                Path(tmp) / f"cache{runs}")}, cpus=cpus)
+            fresh = run_process(argv(mode, mode.short), empty_cache(), cpus=cpus)
             # A first run may use the other CPUs (pcseg.precompile's helper): measured on
             # all of them too, against a warm run on all of them.
             spread = []
             if len(every) > len(cpus):
                 spread = [run_process(argv(mode, mode.short), env, cpus=every),
-                          run_process(argv(mode, mode.short), {**env, "PCSEG_CACHE_DIR": str(
-                              Path(tmp) / f"cache{runs}")}, cpus=every)]
+                          run_process(argv(mode, mode.short), empty_cache(), cpus=every)]
             failed = [r for r in (*ones, *longs, fresh, *spread) if r.returncode != 0]
             if failed:
                 out["modes"][mode.name] = {"skipped": f"exit {failed[0].returncode}: "
